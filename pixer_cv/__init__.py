@@ -1,0 +1,37 @@
+"""pixer_cv — PIXER featureness as an OpenCV-compatible drop-in.
+
+    import cv2, pixer_cv
+    orb = pixer_cv.wrap(cv2.ORB_create())          # same methods and return types as ORB
+    keypoints, descriptors = orb.detectAndCompute(image, None)
+
+Nothing heavy happens at import: names below are resolved on first use.
+"""
+from __future__ import annotations
+
+from importlib import import_module
+from typing import Any
+
+__version__ = "0.1.0"
+
+_EXPORTS = {
+    "wrap": "pixer_cv.wrapper",
+    "FeaturenessDetector": "pixer_cv.wrapper",
+    "Pixer": "pixer_cv.runtime.pixer",
+    "Featureness": "pixer_cv.runtime.pixer",
+    "create": "pixer_cv.features",
+    "available": "pixer_cv.features",
+}
+
+__all__ = sorted(_EXPORTS) + ["__version__"]
+
+
+def __getattr__(name: str) -> Any:
+    if name in _EXPORTS:
+        value = getattr(import_module(_EXPORTS[name]), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'pixer_cv' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return __all__

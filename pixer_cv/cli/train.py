@@ -1,0 +1,63 @@
+"""``pixer-cv train {stage1,stage2,stage3,all}``."""
+from __future__ import annotations
+
+import argparse
+import json
+
+STEP_PRESETS = {"small": (30, 20, 20), "default": (4000, 1500, 1000)}
+
+
+def _steps(text: str) -> tuple:
+    if text in STEP_PRESETS:
+        return STEP_PRESETS[text]
+    try:
+        parts = tuple(int(p) for p in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"--steps must be an integer, three comma-separated integers, or one of {sorted(STEP_PRESETS)}"
+        ) from None
+    if any(p <= 0 for p in parts) or len(parts) not in (1, 3):
+        raise argparse.ArgumentTypeError("--steps values must be positive (N or N1,N2,N3)")
+    return parts * 3 if len(parts) == 1 else parts
+
+
+def register(sub) -> None:
+    p = sub.add_parser("train", help="train PIXER (SiLK → Bayesian SiLK → uncertainty head)")
+    p.add_argument("stage", choices=["stage1", "stage2", "stage3", "all"])
+    p.add_argument("--data", required=True, help="folder of training images (searched recursively)")
+    p.add_argument("--out", required=True, help="run directory (one sub-folder per stage)")
+    p.add_argument("--preset", default="lite")
+    p.add_argument("--steps", type=_steps, default=STEP_PRESETS["default"],
+                   help="N, N1,N2,N3 or a preset: small (30,20,20) / default (4000,1500,1000)")
+    p.add_argument("--resume", action="store_true", help="continue from <out>/<stage>/latest.pt")
+    p.add_argument("--force", action="store_true", help="discard an existing run in --out")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--batch-size", type=int, default=8)
+    p.add_argument("--crop", type=int, default=128)
+    p.add_argument("--lr", type=float, default=1e-4)
+    p.add_argument("--ckpt-every", type=int, default=100)
+    p.add_argument("--max-minutes", type=float, default=None, help="wall-time limit per stage")
+    p.add_argument("--mc-samples", type=int, default=20, help="stage 3: Monte-Carlo passes (≥ 20)")
+    p.add_argument("--kl-weight", type=float, default=1.0)
+    p.add_argument("--max-images", type=int, default=None)
+    p.add_argument("--no-progress", action="store_true")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from ..training.pipeline import STAGES, run_stage
+    from ..training.trainer import TrainConfig
+
+    if args.crop % 8 or args.crop < 32:
+        raise ValueError(f"--crop must be a multiple of 8 and ≥ 32, got {args.crop}")
+    stages = STAGES if args.stage == "all" else (args.stage,)
+    for stage in stages:
+        steps = args.steps[STAGES.index(stage)]
+        cfg = TrainConfig(stage=stage, data=args.data, out=args.out, preset=args.preset, steps=steps,
+                          batch_size=args.batch_size, crop=args.crop, lr=args.lr, seed=args.seed,
+                          ckpt_every=args.ckpt_every, max_minutes=args.max_minutes,
+                          mc_samples=args.mc_samples, kl_weight=args.kl_weight,
+                          max_images=args.max_images)
+        summary = run_stage(cfg, resume=args.resume, force=args.force, progress=not args.no_progress)
+        print(json.dumps(summary))
+    return 0

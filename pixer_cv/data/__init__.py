@@ -1,0 +1,1 @@
+"""Data: image folders, photometric augmentation, homography pairs, VO sequences."""

@@ -1,0 +1,121 @@
+"""The PIXER network: backbone, keypoint head (P), descriptor head (training), uncertainty head (U)."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from .layers import conv_bn_relu, head
+from .presets import PresetConfig
+
+
+@dataclass
+class PixerOutput:
+    """Dense network outputs at the network's output resolution (h, w).
+
+    Attributes:
+        logits: (B, 1, h, w) float32 keypoint logits; P = sigmoid(logits).
+        features: (B, C, h, w) float32 backbone features (input of the heads).
+    """
+
+    logits: torch.Tensor
+    features: torch.Tensor
+
+
+class LiteBackbone(nn.Module):
+    """Stride-2 stem → stride 4 → stride 8 context, fused back to stride 4 (a 2-level FPN)."""
+
+    def __init__(self, channels: tuple[int, ...]) -> None:
+        super().__init__()
+        c1, c2, c3, c4 = channels
+        self.stem = conv_bn_relu(1, c1, stride=2)
+        self.down4 = conv_bn_relu(c1, c2, stride=2)
+        self.down8 = conv_bn_relu(c2, c3, stride=2)
+        self.body8 = conv_bn_relu(c3, c4)
+        self.lateral = nn.Conv2d(c2, c4, 1)
+        self.out_channels = c4
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        f4 = self.down4(self.stem(x))
+        f8 = self.body8(self.down8(f4))
+        up = F.interpolate(f8, size=f4.shape[-2:], mode="bilinear", align_corners=False)
+        return F.relu(up + self.lateral(f4))
+
+
+class VGGBackbone(nn.Module):
+    """SiLK VGG-4: blocks of 2 × (conv3×3 valid, BN, ReLU), no pooling."""
+
+    def __init__(self, channels: tuple[int, ...]) -> None:
+        super().__init__()
+        layers = []
+        cin = 1
+        for c in channels:
+            layers += [conv_bn_relu(cin, c, padding=0), conv_bn_relu(c, c, padding=0)]
+            cin = c
+        self.layers = nn.Sequential(*layers)
+        self.out_channels = cin
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.layers(x)
+
+
+_BACKBONES = {"lite": LiteBackbone, "vgg": VGGBackbone}
+
+
+class PixerNet(nn.Module):
+    """SiLK-style fully-convolutional network with a PIXER uncertainty head.
+
+    Input: (B, 1, H, W) float32 grey image in [0, 1]. For ``stride`` s > 1 the runtime pads
+    H, W to multiples of s; for valid-padding presets the output shrinks by ``border`` per side.
+    """
+
+    def __init__(self, config: PresetConfig) -> None:
+        super().__init__()
+        if config.family not in _BACKBONES:
+            raise ValueError(f"unknown network family {config.family!r}")
+        self.config = config
+        self.backbone = _BACKBONES[config.family](config.channels)
+        c = self.backbone.out_channels
+        k = 3 if config.family == "vgg" else 1  # vgg heads lose one more pixel per side
+        self.keypoint_head = head(c, config.head_channels, 1, kernel=k)
+        self.descriptor_head = head(c, config.head_channels, config.descriptor_dim, kernel=k)
+        # Uncertainty head: backbone features + P → U logit. 1×1 keeps it cheap; for the
+        # vgg preset the features are cropped to the heads' output size first.
+        self.uncertainty_head = nn.Sequential(
+            nn.Conv2d(c + 1, config.uncertainty_channels, 1),
+            nn.ReLU(inplace=True),
+            nn.Conv2d(config.uncertainty_channels, config.uncertainty_channels, 1),
+            nn.ReLU(inplace=True),
+            nn.Conv2d(config.uncertainty_channels, 1, 1),
+        )
+        self._head_crop = (k - 1) // 2
+
+    def _crop(self, features: torch.Tensor) -> torch.Tensor:
+        b = self._head_crop
+        return features[..., b:-b, b:-b] if b else features
+
+    def forward(self, image: torch.Tensor) -> PixerOutput:
+        """Backbone + keypoint head. Returns logits (B,1,h,w) and features (B,C,h',w')."""
+        features = self.backbone(image)
+        return PixerOutput(logits=self.keypoint_head(features), features=features)
+
+    def descriptors(self, features: torch.Tensor) -> torch.Tensor:
+        """L2-normalised dense descriptors (B, D, h, w) (training / SiLK detector use)."""
+        return F.normalize(self.descriptor_head(features), dim=1)
+
+    def uncertainty_logits(self, features: torch.Tensor, prob: torch.Tensor) -> torch.Tensor:
+        """U logits (B, 1, h, w) from features and P (B, 1, h, w); U = sigmoid(logits)."""
+        return self.uncertainty_head(torch.cat([self._crop(features), prob], dim=1))
+
+    def predict(self, image: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """(P, U), each (B, 1, h, w) float32 in [0, 1], at the network's output resolution."""
+        out = self.forward(image)
+        prob = torch.sigmoid(out.logits)
+        return prob, torch.sigmoid(self.uncertainty_logits(out.features, prob))
+
+    def silk_parameters(self) -> int:
+        """Parameter count of backbone + keypoint + descriptor heads (the SiLK part)."""
+        mods = (self.backbone, self.keypoint_head, self.descriptor_head)
+        return sum(p.numel() for m in mods for p in m.parameters())

@@ -1,0 +1,237 @@
+"""``Pixer``: numpy image → P, U and the featureness mask F at the image's size.
+
+Conventions (written once):
+  * P (``prob``): probability that a pixel yields a robust, re-identifiable keypoint, float32 in [0, 1].
+  * U (``uncertainty``): normalised Bayesian variance of P, float32 in [0, 1]; 0 = certain.
+  * F (``mask``): uint8, 255 = keep, 0 = drop; F = (P ≥ p_t) ∧ (U ≤ σ_t) (paper Eq. 1).
+  * Maps are indexed [row, col] = [y, x]; pixel centres are at integer coordinates (OpenCV).
+  * Coarse network outputs are placed so output cell i covers input pixels [s·i, s·i + s) and are
+    upsampled bilinearly (half-pixel centres, as ``cv2.resize``) to the image size.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence, Union
+
+import cv2
+import numpy as np
+import torch
+
+from ..model import PRESETS, PixerNet
+from ..registry import Registry
+from .backends import BACKENDS
+from .preprocess import to_grey_float
+from .weights import pretrained_path, read_weights
+
+PathLike = Union[str, Path]
+
+
+@dataclass(frozen=True)
+class Featureness:
+    """Featureness maps of one image (all H×W, the input image's size).
+
+    Attributes:
+        prob: float32 P in [0, 1] (after the optional per-image normalisation).
+        uncertainty: float32 U in [0, 1], 0 = certain.
+        mask: uint8 F, 255 keep / 0 drop.
+        p_t: probability threshold used.
+        sigma_t: uncertainty threshold used.
+    """
+
+    prob: np.ndarray
+    uncertainty: np.ndarray
+    mask: np.ndarray
+    p_t: float
+    sigma_t: float
+
+    @property
+    def keep_fraction(self) -> float:
+        """Fraction of the image area where F keeps keypoints."""
+        return float(np.count_nonzero(self.mask)) / max(self.mask.size, 1)
+
+    def at(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(P, U, keep) sampled at (N, 2) float (x, y) points (nearest pixel, clipped to the image)."""
+        rows, cols = pixel_index(points, self.mask.shape)
+        return self.prob[rows, cols], self.uncertainty[rows, cols], self.mask[rows, cols] > 0
+
+
+def pixel_index(points: np.ndarray, shape: Sequence[int]) -> tuple[np.ndarray, np.ndarray]:
+    """Pixel-centre rule: point (x, y) belongs to pixel (row, col) = (floor(y+0.5), floor(x+0.5)),
+    clipped to the image."""
+    pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    cols = np.clip(np.floor(pts[:, 0] + 0.5), 0, shape[1] - 1).astype(np.intp)
+    rows = np.clip(np.floor(pts[:, 1] + 0.5), 0, shape[0] - 1).astype(np.intp)
+    return rows, cols
+
+
+# Per-image normalisations of P (the paper notes SiLK's P range varies per image).
+NORMALIZERS: Registry[Callable[[np.ndarray], np.ndarray]] = Registry("normalisation")
+NORMALIZERS.register("none", lambda p: p)
+
+
+@NORMALIZERS.register("minmax")
+def _minmax(p: np.ndarray) -> np.ndarray:
+    lo, hi = float(p.min()), float(p.max())
+    if hi - lo < 1e-12:
+        return np.zeros_like(p)
+    return ((p - lo) / (hi - lo)).astype(np.float32)
+
+
+def _check_threshold(value: float, name: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
+        raise TypeError(f"{name} must be a number in [0, 1], got {type(value).__name__}")
+    value = float(value)
+    if not 0.0 <= value <= 1.0:  # also rejects NaN
+        raise ValueError(f"{name} must be in [0, 1], got {value}")
+    return value
+
+
+class Pixer:
+    """PIXER featureness estimator.
+
+    Args:
+        preset: network preset name ("lite" CPU default, "silk-vgg4" paper-faithful).
+        weights: path to a pixer_cv weight file, a state dict, or None for random init
+            (useful for tests and training only: random weights give meaningless maps).
+        device: torch device string.
+        backend: inference backend name (see ``pixer_cv.runtime.BACKENDS``).
+        inference_scale: run the network on the image resized by this factor (0 < s ≤ 1)
+            and upsample P/U back: faster, coarser.
+
+    Thread use follows ``torch.get_num_threads()``; set it with ``torch.set_num_threads``.
+    """
+
+    def __init__(self, preset: str = "lite", weights: Union[PathLike, Mapping[str, Any], None] = None,
+                 *, device: str = "cpu", backend: str = "torch", inference_scale: float = 1.0) -> None:
+        self.config = PRESETS.get(preset)
+        if not 0.0 < float(inference_scale) <= 1.0:
+            raise ValueError(f"inference_scale must be in (0, 1], got {inference_scale}")
+        self.inference_scale = float(inference_scale)
+        self.meta: Dict[str, Any] = {}
+        net = PixerNet(self.config)
+        if weights is not None:
+            if isinstance(weights, (str, Path)):
+                payload = read_weights(weights)
+                if payload["preset"].upper() != preset.upper():
+                    raise ValueError(
+                        f"{weights} holds weights for preset {payload['preset']!r}, not {preset!r}"
+                    )
+                state, source = payload["state_dict"], str(weights)
+                self.meta = dict(payload.get("meta", {}))
+            else:
+                state, source = dict(weights), "the given state dict"
+            try:
+                net.load_state_dict(state, strict=True)
+            except RuntimeError as exc:
+                raise ValueError(
+                    f"{source} does not match the {preset!r} architecture: "
+                    f"{str(exc).splitlines()[0]}"
+                ) from None
+        self.is_random = weights is None
+        self.net = net.eval()
+        self.backend_name = backend
+        self._run = BACKENDS.get(backend)(self.net, device=device)
+
+    # ------------------------------------------------------------------ constructors
+    @classmethod
+    def from_pretrained(cls, name: str = "default", **kwargs: Any) -> "Pixer":
+        """Shipped weights by name (sha256-checked); raises if none are shipped."""
+        path, info = pretrained_path(name)
+        return cls(preset=info["preset"], weights=path, **kwargs)
+
+    @classmethod
+    def load(cls, path: PathLike, **kwargs: Any) -> "Pixer":
+        """A weight file written by ``pixer-cv train`` / :func:`save_weights` (preset read from it)."""
+        payload = read_weights(path)
+        return cls(preset=payload["preset"], weights=path, **kwargs)
+
+    # ------------------------------------------------------------------ inference
+    def _pad_to_network(self, grey: np.ndarray) -> np.ndarray:
+        s, b = self.config.stride, self.config.border
+        h, w = grey.shape
+        min_side = 2 * b + 8
+        ph = max(-(-h // s) * s, min_side) - h
+        pw = max(-(-w // s) * s, min_side) - w
+        if ph or pw:
+            grey = cv2.copyMakeBorder(grey, 0, ph, 0, pw, cv2.BORDER_REPLICATE)
+        return grey
+
+    def _to_image_size(self, out: np.ndarray, net_hw: tuple[int, int], hw: tuple[int, int]) -> np.ndarray:
+        """Network output map → H×W float32 at the original image size."""
+        b = self.config.border
+        if b:  # valid padding: re-pad with the edge values
+            out = cv2.copyMakeBorder(out, b, b, b, b, cv2.BORDER_REPLICATE)
+        if out.shape != tuple(net_hw):
+            out = cv2.resize(out, (net_hw[1], net_hw[0]), interpolation=cv2.INTER_LINEAR)
+        h, w = hw
+        if self.inference_scale != 1.0:
+            return cv2.resize(out[: self._scaled(h), : self._scaled(w)], (w, h),
+                              interpolation=cv2.INTER_LINEAR)
+        return np.ascontiguousarray(out[:h, :w])
+
+    def _scaled(self, n: int) -> int:
+        return max(1, int(round(n * self.inference_scale)))
+
+    def _prepare(self, image: np.ndarray, name: str) -> np.ndarray:
+        grey = to_grey_float(image, name)
+        if self.inference_scale != 1.0:
+            h, w = grey.shape
+            grey = cv2.resize(grey, (self._scaled(w), self._scaled(h)), interpolation=cv2.INTER_AREA)
+        return self._pad_to_network(grey)
+
+    def maps(self, image: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Raw (P, U), each float32 H×W in [0, 1], at the image's size."""
+        return self.maps_batch([image])[0]
+
+    def maps_batch(self, images: Sequence[np.ndarray]) -> List[tuple[np.ndarray, np.ndarray]]:
+        """:meth:`maps` for a list; same-size images run as one batch."""
+        if not isinstance(images, (list, tuple)):
+            raise TypeError("images must be a list or tuple of numpy arrays")
+        prepared = [self._prepare(img, f"images[{i}]") for i, img in enumerate(images)]
+        results: List[Optional[tuple[np.ndarray, np.ndarray]]] = [None] * len(images)
+        groups: Dict[tuple[int, int], List[int]] = {}
+        for i, p in enumerate(prepared):
+            groups.setdefault(p.shape, []).append(i)
+        for shape, idx in groups.items():
+            batch = np.stack([prepared[i] for i in idx])[:, None]
+            probs, uncs = self._run(batch)
+            for j, i in enumerate(idx):
+                hw = images[i].shape[:2]
+                results[i] = (self._to_image_size(probs[j], shape, hw),
+                              self._to_image_size(uncs[j], shape, hw))
+        return results  # type: ignore[return-value]
+
+    def featureness(self, image: np.ndarray, p_t: float = 0.0, sigma_t: float = 0.10,
+                    *, normalize: str = "none") -> Featureness:
+        """P, U and F = (P ≥ p_t) ∧ (U ≤ σ_t) for one image (see the module docstring).
+
+        Args:
+            image: H×W[×C] uint8/uint16/float image (see ``pixer_cv.runtime.preprocess``).
+            p_t: probability threshold in [0, 1].
+            sigma_t: uncertainty threshold in [0, 1].
+            normalize: per-image normalisation of P before thresholding ("none" or "minmax").
+        """
+        return self.featureness_batch([image], p_t, sigma_t, normalize=normalize)[0]
+
+    def featureness_batch(self, images: Sequence[np.ndarray], p_t: float = 0.0,
+                          sigma_t: float = 0.10, *, normalize: str = "none") -> List[Featureness]:
+        """:meth:`featureness` for a list of images."""
+        p_t = _check_threshold(p_t, "p_t")
+        sigma_t = _check_threshold(sigma_t, "sigma_t")
+        norm = NORMALIZERS.get(normalize)
+        out = []
+        for prob, unc in self.maps_batch(images):
+            prob = norm(prob)
+            mask = ((prob >= p_t) & (unc <= sigma_t)).astype(np.uint8) * np.uint8(255)
+            out.append(Featureness(prob=prob, uncertainty=unc, mask=mask, p_t=p_t, sigma_t=sigma_t))
+        return out
+
+    def __repr__(self) -> str:
+        state = "random weights" if self.is_random else "trained weights"
+        return f"Pixer(preset={self.config.name!r}, backend={self.backend_name!r}, {state})"
+
+
+def set_threads(n: int) -> None:
+    """Convenience: ``torch.set_num_threads(n)`` (a process-wide torch setting)."""
+    torch.set_num_threads(int(n))

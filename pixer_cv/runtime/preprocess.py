@@ -1,0 +1,54 @@
+"""Image I/O contract of the runtime.
+
+Input images: numpy arrays, H×W (grey), H×W×1, H×W×3 (BGR, OpenCV order) or H×W×4 (BGRA).
+dtypes: uint8 (0–255), uint16 (0–65535), float32/float64 in [0, 1]. Colour is converted to grey
+with OpenCV's BGR→grey weights. Any other dtype, NaN/inf, or out-of-range floats raise.
+Output of :func:`to_grey_float`: C-contiguous float32 H×W in [0, 1].
+"""
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+_SCALE = {np.dtype(np.uint8): 1.0 / 255.0, np.dtype(np.uint16): 1.0 / 65535.0}
+
+
+def check_image(image: object, name: str = "image") -> np.ndarray:
+    """Validate shape and dtype; returns ``image`` as an ndarray (no copy)."""
+    if not isinstance(image, np.ndarray):
+        raise TypeError(f"{name} must be a numpy.ndarray, got {type(image).__name__}")
+    if image.ndim not in (2, 3) or (image.ndim == 3 and image.shape[2] not in (1, 3, 4)):
+        raise ValueError(
+            f"{name} must have shape H×W, H×W×1, H×W×3 or H×W×4, got {image.shape}"
+        )
+    if image.dtype not in _SCALE and image.dtype.kind != "f":
+        raise TypeError(
+            f"{name} dtype must be uint8, uint16, float32 or float64, got {image.dtype}"
+        )
+    return image
+
+
+def to_grey_float(image: np.ndarray, name: str = "image") -> np.ndarray:
+    """Convert a validated image to float32 grey H×W in [0, 1] (see module docstring)."""
+    image = check_image(image, name)
+    if image.shape[0] == 0 or image.shape[1] == 0:
+        raise ValueError(f"{name} is empty (shape {image.shape})")
+    if image.dtype.kind == "f":
+        if not np.isfinite(image).all():
+            raise ValueError(f"{name} contains NaN or inf")
+        lo, hi = float(image.min()), float(image.max())
+        if lo < 0.0 or hi > 1.0:
+            raise ValueError(
+                f"float {name} must be in [0, 1], got range [{lo:.4g}, {hi:.4g}] "
+                "(divide by 255 for 8-bit data)"
+            )
+        grey = image.astype(np.float32, copy=False)
+    else:
+        grey = image.astype(np.float32) * np.float32(_SCALE[image.dtype])
+    if grey.ndim == 3:
+        if grey.shape[2] == 1:
+            grey = grey[:, :, 0]
+        else:
+            code = cv2.COLOR_BGR2GRAY if grey.shape[2] == 3 else cv2.COLOR_BGRA2GRAY
+            grey = cv2.cvtColor(np.ascontiguousarray(grey), code)
+    return np.ascontiguousarray(grey, dtype=np.float32)

@@ -1,0 +1,114 @@
+"""Build each stage from its predecessors' ``final.pt``, run it, export inference weights."""
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+from typing import Dict, Optional
+
+import numpy as np
+import torch
+
+from ..data.images import ImageFolder
+from ..model.bayesian import BayesConv2d, to_bayesian
+from ..model.presets import build_model
+from ..runtime.weights import save_weights
+from .checkpoint import git_commit, load_checkpoint
+from .stages import Stage1, Stage2, Stage3, mc_variance
+from .trainer import Trainer, TrainConfig, make_batch
+
+STAGES = ("stage1", "stage2", "stage3")
+WEIGHTS_NAME = "pixer_weights.pt"
+
+
+def _check_out_dir(cfg: TrainConfig, resume: bool, force: bool) -> None:
+    stage_dir = Path(cfg.out) / cfg.stage
+    if (stage_dir / "latest.pt").exists() and not (resume or force):
+        raise FileExistsError(
+            f"{stage_dir} already holds a run; pass --resume to continue it or --force to start over"
+        )
+    if force and stage_dir.exists():
+        for name in ("latest.pt", "final.pt", "log.jsonl", "run.json"):
+            (stage_dir / name).unlink(missing_ok=True)
+
+
+def _final_module_state(out: str, stage: str) -> dict:
+    path = Path(out) / stage / "final.pt"
+    if not path.exists():
+        raise FileNotFoundError(f"{path} not found: run `pixer-cv train {stage}` first")
+    return load_checkpoint(path)
+
+
+def _strip(state: Dict[str, torch.Tensor], prefix: str) -> Dict[str, torch.Tensor]:
+    return {k[len(prefix):]: v for k, v in state.items() if k.startswith(prefix)}
+
+
+def build_stage(cfg: TrainConfig, data: ImageFolder):
+    """(module, net, param_groups, extra) for ``cfg.stage``."""
+    net = build_model(cfg.preset)
+    if cfg.stage == "stage1":
+        return Stage1(net), net, None, {}
+    s1 = _final_module_state(cfg.out, "stage1")
+    net.load_state_dict(_strip(s1["module"], "net."))
+    if cfg.stage == "stage2":
+        bayes = to_bayesian(net, prior_scale=cfg.prior_scale, init_scale=cfg.init_scale)
+        module = Stage2(bayes, n_data=len(data), kl_weight=cfg.kl_weight)
+        rho = [p for n, p in module.named_parameters() if n.endswith("weight_rho")]
+        rest = [p for n, p in module.named_parameters() if p.requires_grad and not n.endswith("weight_rho")]
+        groups = [{"params": rest, "lr": cfg.lr}, {"params": rho, "lr": cfg.rho_lr}]
+        return module, bayes, groups, {}
+    s2 = _final_module_state(cfg.out, "stage2")
+    bayes = to_bayesian(net, prior_scale=cfg.prior_scale, init_scale=cfg.init_scale)
+    bayes.load_state_dict(_strip(s2["module"], "net."))
+    v_ref = calibrate_variance(bayes, data, cfg)
+    module = Stage3(net, bayes, v_ref=v_ref, samples=cfg.mc_samples)
+    return module, net, None, {"v_ref": v_ref}
+
+
+def calibrate_variance(bayes, data: ImageFolder, cfg: TrainConfig, batches: int = 4) -> float:
+    """``cfg.v_ref_quantile`` quantile of the per-cell MC variance of P on fixed training crops."""
+    calib = dataclasses.replace(cfg, stage="stage3", seed=cfg.seed + 10_000)
+    torch.manual_seed(cfg.seed + 10_000)
+    values = []
+    for b in range(batches):
+        x = make_batch(data, bayes, calib, b).x1
+        values.append(mc_variance(bayes, x, cfg.mc_samples).flatten())
+    v = float(torch.quantile(torch.cat(values), cfg.v_ref_quantile))
+    return max(v, 1e-12)
+
+
+def run_stage(cfg: TrainConfig, *, resume: bool = False, force: bool = False,
+              progress: bool = True, data: Optional[ImageFolder] = None) -> dict:
+    """Train one stage; returns a summary dict. Stage 3 also exports the inference weights."""
+    if cfg.stage not in STAGES:
+        raise ValueError(f"stage must be one of {STAGES}, got {cfg.stage!r}")
+    _check_out_dir(cfg, resume, force)
+    data = data or ImageFolder(cfg.data, "train", min_side=cfg.crop, max_images=cfg.max_images)
+    module, net, groups, extra = build_stage(cfg, data)
+    trainer = Trainer(cfg, module, net, data, param_groups=groups, state_extra=extra)
+    if resume and trainer.latest.exists():
+        trainer.resume()
+    summary = trainer.run(progress=progress)
+    if cfg.stage == "stage2":
+        summary["mean_sigma_ratio"] = float(np.mean([
+            float((m.weight_sigma / m.prior_sigma).mean()) for m in net.modules()
+            if isinstance(m, BayesConv2d)]))
+    if cfg.stage == "stage3" and trainer.rank == 0:
+        summary["weights"] = str(export_weights(cfg, net, trainer.state_extra))
+    return summary
+
+
+def export_weights(cfg: TrainConfig, net, extra: dict) -> Path:
+    """Inference weights = stage-1 net + trained uncertainty head, with provenance meta."""
+    runs = {}
+    for stage in STAGES:
+        run = Path(cfg.out) / stage / "run.json"
+        if run.exists():
+            import json
+
+            runs[stage] = json.loads(run.read_text())
+    meta = {"preset": cfg.preset, "git_commit": git_commit(), "v_ref": extra.get("v_ref"),
+            "u_definition": "U = clip(Var_MC[P] / v_ref, 0, 1), v_ref = q%.2f of MC variance on "
+                            "training crops" % cfg.v_ref_quantile,
+            "stages": {s: {"steps": r.get("step"), "wall_s": r.get("wall_s"),
+                           "last_loss": r.get("last_loss")} for s, r in runs.items()}}
+    return save_weights(Path(cfg.out) / WEIGHTS_NAME, cfg.preset, net.state_dict(), meta)

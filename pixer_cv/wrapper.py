@@ -1,0 +1,235 @@
+"""``wrap()``: a cv2-compatible Feature2D that keeps only keypoints where PIXER's F says "keep".
+
+Contract (same as cv2's Feature2D unless stated):
+  * ``detect(image, mask=None)`` → tuple of ``cv2.KeyPoint``; ``detectAndCompute(image, mask)`` →
+    (tuple of ``cv2.KeyPoint``, descriptors ndarray or ``None`` when no keypoint survives);
+    ``compute`` is forwarded unchanged (it describes the keypoints *you* give it).
+    List inputs (``detect([img1, img2], masks)``) give lists of results, like cv2.
+  * Masks: uint8 H×W, non-zero = keep (cv2's convention). A ``bool`` mask is converted to 0/255.
+    Any other dtype or a shape different from the image's H×W raises (cv2 would silently return
+    wrong keypoints).
+  * Pixel-centre rule: keypoint (x, y) lies in pixel (row, col) = (floor(y + 0.5), floor(x + 0.5)).
+  * Every returned keypoint lies where F ∧ user-mask is non-zero, in both modes:
+      - ``mode="filter"``: run the detector with the user's mask, then drop keypoints where F = 0;
+      - ``mode="mask"``: pass F ∧ user-mask to the detector as its mask (then the same check).
+  * Unknown attributes (``setMaxFeatures``, ``getThreshold``…) are forwarded to the wrapped detector.
+"""
+from __future__ import annotations
+
+import threading
+from typing import Any, Callable, Optional, Sequence, Tuple
+
+import cv2
+import numpy as np
+
+from .registry import Registry
+from .runtime.pixer import Featureness, Pixer, _check_threshold, pixel_index
+from .runtime.preprocess import check_image
+
+# A mode decides which mask the wrapped detector sees: (user_mask or None, F) → mask or None.
+MODES: Registry[Callable[[Optional[np.ndarray], np.ndarray], Optional[np.ndarray]]] = Registry("mode")
+MODES.register("filter", lambda user, feat: user)
+MODES.register("mask", lambda user, feat: feat if user is None else cv2.bitwise_and(user, feat))
+
+_OWN = frozenset({"_detector", "_pixer", "_mode", "_mode_fn", "_p_t", "_sigma_t", "_normalize", "_local"})
+
+
+def check_mask(mask: object, image: np.ndarray, name: str = "mask") -> Optional[np.ndarray]:
+    """Validate a cv2-style mask for ``image``; returns uint8 H×W (non-zero keep) or None."""
+    if mask is None:
+        return None
+    if not isinstance(mask, np.ndarray):
+        raise TypeError(f"{name} must be a numpy.ndarray or None, got {type(mask).__name__}")
+    if mask.ndim == 3 and mask.shape[2] == 1:
+        mask = mask[:, :, 0]
+    if mask.ndim != 2:
+        raise ValueError(f"{name} must be 2-D (H×W), got shape {mask.shape}")
+    if mask.shape != image.shape[:2]:
+        raise ValueError(f"{name} has shape {mask.shape} but the image is {image.shape[:2]} (H×W)")
+    if mask.dtype == np.bool_:
+        return mask.astype(np.uint8) * np.uint8(255)
+    if mask.dtype != np.uint8:
+        raise TypeError(f"{name} dtype must be uint8 (non-zero = keep) or bool, got {mask.dtype}")
+    return np.ascontiguousarray(mask)
+
+
+class FeaturenessDetector:
+    """A Feature2D-like detector filtered by PIXER featureness. Build it with :func:`wrap`."""
+
+    def __init__(self, detector: Any, pixer: Pixer, *, mode: str = "filter", p_t: float = 0.0,
+                 sigma_t: float = 0.10, normalize: str = "none") -> None:
+        for method in ("detect",):
+            if not callable(getattr(detector, method, None)):
+                raise TypeError(
+                    f"wrap() needs a Feature2D-like object with a {method}() method, "
+                    f"got {type(detector).__name__}"
+                )
+        if not isinstance(pixer, Pixer):
+            raise TypeError(f"model must be a pixer_cv.Pixer, got {type(pixer).__name__}")
+        set_ = object.__setattr__
+        set_(self, "_detector", detector)
+        set_(self, "_pixer", pixer)
+        set_(self, "_mode", mode)
+        set_(self, "_mode_fn", MODES.get(mode))
+        set_(self, "_p_t", _check_threshold(p_t, "p_t"))
+        set_(self, "_sigma_t", _check_threshold(sigma_t, "sigma_t"))
+        from .runtime.pixer import NORMALIZERS
+
+        NORMALIZERS.get(normalize)
+        set_(self, "_normalize", normalize)
+        set_(self, "_local", threading.local())
+
+    # ---------------------------------------------------------------- introspection
+    @property
+    def detector(self) -> Any:
+        """The wrapped detector."""
+        return self._detector
+
+    @property
+    def pixer(self) -> Pixer:
+        return self._pixer
+
+    @property
+    def mode(self) -> str:
+        return self._mode
+
+    @property
+    def last_featureness(self) -> Optional[Featureness]:
+        """Featureness maps of the last image processed by this thread (None before any call)."""
+        return getattr(self._local, "featureness", None)
+
+    def keypoint_featureness(self, keypoints: Sequence[cv2.KeyPoint],
+                             featureness: Optional[Featureness] = None) -> Tuple[np.ndarray, np.ndarray]:
+        """Per-keypoint (P, U), each (N,) float32, from ``featureness`` or the last maps.
+
+        Use them as weights or to order correspondences (e.g. for PROSAC) downstream.
+        """
+        feat = featureness if featureness is not None else self.last_featureness
+        if feat is None:
+            raise ValueError("no featureness computed yet: call detect()/detectAndCompute() first")
+        pts = np.asarray([kp.pt for kp in keypoints], np.float64).reshape(-1, 2)
+        prob, unc, _ = feat.at(pts)
+        return prob.astype(np.float32), unc.astype(np.float32)
+
+    # ---------------------------------------------------------------- core
+    def featureness(self, image: np.ndarray) -> Featureness:
+        """PIXER maps for ``image`` with this detector's thresholds (also stored as last)."""
+        feat = self._pixer.featureness(image, self._p_t, self._sigma_t, normalize=self._normalize)
+        self._local.featureness = feat
+        return feat
+
+    def _prepare(self, image: Any, mask: Any) -> Tuple[Optional[np.ndarray], Optional[np.ndarray], bool]:
+        """→ (mask for the detector, keep-mask to enforce or None, image_is_empty)."""
+        check_image(image)
+        if image.shape[0] == 0 or image.shape[1] == 0:
+            check_mask(mask, image) if isinstance(mask, np.ndarray) and mask.size else None
+            return None, None, True
+        user = check_mask(mask, image)
+        feat = self.featureness(image).mask
+        if cv2.countNonZero(feat) == feat.size:  # F keeps everything: the detector's own path
+            return user, user, False
+        keep = feat if user is None else cv2.bitwise_and(user, feat)
+        return self._mode_fn(user, feat), keep, False
+
+    @staticmethod
+    def _survivors(keypoints: Sequence[cv2.KeyPoint], keep: Optional[np.ndarray]) -> np.ndarray:
+        if keep is None or len(keypoints) == 0:
+            return np.ones(len(keypoints), dtype=bool)
+        rows, cols = pixel_index(np.asarray([kp.pt for kp in keypoints]), keep.shape)
+        return keep[rows, cols] > 0
+
+    def detect(self, image: Any, mask: Any = None) -> Any:
+        """Keypoints of ``image`` where F (and ``mask``) keep; lists in → lists out."""
+        if isinstance(image, (list, tuple)):
+            return [self.detect(img, m) for img, m in zip(image, self._masks_for(image, mask))]
+        det_mask, keep, empty = self._prepare(image, mask)
+        if empty:
+            return ()
+        keypoints = self._detector.detect(image, det_mask)
+        ok = self._survivors(keypoints, keep)
+        return tuple(kp for kp, k in zip(keypoints, ok) if k)
+
+    def detectAndCompute(self, image: Any, mask: Any, descriptors: Any = None,
+                         useProvidedKeypoints: bool = False) -> Tuple[Any, Optional[np.ndarray]]:
+        """(keypoints, descriptors) where F (and ``mask``) keep; descriptors None when empty."""
+        if useProvidedKeypoints:
+            return self._detector.detectAndCompute(image, mask, descriptors, True)
+        det_mask, keep, empty = self._prepare(image, mask)
+        if empty:
+            return (), None
+        keypoints, desc = self._detector.detectAndCompute(image, det_mask, descriptors)
+        ok = self._survivors(keypoints, keep)
+        if ok.all():
+            return tuple(keypoints), desc
+        kept = tuple(kp for kp, k in zip(keypoints, ok) if k)
+        if not kept or desc is None:
+            return kept, None
+        return kept, np.ascontiguousarray(desc[ok])
+
+    def compute(self, image: Any, keypoints: Any, descriptors: Any = None) -> Any:
+        """Forwarded unchanged to the wrapped detector (describes the given keypoints)."""
+        return self._detector.compute(image, keypoints, descriptors)
+
+    @staticmethod
+    def _masks_for(images: Sequence[Any], masks: Any) -> Sequence[Any]:
+        if masks is None:
+            return [None] * len(images)
+        if not isinstance(masks, (list, tuple)) or len(masks) != len(images):
+            raise ValueError("masks must be None or a list with one mask per image")
+        return masks
+
+    # ---------------------------------------------------------------- Feature2D surface
+    def getDefaultName(self) -> str:
+        return "PIXER." + str(self._detector.getDefaultName())
+
+    def empty(self) -> bool:
+        return bool(self._detector.empty())
+
+    def descriptorSize(self) -> int:
+        return self._detector.descriptorSize()
+
+    def descriptorType(self) -> int:
+        return self._detector.descriptorType()
+
+    def defaultNorm(self) -> int:
+        return self._detector.defaultNorm()
+
+    def read(self, *args: Any) -> Any:
+        return self._detector.read(*args)
+
+    def write(self, *args: Any) -> Any:
+        return self._detector.write(*args)
+
+    def __getattr__(self, name: str) -> Any:
+        if name in _OWN:  # not yet initialised (e.g. during unpickling)
+            raise AttributeError(name)
+        return getattr(self._detector, name)
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        raise AttributeError(
+            "FeaturenessDetector attributes are read-only; configure the wrapped detector "
+            "through its setters (forwarded), or wrap again with other thresholds"
+        )
+
+    def __repr__(self) -> str:
+        return (f"FeaturenessDetector({self._detector!r}, mode={self._mode!r}, p_t={self._p_t}, "
+                f"sigma_t={self._sigma_t}, model={self._pixer!r})")
+
+
+def wrap(detector: Any, *, mode: str = "filter", p_t: float = 0.0, sigma_t: float = 0.10,
+         model: Optional[Pixer] = None, normalize: str = "none") -> FeaturenessDetector:
+    """Wrap any cv2 Feature2D (or Feature2D-like adapter) with PIXER featureness.
+
+    Args:
+        detector: e.g. ``cv2.ORB_create()``; anything with ``detect`` (and, for descriptors,
+            ``compute``/``detectAndCompute``).
+        mode: "filter" (detect, then drop keypoints where F = 0) or "mask" (pass F as the mask).
+        p_t: probability threshold in [0, 1] (paper: 0).
+        sigma_t: uncertainty threshold in [0, 1] (paper, KITTI: 0.10).
+        model: a :class:`~pixer_cv.Pixer`; default: the shipped pretrained weights.
+        normalize: per-image normalisation of P ("none" or "minmax").
+    """
+    if model is None:
+        model = Pixer.from_pretrained()
+    return FeaturenessDetector(detector, model, mode=mode, p_t=p_t, sigma_t=sigma_t,
+                               normalize=normalize)
