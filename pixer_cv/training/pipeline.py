@@ -43,7 +43,8 @@ def _strip(state: Dict[str, torch.Tensor], prefix: str) -> Dict[str, torch.Tenso
 
 
 def build_stage(cfg: TrainConfig, data: ImageFolder):
-    """(module, net, param_groups, extra) for ``cfg.stage``."""
+    """(module, net, param_groups, extra) for ``cfg.stage``; initialisation seeded by ``cfg.seed``."""
+    torch.manual_seed(cfg.seed)
     net = build_model(cfg.preset)
     if cfg.stage == "stage1":
         return Stage1(net), net, None, {}

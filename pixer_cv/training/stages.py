@@ -45,7 +45,7 @@ def _silk_terms(net: nn.Module, batch: Batch) -> Tuple[torch.Tensor, Dict[str, f
         kp.append(t.keypoint)
         acc.append(t.matched_fraction)
     ld, lk = torch.stack(desc).mean(), torch.stack(kp).mean()
-    return ld + lk, {"desc": float(ld), "kp": float(lk), "match": float(np.mean(acc))}
+    return ld + lk, {"desc": ld.item(), "kp": lk.item(), "match": float(np.mean(acc))}
 
 
 class Stage1(nn.Module):
@@ -58,7 +58,7 @@ class Stage1(nn.Module):
 
     def forward(self, batch: Batch) -> Tuple[torch.Tensor, Dict[str, float]]:
         loss, logs = _silk_terms(self.net, batch)
-        return loss, {"loss": float(loss), **logs}
+        return loss, {"loss": loss.item(), **logs}
 
 
 class Stage2(nn.Module):
@@ -75,7 +75,7 @@ class Stage2(nn.Module):
         silk, logs = _silk_terms(self.net, batch)
         kl = kl_divergence(self.net)
         loss = silk + self.kl_weight * kl / self.n_data
-        return loss, {"loss": float(loss), "silk": float(silk), "kl": float(kl), **logs}
+        return loss, {"loss": loss.item(), "silk": silk.item(), "kl": kl.item(), **logs}
 
 
 @torch.no_grad()
@@ -119,4 +119,4 @@ class Stage3(nn.Module):
             prob = torch.sigmoid(out.logits)
         logits = self.net.uncertainty_logits(out.features, prob)
         loss = F.binary_cross_entropy_with_logits(logits, target)
-        return loss, {"loss": float(loss), "target_mean": float(target.mean())}
+        return loss, {"loss": loss.item(), "target_mean": target.mean().item()}

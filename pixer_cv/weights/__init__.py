@@ -1,0 +1,1 @@
+"""Shipped pretrained weights (see MODEL_CARD.md and manifest.json)."""

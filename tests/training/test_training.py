@@ -1,0 +1,182 @@
+"""Training: losses decrease on a fixed batch, exact resume, atomic/corrupt checkpoints, CLI guards."""
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import cv2
+import numpy as np
+import pytest
+import torch
+
+from pixer_cv.data.homography import sample_pair
+from pixer_cv.data.images import ImageFolder
+from pixer_cv.model import build_model
+from pixer_cv.training.checkpoint import load_checkpoint
+from pixer_cv.training.losses import mutual_correspondences, silk_loss
+from pixer_cv.training.pipeline import build_stage, run_stage
+from pixer_cv.training.trainer import Trainer, TrainConfig, make_batch
+
+
+@pytest.fixture(scope="module")
+def image_dir(tmp_path_factory):
+    from skimage import data
+
+    d = tmp_path_factory.mktemp("imgs")
+    imgs = [data.camera(), data.astronaut()[..., 0], data.coffee()[..., 1], data.brick(),
+            data.grass(), data.text(), data.moon(), data.page()]
+    for i, im in enumerate(imgs * 2):
+        cv2.imwrite(str(d / f"img{i:02d}.png"), np.ascontiguousarray(im))
+    return d
+
+
+def _cfg(stage, image_dir, out, **kw):
+    base = dict(stage=stage, data=str(image_dir), out=str(out), batch_size=2, crop=64,
+                ckpt_every=5, lr=1e-3, mc_samples=4)
+    base.update(kw)
+    return TrainConfig(**base)
+
+
+def test_mutual_correspondences_identity_and_shift():
+    c = mutual_correspondences(np.eye(3), (8, 8), 4, 1.5)
+    assert torch.equal(c.idx1, torch.arange(64)) and torch.equal(c.idx2, torch.arange(64))
+    shift = np.array([[1, 0, 8.0], [0, 1, 0], [0, 0, 1]])  # two cells to the right
+    c = mutual_correspondences(shift, (8, 8), 4, 1.5)
+    assert len(c.idx1) == 8 * 6 and bool(((c.idx2 - c.idx1) == 2).all())
+
+
+def test_silk_loss_is_low_for_perfect_descriptors():
+    torch.manual_seed(0)
+    d = torch.nn.functional.normalize(torch.randn(16, 8, 8), dim=0)
+    corr = mutual_correspondences(np.eye(3), (8, 8), 4, 1.5)
+    good = silk_loss(d, d, torch.full((1, 8, 8), 5.0), torch.full((1, 8, 8), 5.0), corr)
+    bad = silk_loss(d, torch.nn.functional.normalize(torch.randn(16, 8, 8), dim=0),
+                    torch.zeros(1, 8, 8), torch.zeros(1, 8, 8), corr)
+    assert good.matched_fraction == 1.0 and good.total < bad.total
+    assert good.keypoint < 0.01
+
+
+def _fixed_batch_losses(stage, image_dir, out, steps=30):
+    cfg = _cfg(stage, image_dir, out)
+    data = ImageFolder(image_dir, "all", min_side=64)
+    module, net, groups, _ = build_stage(cfg, data)
+    opt = torch.optim.Adam(groups or [p for p in module.parameters() if p.requires_grad], lr=1e-3)
+    batch = make_batch(data, net, cfg, 0)
+    losses = []
+    for i in range(steps):
+        torch.manual_seed(i)
+        module.train()
+        loss, _ = module(batch)
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+        losses.append(loss.item())
+    return losses
+
+
+def test_all_stages_learn_and_hand_off(image_dir, tmp_path):
+    torch.set_num_threads(1)
+    l1 = _fixed_batch_losses("stage1", image_dir, tmp_path)
+    assert np.mean(l1[-5:]) < np.mean(l1[:5])
+    run_stage(_cfg("stage1", image_dir, tmp_path, steps=6), progress=False)
+    l2 = _fixed_batch_losses("stage2", image_dir, tmp_path)
+    assert np.isfinite(l2).all() and np.mean(l2[-5:]) < np.mean(l2[:5])
+    run_stage(_cfg("stage2", image_dir, tmp_path, steps=4), progress=False)
+    l3 = _fixed_batch_losses("stage3", image_dir, tmp_path)
+    assert np.mean(l3[-5:]) < np.mean(l3[:5])
+    summary = run_stage(_cfg("stage3", image_dir, tmp_path, steps=4), progress=False)
+    from pixer_cv.runtime import Pixer
+
+    p = Pixer.load(summary["weights"])
+    assert p.meta["v_ref"] > 0 and set(p.meta["stages"]) == {"stage1", "stage2", "stage3"}
+    run = json.loads((tmp_path / "stage1" / "run.json").read_text())
+    assert run["data"]["images"] > 0 and "git_commit" in run and run["config"]["stage"] == "stage1"
+
+
+def test_resume_reproduces_the_next_loss(image_dir, tmp_path):
+    torch.set_num_threads(1)
+    full = tmp_path / "full"
+    cfg = _cfg("stage1", image_dir, full, steps=8, ckpt_every=4)
+    data = ImageFolder(image_dir, "train", min_side=64)
+    module, net, _, _ = build_stage(cfg, data)
+    t = Trainer(cfg, module, net, data)
+    seen = {}
+    t.run(progress=False, on_step=lambda s, logs: seen.__setitem__(s, logs["loss"]))
+    # A second run killed after step 4 (emulated: checkpoint at 4, new process state) resumes.
+    part = tmp_path / "part"
+    cfg4 = _cfg("stage1", image_dir, part, steps=4, ckpt_every=4)
+    m4, n4, _, _ = build_stage(cfg4, data)
+    Trainer(cfg4, m4, n4, data).run(progress=False)
+    cfg8 = _cfg("stage1", image_dir, part, steps=8, ckpt_every=4)
+    m8, n8, _, _ = build_stage(cfg8, data)
+    t8 = Trainer(cfg8, m8, n8, data)
+    t8.resume()
+    assert t8.step == 4
+    resumed = {}
+    t8.run(progress=False, on_step=lambda s, logs: resumed.__setitem__(s, logs["loss"]))
+    assert resumed[5] == pytest.approx(seen[5], rel=1e-6, abs=1e-7)
+    assert resumed[8] == pytest.approx(seen[8], rel=1e-5, abs=1e-6)
+
+
+def test_corrupt_checkpoint_and_guarded_out_dir(image_dir, tmp_path):
+    cfg = _cfg("stage1", image_dir, tmp_path, steps=2)
+    run_stage(cfg, progress=False)
+    with pytest.raises(FileExistsError, match="--resume"):
+        run_stage(cfg, progress=False)
+    latest = tmp_path / "stage1" / "latest.pt"
+    latest.write_bytes(latest.read_bytes()[:500])
+    with pytest.raises(ValueError, match="latest.pt"):
+        run_stage(cfg, resume=True, progress=False)
+    with pytest.raises(FileNotFoundError, match="stage1"):
+        run_stage(_cfg("stage2", image_dir, tmp_path / "other", steps=2), progress=False)
+    assert load_checkpoint(tmp_path / "stage1" / "final.pt")["step"] == 2
+
+
+def test_cli_train_all_small(image_dir, tmp_path):
+    from pixer_cv.cli import main
+
+    rc = main(["train", "all", "--data", str(image_dir), "--out", str(tmp_path / "r"), "--steps", "3",
+               "--crop", "64", "--batch-size", "2", "--mc-samples", "2", "--no-progress"])
+    assert rc == 0 and (tmp_path / "r" / "pixer_weights.pt").exists()
+    assert main(["train", "stage1", "--data", str(image_dir), "--out", str(tmp_path / "r"),
+                 "--steps", "3", "--crop", "64", "--no-progress"]) == 2   # exists, no --resume
+    with pytest.raises(SystemExit):
+        main(["train", "stage1", "--data", str(image_dir), "--out", "x", "--steps", "lots"])
+
+
+def test_sigkill_during_training_resumes(image_dir, tmp_path):
+    out = tmp_path / "killed"
+    args = [sys.executable, "-m", "pixer_cv", "train", "stage1", "--data", str(image_dir), "--out", str(out),
+            "--steps", "400", "--crop", "64", "--batch-size", "2", "--ckpt-every", "3", "--no-progress"]
+    proc = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    latest = out / "stage1" / "latest.pt"
+    import time
+
+    deadline = time.time() + 60
+    while time.time() < deadline and not latest.exists():
+        time.sleep(0.2)
+    time.sleep(1.0)
+    proc.kill()
+    proc.wait()
+    state = load_checkpoint(latest)               # never corrupt, even if killed mid-save
+    assert state["step"] >= 3 and state["step"] % 3 == 0
+    from pixer_cv.cli import main
+
+    target = state["step"] + 2
+    assert main(["train", "stage1", "--data", str(image_dir), "--out", str(out),
+                "--steps", str(target), "--crop", "64", "--batch-size", "2", "--ckpt-every", "3",
+                "--no-progress", "--resume"]) == 0
+    assert load_checkpoint(out / "stage1" / "final.pt")["step"] == target
+
+
+@pytest.mark.parametrize("world", [2])
+def test_torchrun_ddp_gloo_two_processes(image_dir, tmp_path, world):
+    out = tmp_path / "ddp"
+    cmd = [sys.executable, "-m", "torch.distributed.run", "--standalone", f"--nproc_per_node={world}",
+           "-m", "pixer_cv", "train", "stage1", "--data", str(image_dir), "--out", str(out),
+           "--steps", "3", "--crop", "64", "--batch-size", "2", "--no-progress"]
+    res = subprocess.run(cmd, capture_output=True, text=True, timeout=240,
+                         env={**__import__("os").environ, "OMP_NUM_THREADS": "1"})
+    assert res.returncode == 0, res.stderr[-2000:]
+    assert load_checkpoint(out / "stage1" / "final.pt")["step"] == 3
