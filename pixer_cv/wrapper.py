@@ -17,6 +17,7 @@ Contract (same as cv2's Feature2D unless stated):
 from __future__ import annotations
 
 import threading
+from dataclasses import dataclass
 from typing import Any, Callable, Optional, Sequence, Tuple
 
 import cv2
@@ -26,12 +27,33 @@ from .registry import Registry
 from .runtime.pixer import Featureness, Pixer, _check_threshold, pixel_index
 from .runtime.preprocess import check_image
 
-# A mode decides which mask the wrapped detector sees: (user_mask or None, F) → mask or None.
-MODES: Registry[Callable[[Optional[np.ndarray], np.ndarray], Optional[np.ndarray]]] = Registry("mode")
-MODES.register("filter", lambda user, feat: user)
-MODES.register("mask", lambda user, feat: feat if user is None else cv2.bitwise_and(user, feat))
+@dataclass(frozen=True)
+class Mode:
+    """How F reaches the wrapped detector.
 
-_OWN = frozenset({"_detector", "_pixer", "_mode", "_mode_fn", "_p_t", "_sigma_t", "_normalize", "_local"})
+    Attributes:
+        detector_mask: (user mask or None, F) → the mask the detector sees.
+        score_weight: Featureness → H×W float32 multiplied into a dense detector's score map
+            before NMS/top-k (learned adapters only), or None.
+        enforce_f: drop returned keypoints where F = 0 (the user mask is always enforced).
+    """
+
+    detector_mask: Callable[[Optional[np.ndarray], np.ndarray], Optional[np.ndarray]]
+    score_weight: Optional[Callable[[Featureness], np.ndarray]] = None
+    enforce_f: bool = True
+
+
+MODES: Registry[Mode] = Registry("mode")
+MODES.register("filter", Mode(lambda user, feat: user))
+MODES.register("mask", Mode(lambda user, feat: feat if user is None else cv2.bitwise_and(user, feat)))
+# Dense learned detectors: re-rank by featureness before NMS/top-k, so the keypoint budget is
+# spent inside F ("score": weight = F, hard) or spread by P·(1−U) ("soft-score": no hard cut).
+MODES.register("score", Mode(lambda user, feat: user,
+                             lambda f: (f.mask > 0).astype(np.float32)))
+MODES.register("soft-score", Mode(lambda user, feat: user,
+                                  lambda f: f.prob * (1.0 - f.uncertainty), enforce_f=False))
+
+_OWN = frozenset({"_detector", "_pixer", "_mode", "_spec", "_p_t", "_sigma_t", "_normalize", "_local"})
 
 
 def check_mask(mask: object, image: np.ndarray, name: str = "mask") -> Optional[np.ndarray]:
@@ -70,7 +92,13 @@ class FeaturenessDetector:
         set_(self, "_detector", detector)
         set_(self, "_pixer", pixer)
         set_(self, "_mode", mode)
-        set_(self, "_mode_fn", MODES.get(mode))
+        spec = MODES.get(mode)
+        if spec.score_weight is not None and not getattr(detector, "supports_score_weight", False):
+            raise ValueError(
+                f"mode={mode!r} needs a dense learned detector that accepts score_weight "
+                f"(pixer_cv adapters); {type(detector).__name__} does not: use 'filter' or 'mask'"
+            )
+        set_(self, "_spec", spec)
         set_(self, "_p_t", _check_threshold(p_t, "p_t"))
         set_(self, "_sigma_t", _check_threshold(sigma_t, "sigma_t"))
         from .runtime.pixer import NORMALIZERS
@@ -118,18 +146,20 @@ class FeaturenessDetector:
         self._local.featureness = feat
         return feat
 
-    def _prepare(self, image: Any, mask: Any) -> Tuple[Optional[np.ndarray], Optional[np.ndarray], bool]:
-        """→ (mask for the detector, keep-mask to enforce or None, image_is_empty)."""
+    def _prepare(self, image: Any, mask: Any) -> Tuple[Optional[np.ndarray], Optional[np.ndarray], dict, bool]:
+        """→ (mask for the detector, keep-mask to enforce or None, extra kwargs, image_is_empty)."""
         check_image(image)
         if image.shape[0] == 0 or image.shape[1] == 0:
-            check_mask(mask, image) if isinstance(mask, np.ndarray) and mask.size else None
-            return None, None, True
+            return None, None, {}, True
         user = check_mask(mask, image)
-        feat = self.featureness(image).mask
-        if cv2.countNonZero(feat) == feat.size:  # F keeps everything: the detector's own path
-            return user, user, False
+        featureness = self.featureness(image)
+        feat = featureness.mask
+        spec: Mode = self._spec
+        extra = {} if spec.score_weight is None else {"score_weight": spec.score_weight(featureness)}
+        if cv2.countNonZero(feat) == feat.size or not spec.enforce_f:
+            return user, user, extra, False  # F keeps everything: the detector's own path
         keep = feat if user is None else cv2.bitwise_and(user, feat)
-        return self._mode_fn(user, feat), keep, False
+        return spec.detector_mask(user, feat), keep, extra, False
 
     @staticmethod
     def _survivors(keypoints: Sequence[cv2.KeyPoint], keep: Optional[np.ndarray]) -> np.ndarray:
@@ -142,10 +172,10 @@ class FeaturenessDetector:
         """Keypoints of ``image`` where F (and ``mask``) keep; lists in → lists out."""
         if isinstance(image, (list, tuple)):
             return [self.detect(img, m) for img, m in zip(image, self._masks_for(image, mask))]
-        det_mask, keep, empty = self._prepare(image, mask)
+        det_mask, keep, extra, empty = self._prepare(image, mask)
         if empty:
             return ()
-        keypoints = self._detector.detect(image, det_mask)
+        keypoints = self._detector.detect(image, det_mask, **extra)
         ok = self._survivors(keypoints, keep)
         return tuple(kp for kp, k in zip(keypoints, ok) if k)
 
@@ -154,10 +184,10 @@ class FeaturenessDetector:
         """(keypoints, descriptors) where F (and ``mask``) keep; descriptors None when empty."""
         if useProvidedKeypoints:
             return self._detector.detectAndCompute(image, mask, descriptors, True)
-        det_mask, keep, empty = self._prepare(image, mask)
+        det_mask, keep, extra, empty = self._prepare(image, mask)
         if empty:
             return (), None
-        keypoints, desc = self._detector.detectAndCompute(image, det_mask, descriptors)
+        keypoints, desc = self._detector.detectAndCompute(image, det_mask, descriptors, **extra)
         ok = self._survivors(keypoints, keep)
         if ok.all():
             return tuple(keypoints), desc
@@ -223,7 +253,9 @@ def wrap(detector: Any, *, mode: str = "filter", p_t: float = 0.0, sigma_t: floa
     Args:
         detector: e.g. ``cv2.ORB_create()``; anything with ``detect`` (and, for descriptors,
             ``compute``/``detectAndCompute``).
-        mode: "filter" (detect, then drop keypoints where F = 0) or "mask" (pass F as the mask).
+        mode: "filter" (detect, then drop keypoints where F = 0), "mask" (pass F as the mask);
+            for dense learned adapters also "score" (F multiplied into the score map before
+            NMS/top-k) and "soft-score" (P·(1−U) multiplied in, no hard cut).
         p_t: probability threshold in [0, 1] (paper: 0).
         sigma_t: uncertainty threshold in [0, 1] (paper, KITTI: 0.10).
         model: a :class:`~pixer_cv.Pixer`; default: the shipped pretrained weights.

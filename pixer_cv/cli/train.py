@@ -42,6 +42,7 @@ def register(sub) -> None:
     p.add_argument("--max-images", type=int, default=None)
     p.add_argument("--no-progress", action="store_true")
     p.set_defaults(func=run)
+    register_validate(sub)
 
 
 def run(args) -> int:
@@ -60,4 +61,26 @@ def run(args) -> int:
                           max_images=args.max_images)
         summary = run_stage(cfg, resume=args.resume, force=args.force, progress=not args.no_progress)
         print(json.dumps(summary))
+    return 0
+
+
+def register_validate(sub) -> None:
+    p = sub.add_parser("validate", help="validation numbers of trained weights (model card)")
+    p.add_argument("--weights", required=True)
+    p.add_argument("--run", default=None, help="run directory (for the stage-3 MC comparison)")
+    p.add_argument("--data", required=True, help="image folder; its held-out split is used")
+    p.add_argument("--pairs", type=int, default=50)
+    p.add_argument("--json", default=None)
+    p.set_defaults(func=run_validate)
+
+
+def run_validate(args) -> int:
+    from ..training.validate import validate_run
+
+    result = validate_run(args.weights, args.run, args.data, pairs=args.pairs)
+    text = json.dumps(result, indent=2)
+    print(text)
+    if args.json:
+        with open(args.json, "w") as f:
+            f.write(text + "\n")
     return 0

@@ -1,0 +1,128 @@
+"""Shared Feature2D-like surface for learned detectors.
+
+Subclasses implement two array functions:
+  * ``_score_map(grey)``: grey float32 H×W in [0, 1] → float32 H×W keypoint score map;
+  * ``_describe(grey, points)``: (N, 2) float (x, y) → (N, D) float32 descriptors.
+The base turns them into cv2 semantics: ``detect(image, mask)`` (mask honoured, NMS radius,
+border, top-k) → tuple of ``cv2.KeyPoint`` with ``response`` = score; ``compute`` →
+(keypoints, float32 N×D or None); ``detectAndCompute``. Images: uint8/uint16/float grey or BGR.
+``score_weight``: optional H×W float32 multiplied into the score map before NMS/top-k (used by
+``pixer_cv.wrap(..., mode="score")``).
+"""
+from __future__ import annotations
+
+from typing import Any, Optional, Sequence, Tuple
+
+import cv2
+import numpy as np
+
+from pixer_cv.runtime.preprocess import to_grey_float
+from pixer_cv.wrapper import check_mask
+
+
+def nms_topk(score: np.ndarray, k: int, radius: int, border: int, threshold: float = 0.0,
+             mask: Optional[np.ndarray] = None) -> np.ndarray:
+    """(N, 2) int (x, y) of the ≤ k strongest local maxima (window 2·radius+1), sorted by score."""
+    s = score.astype(np.float32, copy=True)
+    if border > 0:
+        s[:border], s[-border:], s[:, :border], s[:, -border:] = 0, 0, 0, 0
+    if mask is not None:
+        s[mask == 0] = 0
+    if radius > 0:
+        dil = cv2.dilate(s, np.ones((2 * radius + 1, 2 * radius + 1), np.uint8))
+        peaks = (s >= dil) & (s > threshold)
+    else:
+        peaks = s > threshold
+    ys, xs = np.nonzero(peaks)
+    order = np.argsort(-s[ys, xs], kind="stable")[:k]
+    return np.column_stack([xs[order], ys[order]])
+
+
+class LearnedFeature2D:
+    """Base of all learned adapters (see module docstring)."""
+
+    name = "Learned"
+    descriptor_dim = 0
+    supports_score_weight = True
+
+    def __init__(self, *, max_keypoints: int = 2000, nms_radius: int = 4, border: int = 4,
+                 threshold: float = 0.0, keypoint_size: float = 8.0) -> None:
+        if max_keypoints <= 0:
+            raise ValueError(f"max_keypoints must be positive, got {max_keypoints}")
+        self.max_keypoints, self.nms_radius, self.border = int(max_keypoints), int(nms_radius), int(border)
+        self.threshold, self.keypoint_size = float(threshold), float(keypoint_size)
+
+    # -- to implement
+    def _score_map(self, grey: np.ndarray) -> np.ndarray:
+        raise NotImplementedError
+
+    def _describe(self, grey: np.ndarray, points: np.ndarray) -> np.ndarray:
+        raise NotImplementedError
+
+    # -- Feature2D surface
+    def detect(self, image: Any, mask: Any = None, score_weight: Optional[np.ndarray] = None):
+        if isinstance(image, (list, tuple)):
+            masks = mask if mask is not None else [None] * len(image)
+            return [self.detect(i, m) for i, m in zip(image, masks)]
+        return self._detect(image, mask, score_weight)[0]
+
+    def _detect(self, image, mask, score_weight=None) -> Tuple[tuple, Optional[np.ndarray]]:
+        if isinstance(image, np.ndarray) and image.ndim >= 2 and 0 in image.shape[:2]:
+            return (), None
+        grey = to_grey_float(image)
+        m = check_mask(mask, image)
+        score = self._score_map(grey)
+        if score_weight is not None:
+            if score_weight.shape != score.shape:
+                raise ValueError(f"score_weight has shape {score_weight.shape}, expected {score.shape}")
+            score = score * score_weight
+        pts = nms_topk(score, self.max_keypoints, self.nms_radius, self.border, self.threshold, m)
+        kps = tuple(cv2.KeyPoint(float(x), float(y), self.keypoint_size, -1, float(score[y, x]))
+                    for x, y in pts)
+        return kps, grey
+
+    def compute(self, image: Any, keypoints: Sequence[cv2.KeyPoint], descriptors: Any = None):
+        grey = to_grey_float(image)
+        kps = tuple(keypoints)
+        if not kps:
+            return kps, None
+        pts = np.array([k.pt for k in kps], np.float32)
+        return kps, np.ascontiguousarray(self._describe(grey, pts), dtype=np.float32)
+
+    def detectAndCompute(self, image: Any, mask: Any, descriptors: Any = None,
+                         useProvidedKeypoints: bool = False, score_weight: Optional[np.ndarray] = None):
+        if useProvidedKeypoints:
+            raise ValueError(f"{self.name}: use compute(image, keypoints) for provided keypoints")
+        kps, grey = self._detect(image, mask, score_weight)
+        if not kps:
+            return (), None
+        pts = np.array([k.pt for k in kps], np.float32)
+        return kps, np.ascontiguousarray(self._describe(grey, pts), dtype=np.float32)
+
+    def descriptorSize(self) -> int:
+        return self.descriptor_dim
+
+    def descriptorType(self) -> int:
+        return cv2.CV_32F
+
+    def defaultNorm(self) -> int:
+        return cv2.NORM_L2
+
+    def getDefaultName(self) -> str:
+        return f"pixer_cv.{self.name}"
+
+    def empty(self) -> bool:
+        return False
+
+
+def bilinear_sample(dense: np.ndarray, points: np.ndarray, stride: float, offset: float) -> np.ndarray:
+    """Sample a (D, h, w) map at image points (N, 2) (x, y); cell i centre at stride·i + offset.
+    Returns (N, D) float32 (L2-normalised)."""
+    d, h, w = dense.shape
+    gx = (points[:, 0] - offset) / stride
+    gy = (points[:, 1] - offset) / stride
+    mapx = np.clip(gx, 0, w - 1).astype(np.float32).reshape(1, -1)
+    mapy = np.clip(gy, 0, h - 1).astype(np.float32).reshape(1, -1)
+    out = np.stack([cv2.remap(dense[c], mapx, mapy, cv2.INTER_LINEAR)[0] for c in range(d)], axis=1)
+    out /= np.linalg.norm(out, axis=1, keepdims=True).clip(1e-12)
+    return out.astype(np.float32)
