@@ -12,4 +12,4 @@ fi
 # torch's CPU build (on this workplace's machines the wheel lies on local disk).
 "$VENV/bin/python" -m pip install -q "torch==2.13.0" || \
   "$VENV/bin/python" -m pip install -q "torch==2.13.0" --index-url https://download.pytorch.org/whl/cpu
-"$VENV/bin/python" -m pip install -q -c constraints.txt ".[dev${EXTRAS:+,$EXTRAS}]"
+"$VENV/bin/python" -m pip install -q -c constraints.txt ".[${EXTRAS:-dev,onnx,adapters}]"

@@ -40,7 +40,9 @@ class LiteBackbone(nn.Module):
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         f4 = self.down4(self.stem(x))
         f8 = self.body8(self.down8(f4))
-        up = F.interpolate(f8, size=f4.shape[-2:], mode="bilinear", align_corners=False)
+        # Inputs are padded to a multiple of 8, so f4 is exactly twice f8 (a static-shape op,
+        # friendly to ONNX/cv2.dnn export).
+        up = F.interpolate(f8, scale_factor=2.0, mode="bilinear", align_corners=False)
         return F.relu(up + self.lateral(f4))
 
 
@@ -67,8 +69,8 @@ _BACKBONES = {"lite": LiteBackbone, "vgg": VGGBackbone}
 class PixerNet(nn.Module):
     """SiLK-style fully-convolutional network with a PIXER uncertainty head.
 
-    Input: (B, 1, H, W) float32 grey image in [0, 1]. For ``stride`` s > 1 the runtime pads
-    H, W to multiples of s; for valid-padding presets the output shrinks by ``border`` per side.
+    Input: (B, 1, H, W) float32 grey image in [0, 1], H and W multiples of ``pad_multiple``
+    (the runtime pads); for valid-padding presets the output shrinks by ``border`` per side.
     """
 
     def __init__(self, config: PresetConfig) -> None:

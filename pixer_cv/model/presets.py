@@ -27,6 +27,7 @@ class PresetConfig:
         uncertainty_channels: hidden width of the uncertainty head.
         stride: output stride w.r.t. the input image (1 = full resolution).
         border: pixels lost on each side by valid convolutions (re-padded by the runtime).
+        pad_multiple: the runtime pads inputs so H and W are multiples of this.
     """
 
     name: str
@@ -37,6 +38,7 @@ class PresetConfig:
     uncertainty_channels: int
     stride: int
     border: int
+    pad_multiple: int = 1
 
 
 PRESETS: Registry[PresetConfig] = Registry("preset")
@@ -44,7 +46,7 @@ PRESETS.register(
     "lite",
     PresetConfig(
         name="lite", family="lite", channels=(8, 24, 48, 48), descriptor_dim=64,
-        head_channels=32, uncertainty_channels=16, stride=4, border=0,
+        head_channels=32, uncertainty_channels=16, stride=4, border=0, pad_multiple=8,
     ),
 )
 PRESETS.register(

@@ -148,7 +148,7 @@ class Pixer:
 
     # ------------------------------------------------------------------ inference
     def _pad_to_network(self, grey: np.ndarray) -> np.ndarray:
-        s, b = self.config.stride, self.config.border
+        s, b = max(self.config.stride, self.config.pad_multiple), self.config.border
         h, w = grey.shape
         min_side = 2 * b + 8
         ph = max(-(-h // s) * s, min_side) - h

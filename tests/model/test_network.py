@@ -29,7 +29,7 @@ def test_silk_vgg4_is_paper_faithful():
 
 def test_lite_is_within_two_gflop_at_kitti_size():
     net = build_model("lite")
-    gflop = count_conv_flops(net, 376, 1244) / 1e9  # 1241 padded to a multiple of the stride
+    gflop = count_conv_flops(net, 376, 1248) / 1e9  # 1241 padded to a multiple of 8
     assert gflop <= 2.0
     assert gflop > 0.2  # sanity: the counter counts something
     with torch.no_grad():
