@@ -53,7 +53,8 @@ MODES.register("score", Mode(lambda user, feat: user,
 MODES.register("soft-score", Mode(lambda user, feat: user,
                                   lambda f: f.prob * (1.0 - f.uncertainty), enforce_f=False))
 
-_OWN = frozenset({"_detector", "_pixer", "_mode", "_spec", "_p_t", "_sigma_t", "_normalize", "_local"})
+_OWN = frozenset({"_detector", "_pixer", "_mode", "_spec", "_p_t", "_sigma_t", "_normalize", "_local",
+                  "_policy"})
 
 
 def check_mask(mask: object, image: np.ndarray, name: str = "mask") -> Optional[np.ndarray]:
@@ -79,7 +80,7 @@ class FeaturenessDetector:
     """A Feature2D-like detector filtered by PIXER featureness. Build it with :func:`wrap`."""
 
     def __init__(self, detector: Any, pixer: Pixer, *, mode: str = "filter", p_t: float = 0.0,
-                 sigma_t: float = 0.10, normalize: str = "none") -> None:
+                 sigma_t: float = 0.10, normalize: str = "none", policy: Any = None) -> None:
         for method in ("detect",):
             if not callable(getattr(detector, method, None)):
                 raise TypeError(
@@ -105,6 +106,11 @@ class FeaturenessDetector:
 
         NORMALIZERS.get(normalize)
         set_(self, "_normalize", normalize)
+        from .policies import Fixed, Policy
+
+        if policy is not None and not isinstance(policy, Policy):
+            raise TypeError(f"policy must be a pixer_cv.policies.Policy, got {type(policy).__name__}")
+        set_(self, "_policy", policy if policy is not None else Fixed(self._p_t, self._sigma_t))
         set_(self, "_local", threading.local())
 
     # ---------------------------------------------------------------- introspection
@@ -142,7 +148,8 @@ class FeaturenessDetector:
     # ---------------------------------------------------------------- core
     def featureness(self, image: np.ndarray) -> Featureness:
         """PIXER maps for ``image`` with this detector's thresholds (also stored as last)."""
-        feat = self._pixer.featureness(image, self._p_t, self._sigma_t, normalize=self._normalize)
+        feat = self._pixer.featureness(image, self._p_t, self._sigma_t, normalize=self._normalize,
+                                       policy=self._policy)
         self._local.featureness = feat
         return feat
 
@@ -161,12 +168,25 @@ class FeaturenessDetector:
         keep = feat if user is None else cv2.bitwise_and(user, feat)
         return spec.detector_mask(user, feat), keep, extra, False
 
-    @staticmethod
-    def _survivors(keypoints: Sequence[cv2.KeyPoint], keep: Optional[np.ndarray]) -> np.ndarray:
-        if keep is None or len(keypoints) == 0:
-            return np.ones(len(keypoints), dtype=bool)
-        rows, cols = pixel_index(np.asarray([kp.pt for kp in keypoints]), keep.shape)
-        return keep[rows, cols] > 0
+    def _survivors(self, keypoints: Sequence[cv2.KeyPoint], keep: Optional[np.ndarray]) -> np.ndarray:
+        """Bool (N,): inside the keep-mask, then the policy's keypoint-level selection."""
+        ok = np.ones(len(keypoints), dtype=bool)
+        if len(keypoints) == 0:
+            return ok
+        pts = np.asarray([kp.pt for kp in keypoints], np.float64)
+        if keep is not None:
+            rows, cols = pixel_index(pts, keep.shape)
+            ok = keep[rows, cols] > 0
+        feat = self.last_featureness
+        if feat is not None and ok.any():
+            idx = np.nonzero(ok)[0]
+            prob, unc, _ = feat.at(pts[idx])
+            resp = np.asarray([keypoints[i].response for i in idx], np.float32)
+            chosen = self._policy.select(pts[idx], prob, unc, resp, feat.mask.shape)
+            if chosen is not None:
+                ok = np.zeros(len(keypoints), dtype=bool)
+                ok[idx[chosen]] = True
+        return ok
 
     def detect(self, image: Any, mask: Any = None) -> Any:
         """Keypoints of ``image`` where F (and ``mask``) keep; lists in → lists out."""
@@ -247,7 +267,7 @@ class FeaturenessDetector:
 
 
 def wrap(detector: Any, *, mode: str = "filter", p_t: float = 0.0, sigma_t: float = 0.10,
-         model: Optional[Pixer] = None, normalize: str = "none") -> FeaturenessDetector:
+         model: Optional[Pixer] = None, normalize: str = "none", policy: Any = None) -> FeaturenessDetector:
     """Wrap any cv2 Feature2D (or Feature2D-like adapter) with PIXER featureness.
 
     Args:
@@ -260,8 +280,10 @@ def wrap(detector: Any, *, mode: str = "filter", p_t: float = 0.0, sigma_t: floa
         sigma_t: uncertainty threshold in [0, 1] (paper, KITTI: 0.10).
         model: a :class:`~pixer_cv.Pixer`; default: the shipped pretrained weights.
         normalize: per-image normalisation of P ("none" or "minmax").
+        policy: a :mod:`pixer_cv.policies` policy (keep-ratio, budget, …) replacing the fixed
+            thresholds; e.g. ``policies.Budget(500)``.
     """
     if model is None:
         model = Pixer.from_pretrained()
     return FeaturenessDetector(detector, model, mode=mode, p_t=p_t, sigma_t=sigma_t,
-                               normalize=normalize)
+                               normalize=normalize, policy=policy)

@@ -44,6 +44,7 @@ class Featureness:
     mask: np.ndarray
     p_t: float
     sigma_t: float
+    policy: str = "fixed"
 
     @property
     def keep_fraction(self) -> float:
@@ -203,7 +204,7 @@ class Pixer:
         return results  # type: ignore[return-value]
 
     def featureness(self, image: np.ndarray, p_t: float = 0.0, sigma_t: float = 0.10,
-                    *, normalize: str = "none") -> Featureness:
+                    *, normalize: str = "none", policy: Any = None) -> Featureness:
         """P, U and F = (P ≥ p_t) ∧ (U ≤ σ_t) for one image (see the module docstring).
 
         Args:
@@ -211,20 +212,28 @@ class Pixer:
             p_t: probability threshold in [0, 1].
             sigma_t: uncertainty threshold in [0, 1].
             normalize: per-image normalisation of P before thresholding ("none" or "minmax").
+            policy: a :class:`pixer_cv.policies.Policy` whose ``mask`` replaces Eq. 1
+                (e.g. ``AreaKeepRatio(0.7)``); p_t / sigma_t are then ignored.
         """
-        return self.featureness_batch([image], p_t, sigma_t, normalize=normalize)[0]
+        return self.featureness_batch([image], p_t, sigma_t, normalize=normalize, policy=policy)[0]
 
     def featureness_batch(self, images: Sequence[np.ndarray], p_t: float = 0.0,
-                          sigma_t: float = 0.10, *, normalize: str = "none") -> List[Featureness]:
+                          sigma_t: float = 0.10, *, normalize: str = "none",
+                          policy: Any = None) -> List[Featureness]:
         """:meth:`featureness` for a list of images."""
+        from ..policies import Fixed
+
         p_t = _check_threshold(p_t, "p_t")
         sigma_t = _check_threshold(sigma_t, "sigma_t")
         norm = NORMALIZERS.get(normalize)
+        policy = policy if policy is not None else Fixed(p_t, sigma_t)
+        if not callable(getattr(policy, "mask", None)):
+            raise TypeError(f"policy must be a pixer_cv.policies.Policy, got {type(policy).__name__}")
         out = []
         for prob, unc in self.maps_batch(images):
             prob = norm(prob)
-            mask = ((prob >= p_t) & (unc <= sigma_t)).astype(np.uint8) * np.uint8(255)
-            out.append(Featureness(prob=prob, uncertainty=unc, mask=mask, p_t=p_t, sigma_t=sigma_t))
+            out.append(Featureness(prob=prob, uncertainty=unc, mask=policy.mask(prob, unc), p_t=p_t,
+                                   sigma_t=sigma_t, policy=getattr(policy, "name", "custom")))
         return out
 
     def __repr__(self) -> str:

@@ -1,0 +1,73 @@
+"""Turn a pytest-benchmark JSON into a Markdown table of ratios measured in the same run.
+
+    python benchmarks/summarize.py bench.json > benchmarks/RESULTS.md
+"""
+from __future__ import annotations
+
+import json
+import sys
+from collections import defaultdict
+
+
+def main(path: str) -> str:
+    data = json.load(open(path))
+    stats = {b["name"]: b["stats"] for b in data["benchmarks"]}
+    groups = defaultdict(dict)
+    for b in data["benchmarks"]:
+        groups[b["group"]][b["name"]] = b["stats"]
+    lines = [f"Machine: {data['machine_info'].get('cpu', {}).get('brand_raw', '?')}, "
+             f"{data['machine_info'].get('cpu', {}).get('count', '?')} cores; "
+             f"{data['datetime']}", "", "| group | benchmark | min ms | median ms |", "|---|---|---|---|"]
+    for g in sorted(groups):
+        for name, s in sorted(groups[g].items()):
+            lines.append(f"| {g} | {name.replace('test_', '')} | {s['min'] * 1e3:.2f} | {s['median'] * 1e3:.2f} |")
+
+    def ratio(a: str, b: str) -> str:
+        if a not in stats or b not in stats:
+            return "n/a"
+        return (f"{stats[a]['min'] / stats[b]['min']:.2f} (min) / "
+                f"{stats[a]['median'] / stats[b]['median']:.2f} (median)")
+
+    lines += ["", "| ratio | value | target |", "|---|---|---|"]
+    lines.append(f"| featureness(1241×376, torch) / ORB-2000 detectAndCompute | "
+                 f"{ratio('test_featureness[torch-1241x376]', 'test_detect_and_compute[ORB-bare]')} | ≤ 1.0 |")
+    lines.append(f"| featureness(1241×376, onnxruntime) / ORB-2000 detectAndCompute | "
+                 f"{ratio('test_featureness[onnxruntime-1241x376]', 'test_detect_and_compute[ORB-bare]')} | ≤ 1.0 |")
+    lines.append(f"| featureness(1241×376, onnxruntime, ½ scale) / ORB-2000 | "
+                 f"{ratio('test_featureness_half_scale[0.5]', 'test_detect_and_compute[ORB-bare]')} | ≤ 1.0 |")
+    for d in ("ORB", "SIFT", "BRISK", "FAST", "GFTT"):
+        for v in ("wrapped", "wrapped-onnx"):
+            lines.append(f"| {d} {v} / bare detectAndCompute | "
+                         f"{ratio(f'test_detect_and_compute[{d}-{v}]', f'test_detect_and_compute[{d}-bare]')} | "
+                         f"{'≤ 2.0' if d == 'ORB' else ''} |")
+    lines.append(f"| VO frame with PIXER / without (ORB, bundled sample) | "
+                 f"{ratio('test_vo_frames[pixer]', 'test_vo_frames[bare]')} | ≤ 1.0 |")
+    lines.append(f"| batch(8×640×480) / 8 single calls | "
+                 f"{ratio('test_batch_throughput', 'test_single_throughput')} | |")
+    lines.append("")
+    lines.append(f"Peak memory (fresh process, max RSS): {peak_memory()}")
+    return "\n".join(lines)
+
+
+PEAK_CODE = """
+import resource, numpy as np, torch, cv2
+from pixer_cv import Pixer
+from pixer_cv.runtime.weights import manifest
+before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+p = Pixer.from_pretrained() if 'default' in manifest() else Pixer()
+img = np.random.default_rng(0).integers(0, 255, (376, 1241), dtype=np.uint8)
+for _ in range(3): p.featureness(img)
+after = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+print(f"{after / 1024:.0f} MiB total after featureness(1241x376); {(after - before) / 1024:.0f} MiB above the imports")
+"""
+
+
+def peak_memory() -> str:
+    import subprocess
+
+    out = subprocess.run([sys.executable, "-c", PEAK_CODE], capture_output=True, text=True)
+    return out.stdout.strip() or out.stderr.strip()[-300:]
+
+
+if __name__ == "__main__":
+    print(main(sys.argv[1]))

@@ -1,0 +1,67 @@
+"""pytest-benchmark suite: featureness cost vs the detectors it filters (ratios in one run)."""
+from __future__ import annotations
+
+import pytest
+
+import pixer_cv
+from pixer_cv import Pixer, features
+
+SIZES = ["1241x376", "752x480", "640x480"]
+DETECTORS = ["ORB", "SIFT", "BRISK", "FAST", "GFTT"]
+
+
+@pytest.mark.parametrize("size", SIZES)
+@pytest.mark.parametrize("backend", ["torch", "onnxruntime"])
+def test_featureness(benchmark, frames, pixer, size, backend):
+    benchmark.group = f"featureness-{size}"
+    p = pixer if backend == "torch" else Pixer(weights=pixer.net.state_dict(), backend=backend)
+    benchmark(p.featureness, frames[size])
+
+
+@pytest.mark.parametrize("scale", [0.5])
+def test_featureness_half_scale(benchmark, frames, pixer, scale):
+    benchmark.group = "featureness-1241x376"
+    p = Pixer(weights=pixer.net.state_dict(), backend="onnxruntime", inference_scale=scale)
+    benchmark(p.featureness, frames["1241x376"])
+
+
+@pytest.mark.parametrize("variant", ["bare", "wrapped", "wrapped-onnx"])
+@pytest.mark.parametrize("name", DETECTORS)
+def test_detect_and_compute(benchmark, frames, pixer, name, variant):
+    benchmark.group = f"detectAndCompute-{name}-1241x376"
+    det = features.create(name)
+    if variant != "bare":
+        model = pixer if variant == "wrapped" else Pixer(weights=pixer.net.state_dict(), backend="onnxruntime")
+        det = pixer_cv.wrap(det, model=model)
+    benchmark(det.detectAndCompute, frames["1241x376"], None)
+
+
+def test_batch_throughput(benchmark, frames, pixer):
+    benchmark.group = "batch-8x640x480"
+    batch = [frames["640x480"]] * 8
+    benchmark(pixer.featureness_batch, batch)
+
+
+def test_single_throughput(benchmark, frames, pixer):
+    benchmark.group = "batch-8x640x480"
+    batch = [frames["640x480"]] * 8
+    benchmark(lambda: [pixer.featureness(b) for b in batch])
+
+
+@pytest.mark.parametrize("variant", ["bare", "pixer"])
+def test_vo_frames(benchmark, pixer, variant):
+    """Whole VO run over the first 30 frames of the bundled sample (per-frame = total / 30)."""
+    from pixer_cv.data.sequences import load_sequence, sample_path
+    from pixer_cv.eval.vo import run_vo
+
+    benchmark.group = "vo-30-frames-ORB"
+    seq = load_sequence(sample_path(), max_frames=30)
+    model = Pixer(weights=pixer.net.state_dict(), backend="onnxruntime")
+
+    def run():
+        det = features.create("ORB")
+        if variant == "pixer":
+            det = pixer_cv.wrap(det, model=model)
+        return run_vo(seq, det)
+
+    benchmark.pedantic(run, rounds=3, iterations=1)

@@ -1,0 +1,152 @@
+"""Threshold policies: how P and U become "keep" decisions.
+
+Two levels:
+  * area level — ``mask(prob, unc)`` → uint8 F (255 keep), applied as mask/filter by ``wrap``;
+  * keypoint level — ``select(points, prob_at, unc_at, responses, shape)`` → indices to keep,
+    applied after detection (budgets, keep-ratios of keypoints).
+
+Featureness score of a pixel: S = P·(1 − U) (high probability, low uncertainty).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Optional
+
+import numpy as np
+
+from .registry import Registry
+
+
+def featureness_score(prob: np.ndarray, unc: np.ndarray) -> np.ndarray:
+    """S = P·(1 − U), float32, same shape as the inputs."""
+    return (prob * (1.0 - unc)).astype(np.float32)
+
+
+def _ratio(value: float, name: str) -> float:
+    value = float(value)
+    if not 0.0 < value <= 1.0:
+        raise ValueError(f"{name} must be in (0, 1], got {value}")
+    return value
+
+
+class Policy:
+    """Base: keeps everything. Subclasses override ``mask`` and/or ``select``."""
+
+    name = "all"
+
+    def mask(self, prob: np.ndarray, unc: np.ndarray) -> np.ndarray:
+        return np.full(prob.shape, 255, np.uint8)
+
+    def select(self, points: np.ndarray, prob_at: np.ndarray, unc_at: np.ndarray,
+               responses: np.ndarray, shape: tuple) -> Optional[np.ndarray]:
+        """Indices (sorted ascending) of keypoints to keep, or None for all."""
+        return None
+
+
+@dataclass(frozen=True)
+class Fixed(Policy):
+    """The paper's Eq. 1: F = (P ≥ p_t) ∧ (U ≤ σ_t)."""
+
+    p_t: float = 0.0
+    sigma_t: float = 0.10
+    name = "fixed"
+
+    def __post_init__(self) -> None:
+        for n in ("p_t", "sigma_t"):
+            v = getattr(self, n)
+            if not 0.0 <= float(v) <= 1.0:
+                raise ValueError(f"{n} must be in [0, 1], got {v}")
+
+    def mask(self, prob, unc):
+        return ((prob >= self.p_t) & (unc <= self.sigma_t)).astype(np.uint8) * np.uint8(255)
+
+
+@dataclass(frozen=True)
+class AreaKeepRatio(Policy):
+    """Keep the fraction ``keep`` of the image area with the lowest U (``by="uncertainty"``)
+    or the highest S = P·(1−U) (``by="score"``): a per-image quantile threshold."""
+
+    keep: float = 0.7
+    by: str = "uncertainty"
+    name = "area-keep"
+
+    def __post_init__(self) -> None:
+        _ratio(self.keep, "keep")
+        if self.by not in ("uncertainty", "score"):
+            raise ValueError(f"by must be 'uncertainty' or 'score', got {self.by!r}")
+
+    def mask(self, prob, unc):
+        if self.keep >= 1.0:
+            return super().mask(prob, unc)
+        if self.by == "uncertainty":
+            return (unc <= np.quantile(unc, self.keep)).astype(np.uint8) * np.uint8(255)
+        s = featureness_score(prob, unc)
+        return (s >= np.quantile(s, 1.0 - self.keep)).astype(np.uint8) * np.uint8(255)
+
+
+@dataclass(frozen=True)
+class KeypointKeepRatio(Policy):
+    """Keep the fraction ``keep`` of detected keypoints with the highest S (or lowest U)."""
+
+    keep: float = 0.5
+    by: str = "score"
+    name = "keypoint-keep"
+
+    def __post_init__(self) -> None:
+        _ratio(self.keep, "keep")
+        if self.by not in ("uncertainty", "score"):
+            raise ValueError(f"by must be 'uncertainty' or 'score', got {self.by!r}")
+
+    def select(self, points, prob_at, unc_at, responses, shape):
+        n = len(points)
+        k = int(round(self.keep * n))
+        key = -featureness_score(prob_at, unc_at) if self.by == "score" else unc_at
+        order = np.lexsort((-responses, key))  # primary: featureness, ties: detector response
+        return np.sort(order[:k])
+
+
+@dataclass(frozen=True)
+class Budget(Policy):
+    """At most ``n`` keypoints ranked by S = P·(1−U), spread over a grid of ``cell`` px:
+    cells are visited round-robin (best remaining keypoint of each cell per round), so the
+    budget does not clump in the most featureful region."""
+
+    n: int = 1000
+    cell: int = 32
+    name = "budget"
+
+    def __post_init__(self) -> None:
+        if int(self.n) <= 0 or int(self.cell) <= 0:
+            raise ValueError(f"n and cell must be positive, got n={self.n}, cell={self.cell}")
+
+    def select(self, points, prob_at, unc_at, responses, shape):
+        if len(points) <= self.n:
+            return None
+        score = featureness_score(prob_at, unc_at)
+        order = np.lexsort((-responses, -score))
+        cells = (points[order, 1] // self.cell).astype(np.int64) * 100_000 + (points[order, 0] // self.cell).astype(np.int64)
+        rank = np.empty(len(order), np.int64)  # rank within its cell (0 = best) = its round
+        seen: dict = {}
+        for i, c in enumerate(cells):
+            rank[i] = seen.get(c, 0)
+            seen[c] = rank[i] + 1
+        pick = np.lexsort((np.arange(len(order)), rank))[: self.n]  # by round, then by score
+        return np.sort(order[pick])
+
+
+POLICIES: Registry[type] = Registry("policy")
+for _cls in (Fixed, AreaKeepRatio, KeypointKeepRatio, Budget):
+    POLICIES.register(_cls.name, _cls)
+
+
+def parse_policy(text: str) -> Policy:
+    """``"fixed:0,0.1"``, ``"area-keep:0.7"``, ``"keypoint-keep:0.5"``, ``"budget:1000"``."""
+    name, _, args = text.partition(":")
+    cls = POLICIES.get(name)
+    values = [float(v) for v in args.split(",")] if args else []
+    if cls is Budget:
+        values = [int(v) for v in values]
+    try:
+        return cls(*values)
+    except TypeError:
+        raise ValueError(f"bad arguments for policy {name!r}: {args!r}") from None

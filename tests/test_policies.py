@@ -1,0 +1,62 @@
+"""Threshold policies: counts kept, budgets honoured, spreading measurable."""
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import pytest
+
+import pixer_cv
+from pixer_cv.policies import AreaKeepRatio, Budget, Fixed, KeypointKeepRatio, parse_policy
+
+
+@pytest.mark.parametrize("keep", [0.3, 0.5, 0.9])
+def test_area_keep_ratio_keeps_that_fraction(keep, kitti_frame, random_pixer):
+    f = random_pixer.featureness(kitti_frame, policy=AreaKeepRatio(keep))
+    assert abs(f.keep_fraction - keep) < 0.02
+    assert f.uncertainty[f.mask > 0].max() <= f.uncertainty[f.mask == 0].min() + 1e-6
+    g = random_pixer.featureness(kitti_frame, policy=AreaKeepRatio(keep, by="score"))
+    s = g.prob * (1 - g.uncertainty)
+    assert abs(g.keep_fraction - keep) < 0.02 and s[g.mask > 0].min() >= s[g.mask == 0].max() - 1e-6
+
+
+@pytest.mark.parametrize("keep", [0.25, 0.5])
+def test_keypoint_keep_ratio_counts(keep, kitti_frame, ramp_pixer):
+    bare = cv2.ORB_create(1000).detect(kitti_frame)
+    w = pixer_cv.wrap(cv2.ORB_create(1000), model=ramp_pixer, policy=KeypointKeepRatio(keep))
+    kps, desc = w.detectAndCompute(kitti_frame, None)
+    assert len(kps) == round(keep * len(bare)) and len(desc) == len(kps)
+    # the kept ones have the highest S = P·(1−U) = x/W·(1 − y/H)
+    s = lambda k: (k.pt[0] / 1240) * (1 - k.pt[1] / 375)  # noqa: E731
+    assert min(map(s, kps)) >= np.quantile([s(k) for k in bare], 1 - keep) - 0.01
+
+
+def test_budget_is_honoured_and_spreads(kitti_frame, ramp_pixer):
+    w = pixer_cv.wrap(cv2.ORB_create(3000), model=ramp_pixer, policy=Budget(300, cell=64))
+    kps = w.detect(kitti_frame)
+    assert len(kps) == 300
+    plain = pixer_cv.wrap(cv2.ORB_create(3000), model=ramp_pixer, policy=KeypointKeepRatio(
+        300 / len(cv2.ORB_create(3000).detect(kitti_frame))))
+    top = plain.detect(kitti_frame)
+    occupied = lambda ks: len({(int(k.pt[0] // 64), int(k.pt[1] // 64)) for k in ks})  # noqa: E731
+    assert abs(len(top) - 300) <= 1
+    assert occupied(kps) > 1.5 * occupied(top)   # grid round-robin covers more of the image
+    few = pixer_cv.wrap(cv2.ORB_create(100), model=ramp_pixer, policy=Budget(500))
+    assert len(few.detect(kitti_frame)) == len(cv2.ORB_create(100).detect(kitti_frame))
+
+
+def test_policy_validation_and_parsing():
+    with pytest.raises(ValueError):
+        AreaKeepRatio(0.0)
+    with pytest.raises(ValueError):
+        KeypointKeepRatio(0.5, by="response")
+    with pytest.raises(ValueError):
+        Budget(0)
+    with pytest.raises(ValueError):
+        Fixed(sigma_t=2)
+    assert parse_policy("budget:500") == Budget(500)
+    assert parse_policy("area-keep:0.7") == AreaKeepRatio(0.7)
+    assert parse_policy("fixed:0,0.2") == Fixed(0.0, 0.2)
+    with pytest.raises(ValueError, match="unknown policy"):
+        parse_policy("magic:1")
+    with pytest.raises(TypeError, match="policy"):
+        pixer_cv.wrap(cv2.ORB_create(), model=pixer_cv.Pixer(), policy="budget:5")
