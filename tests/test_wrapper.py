@@ -11,7 +11,9 @@ import pixer_cv
 from pixer_cv import features
 from pixer_cv.runtime.pixer import pixel_index
 
-DESCRIBING = ["ORB", "SIFT", "BRISK"]
+_BRISK = pytest.param("BRISK", marks=pytest.mark.skipif(
+    not hasattr(cv2, "BRISK_create"), reason=f"OpenCV {cv2.__version__} has no BRISK (5.x main wheel)"))
+DESCRIBING = ["ORB", "SIFT", _BRISK]
 DETECT_ONLY = ["FAST_RAW", "GFTT_RAW"]
 ALL = DESCRIBING + DETECT_ONLY
 MODES = ["filter", "mask"]
@@ -78,7 +80,7 @@ def test_no_keypoint_escapes_featureness_or_user_mask(name, mode, camera, ramp_p
     assert _escapes(kps, user) == 0
     bare = features.create(name).detect(camera, user)
     assert len(kps) < len(bare)       # it did drop something
-    if name in DESCRIBING:
+    if name not in DETECT_ONLY:
         k2, d2 = wrapped.detectAndCompute(camera, user)
         assert _escapes(k2, feat.mask) == 0 and _escapes(k2, user) == 0
         assert d2 is not None and len(d2) == len(k2)
@@ -206,3 +208,10 @@ def test_import_has_no_side_effects():
             "import cv2; d = pixer_cv.wrap; print('ok')")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert out.returncode == 0, out.stderr
+
+
+def test_opencv5_missing_brisk_gives_a_clear_message(monkeypatch):
+    """OpenCV 5.x moved BRISK/AKAZE out of the main wheel: create() must say so, not crash."""
+    monkeypatch.delattr(cv2, "BRISK_create", raising=False)
+    with pytest.raises(ValueError, match="opencv-python-headless<5"):
+        features.create("BRISK")
