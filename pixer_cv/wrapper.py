@@ -13,6 +13,8 @@ Contract (same as cv2's Feature2D unless stated):
       - ``mode="filter"``: run the detector with the user's mask, then drop keypoints where F = 0;
       - ``mode="mask"``: pass F ∧ user-mask to the detector as its mask (then the same check).
   * Unknown attributes (``setMaxFeatures``, ``getThreshold``…) are forwarded to the wrapped detector.
+  * Images: anything :mod:`pixer_cv.runtime.preprocess` accepts; if the wrapped detector then
+    rejects it (cv2's ORB wants 8-bit), ``DetectorInputError`` (a ``ValueError``) is raised.
 """
 from __future__ import annotations
 
@@ -55,6 +57,23 @@ MODES.register("soft-score", Mode(lambda user, feat: user,
 
 _OWN = frozenset({"_detector", "_pixer", "_mode", "_spec", "_p_t", "_sigma_t", "_normalize", "_local",
                   "_policy"})
+
+
+class DetectorInputError(ValueError):
+    """The wrapped detector rejected an input that pixer_cv itself accepts (e.g. ORB given a
+    uint16 or float image): raised instead of a bare ``cv2.error``."""
+
+
+def _call(detector: Any, method: str, *args: Any, **kwargs: Any) -> Any:
+    try:
+        return getattr(detector, method)(*args, **kwargs)
+    except cv2.error as exc:
+        image = args[0] if args else None
+        desc = (f"image of shape {getattr(image, 'shape', '?')} and dtype {getattr(image, 'dtype', '?')}")
+        first = str(exc).strip().splitlines()[-1] if str(exc).strip() else "cv2.error"
+        raise DetectorInputError(
+            f"{type(detector).__name__}.{method} rejected the image ({desc}): {first}"
+        ) from exc
 
 
 def check_mask(mask: object, image: np.ndarray, name: str = "mask") -> Optional[np.ndarray]:
@@ -195,7 +214,7 @@ class FeaturenessDetector:
         det_mask, keep, extra, empty = self._prepare(image, mask)
         if empty:
             return ()
-        keypoints = self._detector.detect(image, det_mask, **extra)
+        keypoints = _call(self._detector, "detect", image, det_mask, **extra)
         ok = self._survivors(keypoints, keep)
         return tuple(kp for kp, k in zip(keypoints, ok) if k)
 
@@ -207,7 +226,7 @@ class FeaturenessDetector:
         det_mask, keep, extra, empty = self._prepare(image, mask)
         if empty:
             return (), None
-        keypoints, desc = self._detector.detectAndCompute(image, det_mask, descriptors, **extra)
+        keypoints, desc = _call(self._detector, "detectAndCompute", image, det_mask, descriptors, **extra)
         ok = self._survivors(keypoints, keep)
         if ok.all():
             return tuple(keypoints), desc
