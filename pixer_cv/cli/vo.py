@@ -1,0 +1,187 @@
+"""``pixer-cv vo`` and ``pixer-cv table``: monocular VO evaluation commands."""
+from __future__ import annotations
+
+import argparse
+import functools
+import json
+import statistics
+import sys
+from pathlib import Path
+from typing import Any, List
+
+
+def register(subparsers: Any) -> None:
+    """Add the ``vo`` and ``table`` sub-commands."""
+    p = subparsers.add_parser(
+        "vo",
+        help="frame-to-frame monocular VO on a sequence (ATE/RPE/timing)",
+        description="Frame-to-frame monocular VO (essential matrix, GT scale) with one detector.",
+    )
+    p.add_argument("seq_dir", help="sequence folder (pixer/KITTI/TUM/EuRoC layout) or 'sample'")
+    p.add_argument("--detector", default="ORB", help="feature type (pixer_cv.features), default ORB")
+    p.add_argument(
+        "--pixer",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="wrap the detector with PIXER (default) or not (--no-pixer)",
+    )
+    p.add_argument("--p-t", type=float, default=None, help="PIXER probability threshold")
+    p.add_argument("--sigma-t", type=float, default=None, help="PIXER uncertainty threshold")
+    p.add_argument(
+        "--control", default=None, help="keypoint control 'random:K' or 'response:K' (K in (0, 1])"
+    )
+    _common(p)
+    p.add_argument("--json", dest="json_out", default=None, help="write results as JSON here")
+    p.add_argument("--plot", default=None, help="write a top-down (x-z) trajectory plot (PNG)")
+    p.set_defaults(func=cmd_vo)
+
+    t = subparsers.add_parser(
+        "table",
+        help="Table-I comparison: baseline / +PIXER / random / response controls",
+        description="Run baseline, +PIXER and equal-count controls for every sequence x detector.",
+    )
+    t.add_argument("seq_dirs", nargs="+", help="sequence folders (or 'sample')")
+    t.add_argument("--detectors", default="ORB", help="comma-separated feature types, default ORB")
+    t.add_argument("--p-t", type=float, default=None, help="PIXER probability threshold")
+    t.add_argument("--sigma-t", type=float, default=None, help="PIXER uncertainty threshold")
+    _common(t)
+    t.add_argument("--out", required=True, help="output folder for table.md / table.csv")
+    t.set_defaults(func=cmd_table)
+
+
+def _common(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--seeds", type=int, default=3, help="number of seeds (median reported)")
+    p.add_argument("--max-frames", type=int, default=None, help="use only the first N frames")
+    p.add_argument("--sequence", default=None, help="KITTI sequence id when SEQ_DIR is the root")
+    p.add_argument("--camera", default=None, help="TUM camera fr1/fr2/fr3 without calib.txt")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def _load(path: str, args: argparse.Namespace):
+    from ..data.sequences import load_sequence
+
+    return load_sequence(
+        path, max_frames=args.max_frames, sequence=args.sequence, camera=args.camera
+    )
+
+
+def _progress_bar(total: int, desc: str, quiet: bool):
+    from tqdm import tqdm
+
+    return tqdm(total=total, desc=desc, unit="frame", disable=quiet, file=sys.stderr, leave=False)
+
+
+def cmd_vo(args: argparse.Namespace) -> int:
+    """Run ``pixer-cv vo``."""
+    from ..eval.table import default_make_detector
+    from ..eval.vo import parse_control, run_vo
+
+    if args.seeds < 1:
+        raise ValueError(f"--seeds must be >= 1, got {args.seeds}")
+    control = parse_control(args.control)
+    seq = _load(args.seq_dir, args)
+    make = functools.partial(default_make_detector, p_t=args.p_t, sigma_t=args.sigma_t)
+    results = []
+    for seed in range(args.seeds):
+        detector = make(args.detector, args.pixer)
+        with _progress_bar(len(seq), f"{seq.name} {args.detector} seed {seed}", args.quiet) as bar:
+            results.append(run_vo(seq, detector, seed=seed, control=control, progress=bar.update))
+
+    def med(key: str) -> float:
+        return float(statistics.median(getattr(r, key) for r in results))
+
+    summary = {
+        "sequence": seq.name,
+        "path": args.seq_dir,
+        "detector": args.detector,
+        "pixer": bool(args.pixer),
+        "p_t": args.p_t,
+        "sigma_t": args.sigma_t,
+        "control": args.control,
+        "frames": len(seq),
+        "trajectory_length_m": results[0].trajectory_length_m,
+        "seeds": args.seeds,
+        "rmse_m": med("ate_rmse_m"),
+        "rpe_rot_deg": med("rpe_rot_deg"),
+        "rpe_trans_dir_deg": med("rpe_trans_dir_deg"),
+        "kp_mean": med("kp_mean"),
+        "frame_ms_median": med("frame_ms_median"),
+        "frame_ms_mean": med("frame_ms_mean"),
+        "rmse_m_per_seed": [r.ate_rmse_m for r in results],
+        "per_seed": [r.summary() for r in results],
+    }
+    if results[0].mask_area_pct is not None:
+        summary["mask_area_pct"] = med("mask_area_pct")
+    print(
+        f"{seq.name}: {args.detector}{' +PIXER' if args.pixer else ''}"
+        f"{' control ' + args.control if args.control else ''} | frames {len(seq)} "
+        f"({summary['trajectory_length_m']:.1f} m) | ATE RMSE {summary['rmse_m']:.3f} m | "
+        f"RPE rot {summary['rpe_rot_deg']:.3f} deg, dir {summary['rpe_trans_dir_deg']:.2f} deg | "
+        f"KP {summary['kp_mean']:.0f} | {summary['frame_ms_median']:.1f} ms/frame (median) | "
+        f"median of {args.seeds} seed(s)"
+    )
+    if args.json_out:
+        out = Path(args.json_out)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
+    if args.plot:
+        _plot(seq, results, args.plot, f"{seq.name} {args.detector}{' +PIXER' if args.pixer else ''}")
+    return 0
+
+
+def _plot(seq: Any, results: List[Any], path: str, title: str) -> bool:
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        print(
+            "pixer-cv vo: --plot needs matplotlib (pip install 'pixer_cv[viz]'); no plot written",
+            file=sys.stderr,
+        )
+        return False
+    from ..eval.metrics import align_trajectory
+
+    fig, ax = plt.subplots(figsize=(6, 6))
+    gt = seq.poses[:, :3, 3]
+    ax.plot(gt[:, 0], gt[:, 2], "k-", lw=2, label="ground truth")
+    for r in results:
+        est = align_trajectory(r.poses, r.gt_poses)[:, :3, 3]
+        ax.plot(est[:, 0], est[:, 2], "-", lw=1, label=f"seed {r.seed}: ATE {r.ate_rmse_m:.3f} m")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("z [m]")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_title(title)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return True
+
+
+def cmd_table(args: argparse.Namespace) -> int:
+    """Run ``pixer-cv table``."""
+    from ..eval.table import default_make_detector, run_table
+
+    detectors = [d.strip() for d in args.detectors.split(",") if d.strip()]
+    if not detectors:
+        raise ValueError("--detectors is empty")
+    seqs = [_load(p, args) for p in args.seq_dirs]
+    make = functools.partial(default_make_detector, p_t=args.p_t, sigma_t=args.sigma_t)
+    total = len(seqs) * len(detectors) * 4 * args.seeds
+    from tqdm import tqdm
+
+    with tqdm(total=total, desc="table", unit="run", disable=args.quiet, file=sys.stderr) as bar:
+
+        def _tick(text: str) -> None:
+            bar.set_postfix_str(text)
+            bar.update(1)
+
+        rows = run_table(
+            seqs, detectors, args.out, make_detector=make, seeds=args.seeds, progress=_tick
+        )
+    print(Path(args.out, "table.md").read_text(encoding="utf-8"))
+    print(f"wrote {Path(args.out, 'table.md')} and {Path(args.out, 'table.csv')} ({len(rows)} rows)")
+    return 0

@@ -1,0 +1,1 @@
+"""Evaluation: monocular VO, trajectory metrics, the Table-I comparison."""

@@ -1,0 +1,245 @@
+"""Table-I runner: baseline vs +PIXER vs equal-count controls, per sequence × detector.
+
+For each sequence and detector four variants are run, each for ``seeds`` seeds, and the
+median of every metric over seeds is reported:
+
+``baseline``  the plain detector;
+``pixer``     ``make_detector(name, pixer=True)``;
+``random``    the plain detector keeping a random fraction ``r`` of each frame's keypoints;
+``response``  the plain detector keeping the top fraction ``r`` by response;
+
+where ``r = KP_mean(pixer) / KP_mean(baseline)`` (median over seeds, clipped to 1) so
+the controls match PIXER's keypoint count. Seeds drive RANSAC and the random control.
+"""
+from __future__ import annotations
+
+import csv
+import functools
+import statistics
+from collections.abc import Iterable
+from collections.abc import Sequence as Seq
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable, Dict, List, Optional, Union
+
+from .vo import VOResult, run_vo
+
+MakeDetector = Callable[[str, bool], Any]
+
+# (CSV key, Markdown header)
+COLUMNS = (
+    ("sequence", "sequence"),
+    ("detector", "detector"),
+    ("variant", "variant"),
+    ("rmse_m", "RMSE m"),
+    ("rpe_rot_deg", "RPE rot deg"),
+    ("rpe_dir_deg", "RPE dir deg"),
+    ("frame_ms_median", "frame ms median"),
+    ("kp_mean", "KP_mean"),
+    ("kp_reduction_pct", "KP reduction %"),
+)
+
+VARIANTS = ("baseline", "pixer", "random", "response")
+
+
+def default_make_detector(
+    name: str,
+    pixer: bool,
+    *,
+    p_t: Optional[float] = None,
+    sigma_t: Optional[float] = None,
+) -> Any:
+    """``pixer_cv.features.create(name)``, wrapped with PIXER when ``pixer`` is True.
+
+    The PIXER model is ``pixer_cv.Pixer.from_pretrained()`` (loaded once); ``p_t`` /
+    ``sigma_t`` are passed to ``pixer_cv.wrap`` when given.
+    """
+    from .. import features
+
+    det = features.create(name)
+    if not pixer:
+        return det
+    import pixer_cv
+
+    kwargs: Dict[str, Any] = {}
+    if p_t is not None:
+        kwargs["p_t"] = p_t
+    if sigma_t is not None:
+        kwargs["sigma_t"] = sigma_t
+    return pixer_cv.wrap(det, model=_pretrained(), **kwargs)
+
+
+_MODEL_CACHE: Dict[str, Any] = {}
+
+
+def _pretrained() -> Any:
+    if "default" not in _MODEL_CACHE:
+        import pixer_cv
+
+        _MODEL_CACHE["default"] = pixer_cv.Pixer.from_pretrained()
+    return _MODEL_CACHE["default"]
+
+
+@dataclass
+class TableRow:
+    """One line of the table (medians over seeds)."""
+
+    sequence: str
+    detector: str
+    variant: str
+    rmse_m: float
+    rpe_rot_deg: float
+    rpe_dir_deg: float
+    frame_ms_median: float
+    kp_mean: float
+    kp_reduction_pct: float
+    keep_ratio: float
+    seeds: List[VOResult]
+
+    def as_dict(self) -> Dict[str, Any]:
+        return {key: getattr(self, key) for key, _ in COLUMNS}
+
+
+def _median(values: Iterable[float]) -> float:
+    vals = [float(v) for v in values]
+    return float(statistics.median(vals)) if vals else float("nan")
+
+
+def _row(seq: str, det: str, variant: str, runs: List[VOResult], kp_base: float, keep: float) -> TableRow:
+    kp = _median(r.kp_mean for r in runs)
+    return TableRow(
+        sequence=seq,
+        detector=det,
+        variant=variant,
+        rmse_m=_median(r.ate_rmse_m for r in runs),
+        rpe_rot_deg=_median(r.rpe_rot_deg for r in runs),
+        rpe_dir_deg=_median(r.rpe_trans_dir_deg for r in runs),
+        frame_ms_median=_median(r.frame_ms_median for r in runs),
+        kp_mean=kp,
+        kp_reduction_pct=100.0 * (1.0 - kp / kp_base) if kp_base > 0 else 0.0,
+        keep_ratio=keep,
+        seeds=runs,
+    )
+
+
+def _seed_runs(
+    seq: Any,
+    name: str,
+    make_detector: MakeDetector,
+    seeds: int,
+    progress: Optional[Callable[[str], Any]],
+    variant: str,
+    pixer: bool,
+    control: Optional[Any] = None,
+) -> List[VOResult]:
+    res = []
+    for s in range(seeds):
+        if progress is not None:
+            progress(f"{seq.name} {name} {variant} seed {s}")
+        res.append(run_vo(seq, make_detector(name, pixer), seed=s, control=control))
+    return res
+
+
+def run_table(
+    sequences: Seq[Any],
+    detectors: Seq[str],
+    out_dir: Union[str, Path],
+    *,
+    make_detector: MakeDetector = default_make_detector,
+    seeds: int = 3,
+    max_frames: Optional[int] = None,
+    variants: Seq[str] = VARIANTS,
+    progress: Optional[Callable[[str], Any]] = None,
+) -> List[TableRow]:
+    """Run the comparison and write ``table.md`` and ``table.csv`` into ``out_dir``.
+
+    Args:
+        sequences: paths (anything :func:`~pixer_cv.data.sequences.load_sequence` takes)
+            or loaded :class:`~pixer_cv.data.sequences.Sequence` objects.
+        detectors: feature-type names passed to ``make_detector``.
+        out_dir: output folder (created).
+        make_detector: ``make_detector(name, pixer) -> detector``; called afresh per run.
+        seeds: seeds 0..seeds-1 per variant; metrics are medians over them.
+        max_frames: truncate every sequence.
+        variants: subset of ``("baseline", "pixer", "random", "response")``; the controls
+            need both ``baseline`` and ``pixer``.
+        progress: called with a short text before every run.
+
+    Returns:
+        The rows, in output order.
+    """
+    from ..data.sequences import load_sequence
+
+    unknown = set(variants) - set(VARIANTS)
+    if unknown:
+        raise ValueError(f"unknown variants {sorted(unknown)}; choose from {VARIANTS}")
+    if {"random", "response"} & set(variants) and not {"baseline", "pixer"} <= set(variants):
+        raise ValueError("the random/response controls need the baseline and pixer variants")
+    if seeds < 1:
+        raise ValueError(f"seeds must be >= 1, got {seeds}")
+    if "pixer" in variants:  # fail fast (e.g. no weights) before the baseline runs
+        for name in detectors:
+            make_detector(name, True)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    rows: List[TableRow] = []
+    for item in sequences:
+        seq = item if hasattr(item, "image") else load_sequence(item)
+        seq = seq.head(max_frames)
+        for name in detectors:
+            runs: Dict[str, List[VOResult]] = {}
+            _runs = functools.partial(_seed_runs, seq, name, make_detector, seeds, progress)
+            if "baseline" in variants:
+                runs["baseline"] = _runs("baseline", False)
+            if "pixer" in variants:
+                runs["pixer"] = _runs("pixer", True)
+            kp_base = _median(r.kp_mean for r in runs["baseline"]) if "baseline" in runs else 0.0
+            keep = 1.0
+            if "pixer" in runs and kp_base > 0:
+                keep = min(1.0, _median(r.kp_mean for r in runs["pixer"]) / kp_base)
+            for ctrl in ("random", "response"):
+                if ctrl in variants:
+                    runs[ctrl] = _runs(ctrl, False, (ctrl, keep) if keep < 1.0 else None)
+            for variant in VARIANTS:
+                if variant in runs:
+                    rows.append(_row(seq.name, name, variant, runs[variant], kp_base, keep))
+    write_csv(rows, out / "table.csv")
+    write_markdown(rows, out / "table.md")
+    return rows
+
+
+def write_csv(rows: Seq[TableRow], path: Union[str, Path]) -> None:
+    """Write rows with the :data:`COLUMNS` keys (plus ``keep_ratio`` and ``seeds``)."""
+    keys = [k for k, _ in COLUMNS] + ["keep_ratio", "seeds"]
+    with open(path, "w", newline="", encoding="utf-8") as fh:
+        w = csv.DictWriter(fh, fieldnames=keys)
+        w.writeheader()
+        for r in rows:
+            d = r.as_dict()
+            d["keep_ratio"] = r.keep_ratio
+            d["seeds"] = len(r.seeds)
+            w.writerow(d)
+
+
+def _fmt(value: Any) -> str:
+    if isinstance(value, float):
+        return f"{value:.3f}" if abs(value) < 100 else f"{value:.1f}"
+    return str(value)
+
+
+def write_markdown(rows: Seq[TableRow], path: Union[str, Path]) -> None:
+    """Write a Markdown table with the :data:`COLUMNS` headers."""
+    lines = [
+        "| " + " | ".join(h for _, h in COLUMNS) + " |",
+        "|" + "|".join("---" for _ in COLUMNS) + "|",
+    ]
+    for r in rows:
+        d = r.as_dict()
+        lines.append("| " + " | ".join(_fmt(d[k]) for k, _ in COLUMNS) + " |")
+    n_seeds = max((len(r.seeds) for r in rows), default=0)
+    lines.append("")
+    lines.append(
+        f"Medians over {n_seeds} seed(s). Controls keep PIXER's keypoint fraction "
+        "(KP_mean pixer / baseline) per frame: `random` uniformly, `response` by detector response."
+    )
+    Path(path).write_text("\n".join(lines) + "\n", encoding="utf-8")

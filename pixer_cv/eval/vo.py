@@ -1,0 +1,573 @@
+"""Frame-to-frame monocular visual odometry for evaluating feature detectors.
+
+The pipeline follows the classic "pySLAM-style" essential-matrix VO (re-implemented here
+from its description): per frame, detect and describe with any object exposing
+``detectAndCompute(image, mask)`` and ``defaultNorm()`` (an OpenCV ``Feature2D``, a
+``pixer_cv.features`` entry, or a ``pixer_cv.wrap(...)`` detector); brute-force kNN
+matching (k=2) against the reference frame with Lowe's ratio test (0.8);
+``cv2.findEssentialMat(cur, ref, K, RANSAC, 0.999, 1.0)``; ``cv2.recoverPose`` (with a
+large cheirality depth limit, see :func:`estimate_relative_pose`); the
+translation is scaled by the ground-truth distance between the two camera centres.
+When the median pixel shift of the matches is below 1.5 px, or RANSAC keeps fewer than
+5 inliers, the frame's update is skipped: its pose is that of the reference frame and
+the next frame is matched against the same reference.
+
+Pose convention. ``cv2.recoverPose(E, points1=cur, points2=ref)`` returns ``(R, t)`` with
+``X_ref = R · X_cur + t`` (OpenCV: the change of basis from the first camera's
+coordinates, here ``cur``, to the second's, ``ref``); i.e. ``[R|t]`` is the pose of the
+current camera in the reference camera's frame, ``T_ref_cur``. The camera-to-world pose
+is therefore ``T_wc_cur = T_wc_ref · [R | s·t]`` (see :func:`compose_pose`;
+``tests/eval/test_vo.py`` checks this against exact synthetic projections, and that the
+inverse composition fails).
+
+Seeds. OpenCV's ``cv2.RANSAC`` essential-matrix estimator uses a fixed internal RNG,
+so ``cv2.setRNGSeed`` alone does not change its result. To make ``seed`` meaningful,
+the correspondences are also shuffled with a generator seeded from ``(seed, frame)``
+before each call (the sample sets differ, the model family does not).
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Any, Callable, Dict, List, Optional, Tuple
+
+import cv2
+import numpy as np
+
+from .metrics import ate_rmse, rpe, trajectory_length
+
+Control = Tuple[str, float]
+"""``("random", fraction)`` or ``("response", fraction)``."""
+
+KeepMaskFn = Callable[[int, np.ndarray], Optional[np.ndarray]]
+"""``fn(frame_index, image) -> (H, W) mask`` (non-zero = keep) or None for "keep all"."""
+
+CONTROLS = ("random", "response")
+
+
+@dataclass
+class RelativePose:
+    """Two-view relative pose from an essential matrix.
+
+    Attributes:
+        R: (3, 3) float64 rotation and ``t``: (3,) float64 unit translation with
+            ``X_ref = R · X_cur + t`` (the pose of the current camera in the reference one).
+        inliers: (M,) bool RANSAC inlier flags, in the order of the input points.
+        n_inliers: number of RANSAC inliers.
+    """
+
+    R: np.ndarray
+    t: np.ndarray
+    inliers: np.ndarray
+    n_inliers: int
+
+    @property
+    def T_ref_cur(self) -> np.ndarray:
+        """(4, 4) float64 ``[R | t]`` (unit-norm translation)."""
+        T = np.eye(4)
+        T[:3, :3] = self.R
+        T[:3, 3] = self.t
+        return T
+
+
+def frame_seed(seed: int, frame: int) -> int:
+    """Deterministic 31-bit seed for one RANSAC call of run ``seed`` at ``frame``."""
+    state = np.random.SeedSequence([int(seed) & 0xFFFFFFFF, int(frame)]).generate_state(1)
+    return int(state[0] & 0x7FFFFFFF)
+
+
+def estimate_relative_pose(
+    pts_ref: np.ndarray,
+    pts_cur: np.ndarray,
+    K: np.ndarray,
+    *,
+    seed: Optional[int] = 0,
+    prob: float = 0.999,
+    threshold_px: float = 1.0,
+    distance_thresh: float = 1e9,
+) -> Optional[RelativePose]:
+    """Essential matrix (RANSAC) + ``recoverPose`` for matched pixel coordinates.
+
+    Args:
+        pts_ref: (M, 2) float pixel coordinates in the reference (previous) frame.
+        pts_cur: (M, 2) float pixel coordinates of the same points in the current frame.
+        K: (3, 3) intrinsics.
+        seed: RNG seed (``cv2.setRNGSeed`` and the shuffle of the correspondences); None
+            keeps the input order and OpenCV's RNG state.
+        prob: RANSAC confidence.
+        threshold_px: RANSAC inlier threshold in pixels.
+        distance_thresh: ``recoverPose``'s cheirality depth limit, in baselines. OpenCV's
+            default (50, used by the plain ``recoverPose(E, p1, p2, K)`` call) ignores every
+            point farther than 50 baselines; with small hand-held baselines that is all of
+            them, and OpenCV then returns an arbitrary one of the four decompositions
+            (observed: 180-degree flips on the checkerboard-desk sequence). The large
+            default keeps all RANSAC inliers voting; on KITTI results are unchanged.
+
+    Returns:
+        :class:`RelativePose`, or None when there are fewer than 5 points or no solution.
+    """
+    pts_ref = np.ascontiguousarray(pts_ref, dtype=np.float64).reshape(-1, 2)
+    pts_cur = np.ascontiguousarray(pts_cur, dtype=np.float64).reshape(-1, 2)
+    if pts_ref.shape != pts_cur.shape:
+        raise ValueError(f"pts_ref {pts_ref.shape} and pts_cur {pts_cur.shape} differ")
+    m = len(pts_ref)
+    if m < 5:
+        return None
+    K = np.asarray(K, dtype=np.float64)
+    if seed is not None:
+        cv2.setRNGSeed(int(seed))
+        perm = np.random.default_rng(int(seed)).permutation(m)
+    else:
+        perm = np.arange(m)
+    ref_p = np.ascontiguousarray(pts_ref[perm])
+    cur_p = np.ascontiguousarray(pts_cur[perm])
+    E, mask = cv2.findEssentialMat(cur_p, ref_p, K, cv2.RANSAC, prob, threshold_px)
+    if E is None or mask is None or E.shape[0] < 3:
+        return None
+    E = E[:3]
+    _, R, t, _, _ = cv2.recoverPose(
+        E, cur_p, ref_p, K, distanceThresh=float(distance_thresh), mask=mask.copy()
+    )
+    inl_perm = mask.ravel() > 0
+    inliers = np.zeros(m, dtype=bool)
+    inliers[perm] = inl_perm
+    t = t.reshape(3).astype(np.float64)
+    norm = np.linalg.norm(t)
+    if not np.isfinite(norm) or norm < 1e-12:
+        return None
+    return RelativePose(R.astype(np.float64), t / norm, inliers, int(inl_perm.sum()))
+
+
+def compose_pose(T_wc_ref: np.ndarray, rel: RelativePose, scale: float) -> np.ndarray:
+    """Camera-to-world pose of the current frame: ``T_wc_ref · [R | scale · t]``.
+
+    Args:
+        T_wc_ref: (4, 4) camera-to-world pose of the reference frame.
+        rel: relative pose from :func:`estimate_relative_pose`.
+        scale: metric length of the translation (ground-truth centre distance).
+
+    Returns:
+        (4, 4) float64 camera-to-world pose.
+    """
+    T = rel.T_ref_cur
+    T[:3, 3] *= scale
+    return np.asarray(T_wc_ref, dtype=np.float64) @ T
+
+
+# --------------------------------------------------------------------------- results
+@dataclass
+class VOResult:
+    """Outcome of one VO run.
+
+    Attributes:
+        poses: (N, 4, 4) float64 estimated camera-to-world poses (frame 0 = ground truth).
+        gt_poses: (N, 4, 4) float64 ground truth.
+        ate_rmse_m: ATE RMSE after SE(3) Umeyama alignment, metres.
+        rpe_rot_deg / rpe_trans_dir_deg: see :func:`pixer_cv.eval.metrics.rpe`.
+        kp_mean: mean keypoints per frame (after any control), over all frames.
+        frame_ms_median / frame_ms_mean: per-frame time (detect + describe [+ PIXER] +
+            match + pose, not image decoding) over frames 1..N-1 (frame 0 has no matching).
+        n_keypoints, n_matches, n_inliers: (N,) int64 per-frame counts.
+        frame_ms: (N,) float64 per-frame times.
+        updated: (N,) bool, whether the frame's pose was estimated (False = skipped).
+        mask_area_pct: mean kept-area percentage of the detector's ``last_featureness.mask``,
+            when the detector exposes one.
+    """
+
+    sequence: str
+    detector: str
+    seed: int
+    poses: np.ndarray
+    gt_poses: np.ndarray
+    ate_rmse_m: float
+    rpe_rot_deg: float
+    rpe_trans_dir_deg: float
+    kp_mean: float
+    frame_ms_median: float
+    frame_ms_mean: float
+    n_keypoints: np.ndarray
+    n_matches: np.ndarray
+    n_inliers: np.ndarray
+    frame_ms: np.ndarray
+    updated: np.ndarray
+    trajectory_length_m: float
+    control: Optional[Control] = None
+    mask_area_pct: Optional[float] = None
+    extra: Dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def frames(self) -> int:
+        return len(self.poses)
+
+    def summary(self) -> Dict[str, Any]:
+        """JSON-friendly scalar summary."""
+        out: Dict[str, Any] = {
+            "sequence": self.sequence,
+            "detector": self.detector,
+            "seed": self.seed,
+            "frames": self.frames,
+            "rmse_m": self.ate_rmse_m,
+            "rpe_rot_deg": self.rpe_rot_deg,
+            "rpe_trans_dir_deg": self.rpe_trans_dir_deg,
+            "kp_mean": self.kp_mean,
+            "frame_ms_median": self.frame_ms_median,
+            "frame_ms_mean": self.frame_ms_mean,
+            "matches_mean": float(np.mean(self.n_matches[1:])) if self.frames > 1 else 0.0,
+            "inliers_mean": float(np.mean(self.n_inliers[1:])) if self.frames > 1 else 0.0,
+            "skipped_frames": int(self.frames - 1 - self.updated[1:].sum()) if self.frames > 1 else 0,
+            "trajectory_length_m": self.trajectory_length_m,
+            "control": list(self.control) if self.control else None,
+        }
+        if self.mask_area_pct is not None:
+            out["mask_area_pct"] = self.mask_area_pct
+        return out
+
+
+# --------------------------------------------------------------------------- core tracker
+class _Tracker:
+    """Reference-frame bookkeeping and pose composition shared by all entry points."""
+
+    def __init__(
+        self,
+        K: np.ndarray,
+        gt_poses: np.ndarray,
+        seed: int,
+        min_shift_px: float,
+        min_inliers: int,
+        prob: float,
+        threshold_px: float,
+    ) -> None:
+        self.K = np.asarray(K, dtype=np.float64)
+        self.gt = np.asarray(gt_poses, dtype=np.float64)
+        self.centres = self.gt[:, :3, 3]
+        self.seed = seed
+        self.min_shift_px = min_shift_px
+        self.min_inliers = min_inliers
+        self.prob = prob
+        self.threshold_px = threshold_px
+        self.poses = np.zeros_like(self.gt)
+        self.poses[0] = self.gt[0]
+        self.ref = 0
+
+    def step(self, k: int, pts_ref: np.ndarray, pts_cur: np.ndarray) -> Tuple[int, bool]:
+        """Try to estimate frame ``k`` from correspondences with the reference frame.
+
+        Returns:
+            (number of RANSAC inliers, whether the pose was updated).
+        """
+        n_inl = 0
+        updated = False
+        if len(pts_cur) >= 5:
+            shift = float(np.median(np.linalg.norm(pts_cur - pts_ref, axis=1)))
+            if shift >= self.min_shift_px:
+                rel = estimate_relative_pose(
+                    pts_ref,
+                    pts_cur,
+                    self.K,
+                    seed=frame_seed(self.seed, k),
+                    prob=self.prob,
+                    threshold_px=self.threshold_px,
+                )
+                if rel is not None:
+                    n_inl = rel.n_inliers
+                    if n_inl >= self.min_inliers:
+                        scale = float(np.linalg.norm(self.centres[k] - self.centres[self.ref]))
+                        self.poses[k] = compose_pose(self.poses[self.ref], rel, scale)
+                        self.ref = k
+                        updated = True
+        if not updated:
+            self.poses[k] = self.poses[self.ref]
+        return n_inl, updated
+
+
+def _finish(
+    tracker: _Tracker,
+    sequence: str,
+    detector: str,
+    seed: int,
+    n_kp: List[int],
+    n_match: List[int],
+    n_inl: List[int],
+    times_ms: List[float],
+    updated: List[bool],
+    control: Optional[Control],
+    mask_pct: List[float],
+) -> VOResult:
+    poses = tracker.poses
+    gt = tracker.gt
+    r = rpe(poses, gt)
+    t = np.asarray(times_ms, dtype=np.float64)
+    t_stats = t[1:] if len(t) > 1 else t
+    return VOResult(
+        sequence=sequence,
+        detector=detector,
+        seed=seed,
+        poses=poses,
+        gt_poses=gt,
+        ate_rmse_m=ate_rmse(poses, gt, align=True, with_scale=False),
+        rpe_rot_deg=r.rot_deg,
+        rpe_trans_dir_deg=r.trans_dir_deg,
+        kp_mean=float(np.mean(n_kp)) if n_kp else 0.0,
+        frame_ms_median=float(np.median(t_stats)) if len(t_stats) else 0.0,
+        frame_ms_mean=float(np.mean(t_stats)) if len(t_stats) else 0.0,
+        n_keypoints=np.asarray(n_kp, dtype=np.int64),
+        n_matches=np.asarray(n_match, dtype=np.int64),
+        n_inliers=np.asarray(n_inl, dtype=np.int64),
+        frame_ms=t,
+        updated=np.asarray(updated, dtype=bool),
+        trajectory_length_m=trajectory_length(gt),
+        control=control,
+        mask_area_pct=float(np.mean(mask_pct)) if mask_pct else None,
+    )
+
+
+# --------------------------------------------------------------------------- correspondence level
+def run_vo_on_tracks(
+    tracks: np.ndarray,
+    K: np.ndarray,
+    gt_poses: np.ndarray,
+    *,
+    seed: int = 0,
+    min_shift_px: float = 1.5,
+    min_inliers: int = 5,
+    prob: float = 0.999,
+    threshold_px: float = 1.0,
+    name: str = "tracks",
+) -> VOResult:
+    """Run the VO core on given point tracks instead of images.
+
+    Correspondences between the reference frame and frame ``k`` are the tracks visible
+    (finite) in both. Detection/matching counts are the visible / shared track counts.
+
+    Args:
+        tracks: (N, M, 2) float pixel positions of M tracks in N frames, NaN where unseen.
+        K: (3, 3) intrinsics.
+        gt_poses: (N, 4, 4) ground-truth camera-to-world poses (frame 0 initialises the
+            estimate, centre distances give the scale).
+
+    Returns:
+        :class:`VOResult` (``frame_ms`` measures the pose step only).
+    """
+    tracks = np.asarray(tracks, dtype=np.float64)
+    gt_poses = np.asarray(gt_poses, dtype=np.float64)
+    if tracks.ndim != 3 or tracks.shape[2] != 2 or len(tracks) != len(gt_poses):
+        raise ValueError(
+            f"tracks must be (N, M, 2) with N = len(gt_poses) = {len(gt_poses)}, got {tracks.shape}"
+        )
+    tr = _Tracker(K, gt_poses, seed, min_shift_px, min_inliers, prob, threshold_px)
+    visible = np.isfinite(tracks).all(axis=2)
+    n_kp = [int(visible[0].sum())]
+    n_match, n_inl, times, upd = [0], [0], [0.0], [True]
+    for k in range(1, len(tracks)):
+        t0 = time.perf_counter()
+        both = visible[k] & visible[tr.ref]
+        inl, ok = tr.step(k, tracks[tr.ref][both], tracks[k][both])
+        times.append((time.perf_counter() - t0) * 1e3)
+        n_kp.append(int(visible[k].sum()))
+        n_match.append(int(both.sum()))
+        n_inl.append(inl)
+        upd.append(ok)
+    return _finish(tr, name, "tracks", seed, n_kp, n_match, n_inl, times, upd, None, [])
+
+
+# --------------------------------------------------------------------------- image level
+def parse_control(text: Optional[str]) -> Optional[Control]:
+    """Parse ``"random:0.5"`` / ``"response:0.5"`` (None or ``""`` → None)."""
+    if not text:
+        return None
+    kind, sep, frac = text.partition(":")
+    try:
+        value = float(frac)
+    except ValueError:
+        value = float("nan")
+    if not sep or not np.isfinite(value):
+        raise ValueError(f"control must look like 'random:0.5' or 'response:0.5', got {text!r}")
+    return _check_control((kind.strip().lower(), value))
+
+
+def _check_control(control: Control) -> Control:
+    kind, frac = control
+    kind = str(kind).lower()
+    if kind not in CONTROLS:
+        raise ValueError(f"unknown control {kind!r}; choose from {CONTROLS}")
+    frac = float(frac)
+    if not 0.0 < frac <= 1.0:
+        raise ValueError(f"control fraction must be in (0, 1], got {frac}")
+    return kind, frac
+
+
+def apply_control(
+    keypoints: List[cv2.KeyPoint],
+    descriptors: Optional[np.ndarray],
+    control: Control,
+    rng: np.random.Generator,
+) -> Tuple[List[cv2.KeyPoint], Optional[np.ndarray]]:
+    """Keep a fraction of keypoints (and their descriptor rows).
+
+    Args:
+        keypoints: N keypoints from ``detectAndCompute``.
+        descriptors: (N, D) descriptors aligned with ``keypoints`` (or None).
+        control: ``("random", f)`` keeps ``round(f·N)`` uniformly chosen keypoints;
+            ``("response", f)`` keeps the ``round(f·N)`` strongest by ``response``.
+        rng: generator for the random control.
+
+    Returns:
+        The kept keypoints and descriptor rows, in their original order.
+    """
+    kind, frac = _check_control(control)
+    n = len(keypoints)
+    n_keep = round(frac * n)
+    if n == 0 or n_keep >= n:
+        return list(keypoints), descriptors
+    if kind == "random":
+        idx = np.sort(rng.choice(n, size=n_keep, replace=False))
+    else:
+        resp = np.asarray([kp.response for kp in keypoints], dtype=np.float64)
+        idx = np.sort(np.argsort(-resp, kind="stable")[:n_keep])
+    kept = [keypoints[i] for i in idx]
+    return kept, (descriptors[idx] if descriptors is not None else None)
+
+
+def _detector_name(detector: Any) -> str:
+    try:
+        return str(detector.getDefaultName())
+    except (AttributeError, TypeError, cv2.error):
+        return type(detector).__name__
+
+
+def _mask_pct(detector: Any) -> Optional[float]:
+    feat = getattr(detector, "last_featureness", None)
+    mask = getattr(feat, "mask", None) if feat is not None else None
+    if mask is None:
+        return None
+    mask = np.asarray(mask)
+    return 100.0 * float(np.count_nonzero(mask)) / float(mask.size) if mask.size else None
+
+
+def _in_mask(mask: Optional[np.ndarray], pts: np.ndarray) -> np.ndarray:
+    if mask is None:
+        return np.ones(len(pts), dtype=bool)
+    h, w = mask.shape[:2]
+    x = np.clip(np.round(pts[:, 0]).astype(np.int64), 0, w - 1)
+    y = np.clip(np.round(pts[:, 1]).astype(np.int64), 0, h - 1)
+    return mask[y, x] > 0
+
+
+def run_vo(
+    sequence: Any,
+    detector: Any,
+    *,
+    seed: int = 0,
+    control: Optional[Control] = None,
+    keep_mask_fn: Optional[KeepMaskFn] = None,
+    ratio: float = 0.8,
+    min_shift_px: float = 1.5,
+    min_inliers: int = 5,
+    prob: float = 0.999,
+    threshold_px: float = 1.0,
+    max_frames: Optional[int] = None,
+    progress: Optional[Callable[[int], Any]] = None,
+) -> VOResult:
+    """Frame-to-frame monocular VO of ``sequence`` with ``detector``.
+
+    Args:
+        sequence: a :class:`pixer_cv.data.sequences.Sequence` (or a path for
+            :func:`~pixer_cv.data.sequences.load_sequence`).
+        detector: object with ``detectAndCompute(image, mask)`` and ``defaultNorm()``.
+        seed: seeds RANSAC (see module docstring) and the random control.
+        control: optional ``("random"|"response", fraction)`` keypoint sub-sampling,
+            applied after ``detectAndCompute``.
+        keep_mask_fn: optional ``fn(frame_index, image) -> (H, W) mask`` (non-zero keeps);
+            matches are kept only where the current point lies in the current frame's mask
+            and the reference point in the reference frame's mask (the paper's variant of
+            filtering correspondences, not keypoints, before RANSAC). Its time is counted.
+        ratio: Lowe ratio-test threshold.
+        min_shift_px / min_inliers: skip rule (median match shift, RANSAC inliers).
+        prob / threshold_px: RANSAC confidence and pixel threshold.
+        max_frames: use only the first frames.
+        progress: called with 1 after every frame (e.g. ``tqdm.update``).
+
+    Returns:
+        :class:`VOResult`.
+    """
+    if not hasattr(sequence, "image"):
+        from ..data.sequences import load_sequence
+
+        sequence = load_sequence(sequence)
+    if max_frames is not None:
+        sequence = sequence.head(max_frames)
+    if control is not None:
+        control = _check_control(control)
+    n = len(sequence)
+    if n < 1:
+        raise ValueError("empty sequence")
+    norm = int(detector.defaultNorm())
+    matcher = cv2.BFMatcher(norm, crossCheck=False)
+    rng = np.random.default_rng(np.random.SeedSequence([int(seed) & 0xFFFFFFFF, 0x5EED]))
+    tr = _Tracker(sequence.K, sequence.poses, seed, min_shift_px, min_inliers, prob, threshold_px)
+
+    n_kp: List[int] = []
+    n_match: List[int] = []
+    n_inl: List[int] = []
+    times: List[float] = []
+    upd: List[bool] = []
+    mask_pct: List[float] = []
+    ref_pts = np.zeros((0, 2))
+    ref_des: Optional[np.ndarray] = None
+    ref_mask: Optional[np.ndarray] = None
+
+    for k in range(n):
+        image = sequence.image(k)
+        t0 = time.perf_counter()
+        kps, des = detector.detectAndCompute(image, None)
+        kps = list(kps) if kps is not None else []
+        if control is not None:
+            kps, des = apply_control(kps, des, control, rng)
+        pct = _mask_pct(detector)
+        if pct is not None:
+            mask_pct.append(pct)
+        keep_mask = keep_mask_fn(k, image) if keep_mask_fn is not None else None
+        pts = (
+            np.asarray([kp.pt for kp in kps], dtype=np.float64).reshape(-1, 2)
+            if kps
+            else np.zeros((0, 2))
+        )
+        if des is None or len(kps) == 0:
+            des = None
+            pts = np.zeros((0, 2))
+        m_count, inl, ok = 0, 0, k == 0
+        if k > 0:
+            p_ref = p_cur = np.zeros((0, 2))
+            if des is not None and ref_des is not None and len(ref_des) >= 2:
+                pairs = matcher.knnMatch(des, ref_des, k=2)
+                good = [
+                    p[0] for p in pairs if len(p) == 2 and p[0].distance < ratio * p[1].distance
+                ]
+                if good:
+                    qi = np.fromiter((g.queryIdx for g in good), dtype=np.int64, count=len(good))
+                    ti = np.fromiter((g.trainIdx for g in good), dtype=np.int64, count=len(good))
+                    p_cur = pts[qi]
+                    p_ref = ref_pts[ti]
+                    if keep_mask_fn is not None:
+                        sel = _in_mask(keep_mask, p_cur) & _in_mask(ref_mask, p_ref)
+                        p_cur, p_ref = p_cur[sel], p_ref[sel]
+            m_count = len(p_cur)
+            inl, ok = tr.step(k, p_ref, p_cur)
+        # a frame becomes the reference when its pose was estimated, or when the
+        # reference has nothing to match against
+        if k == 0 or ok or ref_des is None:
+            ref_pts, ref_des, ref_mask = pts, des, keep_mask
+            if not ok and k > 0:
+                tr.ref = k
+        times.append((time.perf_counter() - t0) * 1e3)
+        n_kp.append(len(kps))
+        n_match.append(m_count)
+        n_inl.append(inl)
+        upd.append(ok)
+        if progress is not None:
+            progress(1)
+
+    return _finish(
+        tr, sequence.name, _detector_name(detector), seed, n_kp, n_match, n_inl, times, upd,
+        control, mask_pct,
+    )

@@ -1,0 +1,75 @@
+from __future__ import annotations
+
+import csv
+
+import cv2
+import numpy as np
+import pytest
+
+from pixer_cv.data.sequences import load_sequence
+from pixer_cv.eval.table import COLUMNS, run_table
+
+
+class _Feat:
+    def __init__(self, mask):
+        self.mask = mask
+
+
+class _FakePixer:
+    """Stands in for pixer_cv.wrap: keeps keypoints in the upper 60 % of the image."""
+
+    def __init__(self, det):
+        self.det = det
+        self.last_featureness = None
+
+    def detectAndCompute(self, image, mask):
+        keep = np.zeros(image.shape, np.uint8)
+        keep[: int(0.6 * image.shape[0])] = 255
+        self.last_featureness = _Feat(keep)
+        kps, des = self.det.detectAndCompute(image, None)
+        idx = [i for i, kp in enumerate(kps) if keep[int(kp.pt[1]), int(kp.pt[0])]]
+        return [kps[i] for i in idx], des[idx]
+
+    def defaultNorm(self):
+        return self.det.defaultNorm()
+
+
+def fake_make_detector(name: str, pixer: bool):
+    assert name == "ORB"
+    det = cv2.ORB_create(800)
+    return _FakePixer(det) if pixer else det
+
+
+def test_run_table_writes_files(tmp_path):
+    seq = load_sequence("sample", max_frames=6)
+    rows = run_table([seq], ["ORB"], tmp_path / "out", make_detector=fake_make_detector, seeds=2)
+    assert [r.variant for r in rows] == ["baseline", "pixer", "random", "response"]
+    base, pix, rnd, rsp = rows
+    assert pix.kp_mean < base.kp_mean
+    ratio = pix.kp_mean / base.kp_mean
+    assert rnd.keep_ratio == pytest.approx(ratio)
+    assert rnd.kp_mean == pytest.approx(pix.kp_mean, rel=0.02)
+    assert rsp.kp_mean == pytest.approx(pix.kp_mean, rel=0.02)
+    assert base.kp_reduction_pct == pytest.approx(0.0)
+    assert pix.kp_reduction_pct == pytest.approx(100 * (1 - ratio))
+    assert all(len(r.seeds) == 2 for r in rows)
+    assert pix.seeds[0].mask_area_pct == pytest.approx(60.0, abs=0.5)
+
+    with open(tmp_path / "out" / "table.csv", newline="") as fh:
+        reader = csv.DictReader(fh)
+        got = list(reader)
+        assert reader.fieldnames[: len(COLUMNS)] == [k for k, _ in COLUMNS]
+    assert len(got) == 4 and got[0]["sequence"] == seq.name and got[1]["variant"] == "pixer"
+    assert float(got[0]["rmse_m"]) == pytest.approx(base.rmse_m)
+    md = (tmp_path / "out" / "table.md").read_text()
+    header = md.splitlines()[0]
+    for _, h in COLUMNS:
+        assert h in header
+    assert "KP reduction %" in header and md.count("\n| ") >= 4
+
+
+def test_run_table_validates():
+    with pytest.raises(ValueError, match="variants"):
+        run_table([], ["ORB"], "/tmp/unused", variants=("baseline", "bogus"))
+    with pytest.raises(ValueError, match="controls need"):
+        run_table([], ["ORB"], "/tmp/unused", variants=("baseline", "random"))
