@@ -27,6 +27,7 @@ def register(subparsers: Any) -> None:
     )
     p.add_argument("--p-t", type=float, default=None, help="PIXER probability threshold")
     p.add_argument("--sigma-t", type=float, default=None, help="PIXER uncertainty threshold")
+    p.add_argument("--policy", default=None, help="threshold policy, e.g. area-keep:0.7, budget:1000")
     p.add_argument(
         "--control", default=None, help="keypoint control 'random:K' or 'response:K' (K in (0, 1])"
     )
@@ -44,8 +45,10 @@ def register(subparsers: Any) -> None:
     t.add_argument("--detectors", default="ORB", help="comma-separated feature types, default ORB")
     t.add_argument("--p-t", type=float, default=None, help="PIXER probability threshold")
     t.add_argument("--sigma-t", type=float, default=None, help="PIXER uncertainty threshold")
+    t.add_argument("--policy", default=None, help="threshold policy, e.g. area-keep:0.7, budget:1000")
     _common(t)
     t.add_argument("--out", required=True, help="output folder for table.md / table.csv")
+    t.add_argument("--jobs", type=int, default=1, help="worker processes (sequence × detector blocks)")
     t.set_defaults(func=cmd_table)
 
 
@@ -80,7 +83,8 @@ def cmd_vo(args: argparse.Namespace) -> int:
         raise ValueError(f"--seeds must be >= 1, got {args.seeds}")
     control = parse_control(args.control)
     seq = _load(args.seq_dir, args)
-    make = functools.partial(default_make_detector, p_t=args.p_t, sigma_t=args.sigma_t)
+    make = functools.partial(default_make_detector, p_t=args.p_t, sigma_t=args.sigma_t,
+                             policy=args.policy)
     results = []
     for seed in range(args.seeds):
         detector = make(args.detector, args.pixer)
@@ -169,8 +173,9 @@ def cmd_table(args: argparse.Namespace) -> int:
     if not detectors:
         raise ValueError("--detectors is empty")
     seqs = [_load(p, args) for p in args.seq_dirs]
-    make = functools.partial(default_make_detector, p_t=args.p_t, sigma_t=args.sigma_t)
-    total = len(seqs) * len(detectors) * 4 * args.seeds
+    make = functools.partial(default_make_detector, p_t=args.p_t, sigma_t=args.sigma_t,
+                             policy=args.policy)
+    total = len(seqs) * len(detectors) * (4 * args.seeds if args.jobs <= 1 else 1)
     from tqdm import tqdm
 
     with tqdm(total=total, desc="table", unit="run", disable=args.quiet, file=sys.stderr) as bar:
@@ -180,7 +185,8 @@ def cmd_table(args: argparse.Namespace) -> int:
             bar.update(1)
 
         rows = run_table(
-            seqs, detectors, args.out, make_detector=make, seeds=args.seeds, progress=_tick
+            seqs, detectors, args.out, make_detector=make, seeds=args.seeds, progress=_tick,
+            jobs=args.jobs,
         )
     print(Path(args.out, "table.md").read_text(encoding="utf-8"))
     print(f"wrote {Path(args.out, 'table.md')} and {Path(args.out, 'table.csv')} ({len(rows)} rows)")

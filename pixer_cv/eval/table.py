@@ -48,11 +48,13 @@ def default_make_detector(
     *,
     p_t: Optional[float] = None,
     sigma_t: Optional[float] = None,
+    policy: Optional[str] = None,
 ) -> Any:
     """``pixer_cv.features.create(name)``, wrapped with PIXER when ``pixer`` is True.
 
     The PIXER model is ``pixer_cv.Pixer.from_pretrained()`` (loaded once); ``p_t`` /
-    ``sigma_t`` are passed to ``pixer_cv.wrap`` when given.
+    ``sigma_t`` are passed to ``pixer_cv.wrap`` when given; ``policy`` is a
+    :func:`pixer_cv.policies.parse_policy` string (e.g. ``"area-keep:0.7"``).
     """
     from .. import features
 
@@ -66,6 +68,10 @@ def default_make_detector(
         kwargs["p_t"] = p_t
     if sigma_t is not None:
         kwargs["sigma_t"] = sigma_t
+    if policy is not None:
+        from ..policies import parse_policy
+
+        kwargs["policy"] = parse_policy(policy)
     return pixer_cv.wrap(det, model=_pretrained(), **kwargs)
 
 
@@ -150,6 +156,7 @@ def run_table(
     max_frames: Optional[int] = None,
     variants: Seq[str] = VARIANTS,
     progress: Optional[Callable[[str], Any]] = None,
+    jobs: int = 1,
 ) -> List[TableRow]:
     """Run the comparison and write ``table.md`` and ``table.csv`` into ``out_dir``.
 
@@ -163,7 +170,10 @@ def run_table(
         max_frames: truncate every sequence.
         variants: subset of ``("baseline", "pixer", "random", "response")``; the controls
             need both ``baseline`` and ``pixer``.
-        progress: called with a short text before every run.
+        progress: called with a short text before every run (with ``jobs`` > 1: after
+            every sequence × detector block).
+        jobs: worker processes (one sequence × detector block each; torch uses 1 thread
+            per worker). Frame times are then measured under that load.
 
     Returns:
         The rows, in output order.
@@ -182,10 +192,42 @@ def run_table(
             make_detector(name, True)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
+    seqs = [(item if hasattr(item, "image") else load_sequence(item)).head(max_frames) for item in sequences]
+    if jobs > 1:
+        rows = _run_parallel(seqs, detectors, make_detector, seeds, variants, progress, jobs)
+    else:
+        rows = _run_blocks(seqs, detectors, make_detector, seeds, variants, progress)
+    write_csv(rows, out / "table.csv")
+    write_markdown(rows, out / "table.md")
+    return rows
+
+
+def _worker_init() -> None:
+    import torch
+
+    torch.set_num_threads(1)
+
+
+def _run_parallel(seqs, detectors, make_detector, seeds, variants, progress, jobs) -> List[TableRow]:
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor
+
+    blocks = [(seq, name) for seq in seqs for name in detectors]
+    with ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn"),
+                             initializer=_worker_init) as pool:
+        futures = [pool.submit(_run_blocks, [seq], [name], make_detector, seeds, variants, None)
+                   for seq, name in blocks]
+        rows: List[TableRow] = []
+        for (seq, name), fut in zip(blocks, futures):
+            rows.extend(fut.result())
+            if progress is not None:
+                progress(f"{seq.name} {name} done")
+    return rows
+
+
+def _run_blocks(seqs, detectors, make_detector, seeds, variants, progress) -> List[TableRow]:
     rows: List[TableRow] = []
-    for item in sequences:
-        seq = item if hasattr(item, "image") else load_sequence(item)
-        seq = seq.head(max_frames)
+    for seq in seqs:
         for name in detectors:
             runs: Dict[str, List[VOResult]] = {}
             _runs = functools.partial(_seed_runs, seq, name, make_detector, seeds, progress)
@@ -203,8 +245,6 @@ def run_table(
             for variant in VARIANTS:
                 if variant in runs:
                     rows.append(_row(seq.name, name, variant, runs[variant], kp_base, keep))
-    write_csv(rows, out / "table.csv")
-    write_markdown(rows, out / "table.md")
     return rows
 
 

@@ -73,3 +73,10 @@ def test_run_table_validates():
         run_table([], ["ORB"], "/tmp/unused", variants=("baseline", "bogus"))
     with pytest.raises(ValueError, match="controls need"):
         run_table([], ["ORB"], "/tmp/unused", variants=("baseline", "random"))
+
+
+def test_parallel_jobs_give_the_same_rows(tmp_path):
+    seq = load_sequence("sample", max_frames=5)
+    serial = run_table([seq], ["ORB"], tmp_path / "a", make_detector=fake_make_detector, seeds=1)
+    parallel = run_table([seq], ["ORB"], tmp_path / "b", make_detector=fake_make_detector, seeds=1, jobs=2)
+    assert [(r.variant, r.rmse_m, r.kp_mean) for r in serial] == [(r.variant, r.rmse_m, r.kp_mean) for r in parallel]
