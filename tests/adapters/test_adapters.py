@@ -137,3 +137,22 @@ def test_xfeat_missing_dependency_message(monkeypatch):
     monkeypatch.setattr(builtins, "__import__", fake)
     with pytest.raises(ImportError, match=r"pixer_cv\[adapters\]"):
         xfeat.XFeatDetector()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("mode", ["filter", "mask", "score"])
+def test_disk_parity_and_no_escape(mode, kitti_frame, ramp_pixer, random_pixer):
+    pytest.importorskip("kornia")
+    try:
+        det = pixer_cv.create("DISK", max_keypoints=500)
+    except ImportError as exc:
+        pytest.skip(str(exc))
+    k0, d0 = det.detectAndCompute(kitti_frame, None)
+    assert len(k0) == 500 and d0.shape == (500, 128) and d0.dtype == np.float32
+    same = pixer_cv.wrap(det, mode=mode, p_t=0.0, sigma_t=1.0, model=random_pixer)
+    k1, d1 = same.detectAndCompute(kitti_frame, None)
+    assert kp_tuple(k1) == kp_tuple(k0) and np.array_equal(d1, d0)
+    w = pixer_cv.wrap(det, mode=mode, p_t=0.5, sigma_t=1.0, model=ramp_pixer)
+    k, _ = w.detectAndCompute(kitti_frame, None)
+    rows, cols = pixel_index(np.array([kp.pt for kp in k]), kitti_frame.shape)
+    assert len(k) > 20 and (w.last_featureness.mask[rows, cols] > 0).all()
