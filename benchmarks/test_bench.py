@@ -65,3 +65,21 @@ def test_vo_frames(benchmark, pixer, variant):
         return run_vo(seq, det)
 
     benchmark.pedantic(run, rounds=3, iterations=1)
+
+
+@pytest.mark.parametrize("name", ["SILK", "XFEAT", "DISK", "ORB"])
+def test_adapter_640x480(benchmark, frames, name):
+    """CPU time per 640×480 frame of each learned adapter (ORB for reference)."""
+    benchmark.group = "adapters-640x480"
+    try:
+        det = features.create(name, nfeatures=2000) if name == "ORB" else features.create(name, max_keypoints=2000)
+    except ImportError as exc:
+        pytest.skip(str(exc))
+    img = frames["640x480"]
+
+    def run():
+        if hasattr(det, "_cache"):
+            det._cache = (None, None, None)   # time the network, not the per-image cache
+        return det.detectAndCompute(img, None)
+
+    benchmark.pedantic(run, rounds=3 if name == "DISK" else 10, iterations=1, warmup_rounds=1)

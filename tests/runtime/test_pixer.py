@@ -172,3 +172,26 @@ def test_shipped_default_weights_load_and_are_checked():
         pytest.skip("this build ships no trained weights yet")
     p = Pixer.from_pretrained()
     assert p.config.name == entries["default"]["preset"] and not p.is_random
+
+
+def test_bit_identical_across_processes(kitti_frame):
+    """Same image → bit-identical P/U/F in another process (same backend, same threads)."""
+    import hashlib
+    import subprocess
+    import sys
+
+    from pixer_cv.runtime.weights import manifest
+
+    if "default" not in manifest():
+        pytest.skip("no shipped weights")
+    torch.set_num_threads(1)
+    f = Pixer.from_pretrained().featureness(kitti_frame)
+    here = hashlib.sha256(f.prob.tobytes() + f.uncertainty.tobytes() + f.mask.tobytes()).hexdigest()
+    np.save(os.path.join(os.environ.get("TMPDIR", "/tmp"), "pixer_det_frame.npy"), kitti_frame)
+    code = ("import hashlib, os, numpy as np, torch; torch.set_num_threads(1); from pixer_cv import Pixer; "
+            "img = np.load(os.path.join(os.environ.get('TMPDIR', '/tmp'), 'pixer_det_frame.npy')); "
+            "f = Pixer.from_pretrained().featureness(img); "
+            "print(hashlib.sha256(f.prob.tobytes() + f.uncertainty.tobytes() + f.mask.tobytes()).hexdigest())")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == here
