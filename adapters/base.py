@@ -1,8 +1,10 @@
 """Shared Feature2D-like surface for learned detectors.
 
-Subclasses implement two array functions:
-  * ``_score_map(grey)``: grey float32 H×W in [0, 1] → float32 H×W keypoint score map;
-  * ``_describe(grey, points)``: (N, 2) float (x, y) → (N, D) float32 descriptors.
+Subclasses implement one array function, ``_compute_dense(grey)``: grey float32 H×W in [0, 1] →
+(score map float32 H×W, dense descriptors float32 D×h×w), and say where descriptor cell i
+sits (``descriptor_grid`` = (stride, offset): cell i's centre is at pixel stride·i + offset).
+The dense maps of the last image are cached (keyed by a hash of the whole image), so
+``detect`` followed by ``compute`` on the same image runs the network once.
 The base turns them into cv2 semantics: ``detect(image, mask)`` (mask honoured, NMS radius,
 border, top-k) → tuple of ``cv2.KeyPoint`` with ``response`` = score; ``compute`` →
 (keypoints, float32 N×D or None); ``detectAndCompute``. Images: uint8/uint16/float grey or BGR.
@@ -12,6 +14,8 @@ border, top-k) → tuple of ``cv2.KeyPoint`` with ``response`` = score; ``comput
 from __future__ import annotations
 
 from typing import Any, Optional, Sequence, Tuple
+
+import hashlib
 
 import cv2
 import numpy as np
@@ -52,12 +56,31 @@ class LearnedFeature2D:
         self.max_keypoints, self.nms_radius, self.border = int(max_keypoints), int(nms_radius), int(border)
         self.threshold, self.keypoint_size = float(threshold), float(keypoint_size)
 
+    descriptor_grid: Tuple[float, float] = (1.0, 0.0)
+    _cache: tuple = (None, None, None)
+
     # -- to implement
-    def _score_map(self, grey: np.ndarray) -> np.ndarray:
+    def _compute_dense(self, grey: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
         raise NotImplementedError
 
+    def _descriptor_coords(self, points: np.ndarray) -> np.ndarray:
+        """Image points → the pixel frame of the descriptor grid (identity unless resized)."""
+        return points
+
+    # -- shared
+    def _dense(self, grey: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+        key = (grey.shape, hashlib.blake2b(grey.tobytes(), digest_size=16).digest())
+        if self._cache[0] != key:
+            score, desc = self._compute_dense(grey)
+            self._cache = (key, np.ascontiguousarray(score, dtype=np.float32), desc)
+        return self._cache[1], self._cache[2]
+
+    def _score_map(self, grey: np.ndarray) -> np.ndarray:
+        return self._dense(grey)[0]
+
     def _describe(self, grey: np.ndarray, points: np.ndarray) -> np.ndarray:
-        raise NotImplementedError
+        stride, offset = self.descriptor_grid
+        return bilinear_sample(self._dense(grey)[1], self._descriptor_coords(points), stride, offset)
 
     # -- Feature2D surface
     def detect(self, image: Any, mask: Any = None, score_weight: Optional[np.ndarray] = None):
@@ -126,3 +149,16 @@ def bilinear_sample(dense: np.ndarray, points: np.ndarray, stride: float, offset
     out = np.stack([cv2.remap(dense[c], mapx, mapy, cv2.INTER_LINEAR)[0] for c in range(d)], axis=1)
     out /= np.linalg.norm(out, axis=1, keepdims=True).clip(1e-12)
     return out.astype(np.float32)
+
+
+def load_state(module: Any, path: str, what: str, key: Optional[str] = None) -> None:
+    """Load a state dict file (``weights_only``) into ``module``; clear errors naming the file."""
+    from pixer_cv.runtime.weights import safe_torch_load
+
+    state = safe_torch_load(path, what)
+    if key is not None and isinstance(state, dict) and key in state:
+        state = state[key]
+    try:
+        module.load_state_dict(state)
+    except (RuntimeError, TypeError, AttributeError) as exc:
+        raise ValueError(f"{path} is not a {what} state dict: {str(exc).splitlines()[0]}") from None

@@ -13,9 +13,8 @@ import torch.nn.functional as F
 from torch import nn
 
 from pixer_cv.features import DETECTORS
-from pixer_cv.runtime.weights import safe_torch_load
 
-from .base import LearnedFeature2D, bilinear_sample
+from .base import LearnedFeature2D, load_state
 
 
 class SuperPointNet(nn.Module):
@@ -52,6 +51,7 @@ class SuperPointDetector(LearnedFeature2D):
 
     name = "SUPERPOINT"
     descriptor_dim = 256
+    descriptor_grid = (8.0, 3.5)
 
     def __init__(self, weights: Optional[str] = None, *, max_keypoints: int = 2000, nms_radius: int = 4,
                  border: int = 4, threshold: float = 0.015, allow_random: bool = False, **kwargs: Any) -> None:
@@ -65,29 +65,15 @@ class SuperPointDetector(LearnedFeature2D):
                     "Magic Leap's weights are non-commercial); allow_random=True is for tests only"
                 )
         else:
-            state = safe_torch_load(weights, "SuperPoint weights")
-            try:
-                self.net.load_state_dict(state)
-            except (RuntimeError, TypeError) as exc:
-                raise ValueError(f"{weights} is not a SuperPoint state dict (conv1a … convDb): {exc}") from None
-        self._cache: tuple = (None, None, None)
+            load_state(self.net, weights, "SuperPoint (conv1a … convDb)")
 
-    def _dense(self, grey: np.ndarray):
-        key = (grey.shape, hash(grey[::7, ::7].tobytes()))
-        if self._cache[0] != key:
-            h, w = grey.shape
-            H8, W8 = -(-h // 8) * 8, -(-w // 8) * 8
-            x = np.pad(grey, ((0, H8 - h), (0, W8 - w)), mode="edge")
-            with torch.inference_mode():
-                heat, desc = self.net(torch.from_numpy(x)[None, None])
-            self._cache = (key, np.ascontiguousarray(heat[0, :h, :w].numpy()), desc[0].numpy())
-        return self._cache[1], self._cache[2]
-
-    def _score_map(self, grey: np.ndarray) -> np.ndarray:
-        return self._dense(grey)[0]
-
-    def _describe(self, grey: np.ndarray, points: np.ndarray) -> np.ndarray:
-        return bilinear_sample(self._dense(grey)[1], points, 8.0, 3.5)
+    def _compute_dense(self, grey: np.ndarray):
+        h, w = grey.shape
+        H8, W8 = -(-h // 8) * 8, -(-w // 8) * 8
+        x = np.pad(grey, ((0, H8 - h), (0, W8 - w)), mode="edge")
+        with torch.inference_mode():
+            heat, desc = self.net(torch.from_numpy(x)[None, None])
+        return heat[0, :h, :w].numpy(), desc[0].numpy()
 
 
 DETECTORS.register("SUPERPOINT", lambda **kw: SuperPointDetector(**kw))

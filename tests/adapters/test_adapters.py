@@ -118,7 +118,7 @@ def test_superpoint_loads_a_user_file(tmp_path, kitti_frame):
     assert heat.shape == (1, 64, 96) and desc.shape == (1, 256, 8, 12)
     assert len(det.detect(kitti_frame)) > 0
     torch.save({"bad": torch.zeros(1)}, tmp_path / "bad.pth")
-    with pytest.raises(ValueError, match="not a SuperPoint state dict"):
+    with pytest.raises(ValueError, match="not a SuperPoint"):
         pixer_cv.create("SUPERPOINT", weights=str(tmp_path / "bad.pth"))
 
 

@@ -10,9 +10,7 @@ import numpy as np
 import pytest
 import torch
 
-from pixer_cv.data.homography import sample_pair
 from pixer_cv.data.images import ImageFolder
-from pixer_cv.model import build_model
 from pixer_cv.training.checkpoint import load_checkpoint
 from pixer_cv.training.losses import mutual_correspondences, silk_loss
 from pixer_cv.training.pipeline import build_stage, run_stage
