@@ -15,6 +15,8 @@ def register(sub) -> None:
     p.add_argument("--detectors", default="ORB,FAST", help="comma-separated feature types")
     p.add_argument("--seeds", type=int, default=3)
     p.add_argument("--out", default="pixer_demo", help="output folder (table, overlays)")
+    p.add_argument("--policy", default="keypoint-keep:0.5",
+                   help="PIXER policy (default: drop the half of the keypoints with the lowest P·(1−U))")
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=run)
 
@@ -23,7 +25,9 @@ def run(args) -> int:
     from tqdm import tqdm
 
     from ..data.sequences import load_sequence
-    from ..eval.table import run_table
+    import functools
+
+    from ..eval.table import default_make_detector, run_table
     from ..runtime.pixer import Pixer
     from ..training.validate import heatmaps
 
@@ -33,11 +37,11 @@ def run(args) -> int:
     out.mkdir(parents=True, exist_ok=True)
     maps = heatmaps(pixer, seq.image(0), str(out / "frame0"))
     detectors = [d.strip() for d in args.detectors.split(",") if d.strip()]
-    print(f"sequence: {seq.name} ({len(seq)} frames), model: {pixer}, F keeps "
-          f"{float(maps['keep_fraction']) * 100:.0f} % of frame 0")
+    print(f"sequence: {seq.name} ({len(seq)} frames), model: {pixer}, policy: {args.policy}")
     with tqdm(total=len(detectors) * 4 * args.seeds, desc="demo", unit="run", disable=args.quiet,
               file=sys.stderr) as bar:
-        run_table([seq], detectors, out, seeds=args.seeds,
+        make = functools.partial(default_make_detector, policy=args.policy)
+        run_table([seq], detectors, out, seeds=args.seeds, make_detector=make,
                   progress=lambda text: (bar.set_postfix_str(text), bar.update(1)))
     print((out / "table.md").read_text(encoding="utf-8"))
     print(f"wrote {out / 'table.md'}, {out / 'table.csv'} and overlays {maps['P']}, {maps['U']}, {maps['F']}")
