@@ -58,10 +58,12 @@ def test_vo_frames(benchmark, pixer, variant):
     seq = load_sequence(sample_path(), max_frames=30)
     model = Pixer(weights=pixer.net.state_dict(), backend="onnxruntime")
 
-    def run():
+    from pixer_cv.policies import KeypointKeepRatio
+
+    def run():  # the README's VO policy: drop the half of the keypoints with the lowest P·(1−U)
         det = features.create("ORB")
         if variant == "pixer":
-            det = pixer_cv.wrap(det, model=model)
+            det = pixer_cv.wrap(det, model=model, policy=KeypointKeepRatio(0.5))
         return run_vo(seq, det)
 
     benchmark.pedantic(run, rounds=3, iterations=1)
