@@ -27,6 +27,7 @@ import numpy as np
 
 from .registry import Registry
 from .runtime.pixer import Featureness, Pixer, _check_threshold, pixel_index
+from .policies import Policy
 from .runtime.preprocess import check_image
 
 @dataclass(frozen=True)
@@ -125,7 +126,7 @@ class FeaturenessDetector:
 
         NORMALIZERS.get(normalize)
         set_(self, "_normalize", normalize)
-        from .policies import Fixed, Policy
+        from .policies import Fixed
 
         if policy is not None and not isinstance(policy, Policy):
             raise TypeError(f"policy must be a pixer_cv.policies.Policy, got {type(policy).__name__}")
@@ -197,7 +198,8 @@ class FeaturenessDetector:
             rows, cols = pixel_index(pts, keep.shape)
             ok = keep[rows, cols] > 0
         feat = self.last_featureness
-        if feat is not None and ok.any():
+        selects = type(self._policy).select is not Policy.select  # area-only policies skip this
+        if selects and feat is not None and ok.any():
             idx = np.nonzero(ok)[0]
             prob, unc, _ = feat.at(pts[idx])
             resp = np.asarray([keypoints[i].response for i in idx], np.float32)
