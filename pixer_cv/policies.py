@@ -22,6 +22,11 @@ def featureness_score(prob: np.ndarray, unc: np.ndarray) -> np.ndarray:
     return (prob * (1.0 - unc)).astype(np.float32)
 
 
+def _check_by(by: str) -> None:
+    if by not in ("uncertainty", "score"):
+        raise ValueError(f"by must be 'uncertainty' or 'score', got {by!r}")
+
+
 def _ratio(value: float, name: str) -> float:
     value = float(value)
     if not 0.0 < value <= 1.0:
@@ -72,8 +77,7 @@ class AreaKeepRatio(Policy):
 
     def __post_init__(self) -> None:
         _ratio(self.keep, "keep")
-        if self.by not in ("uncertainty", "score"):
-            raise ValueError(f"by must be 'uncertainty' or 'score', got {self.by!r}")
+        _check_by(self.by)
 
     def mask(self, prob, unc):
         if self.keep >= 1.0:
@@ -94,8 +98,7 @@ class KeypointKeepRatio(Policy):
 
     def __post_init__(self) -> None:
         _ratio(self.keep, "keep")
-        if self.by not in ("uncertainty", "score"):
-            raise ValueError(f"by must be 'uncertainty' or 'score', got {self.by!r}")
+        _check_by(self.by)
 
     def select(self, points, prob_at, unc_at, responses, shape):
         n = len(points)

@@ -26,9 +26,9 @@ import cv2
 import numpy as np
 
 from .registry import Registry
-from .runtime.pixer import Featureness, Pixer, _check_threshold, pixel_index
 from .policies import Policy
-from .runtime.preprocess import check_image
+from .runtime.pixer import NORMALIZERS, Featureness, Pixer, _check_threshold
+from .runtime.preprocess import check_image, pixel_index
 
 @dataclass(frozen=True)
 class Mode:
@@ -122,8 +122,6 @@ class FeaturenessDetector:
         set_(self, "_spec", spec)
         set_(self, "_p_t", _check_threshold(p_t, "p_t"))
         set_(self, "_sigma_t", _check_threshold(sigma_t, "sigma_t"))
-        from .runtime.pixer import NORMALIZERS
-
         NORMALIZERS.get(normalize)
         set_(self, "_normalize", normalize)
         from .policies import Fixed

@@ -204,6 +204,16 @@ def read_intrinsics(path: PathLike) -> np.ndarray:
     return K
 
 
+def _timestamps(path: Path, n_images: int, default_dt: float) -> np.ndarray:
+    """Timestamps from ``path`` (one per image), or ``default_dt`` steps when it is absent."""
+    if not path.is_file():
+        return np.arange(n_images, dtype=np.float64) * default_dt
+    stamps = _read_scalar_column(path)
+    if len(stamps) != n_images:
+        raise ValueError(f"{path}: {len(stamps)} timestamps but {n_images} images")
+    return stamps
+
+
 def _read_scalar_column(path: Path) -> np.ndarray:
     return np.asarray(
         [_floats(path, ln, text, None)[0] for ln, text in _data_lines(path)], dtype=np.float64
@@ -284,13 +294,7 @@ def _load_pixer(path: Path, **_: object) -> Sequence:
             f"{path / 'images'}"
         )
     K = read_intrinsics(path / "calib.txt")
-    ts_path = path / "timestamps.txt"
-    if ts_path.is_file():
-        stamps = _read_scalar_column(ts_path)
-        if len(stamps) != len(images):
-            raise ValueError(f"{ts_path}: {len(stamps)} timestamps but {len(images)} images")
-    else:
-        stamps = np.arange(len(images), dtype=np.float64)
+    stamps = _timestamps(path / "timestamps.txt", len(images), 1.0)
     return Sequence(path.name, images, K, poses, stamps, "pixer")
 
 
@@ -356,13 +360,7 @@ def _load_kitti(path: Path, sequence: Optional[str] = None, **_: object) -> Sequ
     poses = read_kitti_poses(pose_file)
     if len(poses) != len(images):
         raise ValueError(f"{pose_file}: {len(poses)} poses but {len(images)} images in {seq_dir / 'image_0'}")
-    times = seq_dir / "times.txt"
-    if times.is_file():
-        stamps = _read_scalar_column(times)
-        if len(stamps) != len(images):
-            raise ValueError(f"{times}: {len(stamps)} timestamps but {len(images)} images")
-    else:
-        stamps = np.arange(len(images), dtype=np.float64) * 0.1
+    stamps = _timestamps(seq_dir / "times.txt", len(images), 0.1)
     return Sequence(f"kitti_{seq_id}", images, K, poses, stamps, "kitti")
 
 

@@ -34,6 +34,7 @@ from typing import Any, Callable, Dict, List, Optional, Tuple
 import cv2
 import numpy as np
 
+from ..runtime.preprocess import pixel_index
 from .metrics import ate_rmse, rpe, trajectory_length
 
 Control = Tuple[str, float]
@@ -447,10 +448,8 @@ def _mask_pct(detector: Any) -> Optional[float]:
 def _in_mask(mask: Optional[np.ndarray], pts: np.ndarray) -> np.ndarray:
     if mask is None:
         return np.ones(len(pts), dtype=bool)
-    h, w = mask.shape[:2]
-    x = np.clip(np.round(pts[:, 0]).astype(np.int64), 0, w - 1)
-    y = np.clip(np.round(pts[:, 1]).astype(np.int64), 0, h - 1)
-    return mask[y, x] > 0
+    rows, cols = pixel_index(pts, mask.shape[:2])  # the package's pixel-centre rule
+    return mask[rows, cols] > 0
 
 
 def run_vo(

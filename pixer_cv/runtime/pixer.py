@@ -21,7 +21,7 @@ import torch
 from ..model import PRESETS, PixerNet
 from ..registry import Registry
 from .backends import BACKENDS
-from .preprocess import to_grey_float
+from .preprocess import pixel_index, to_grey_float  # noqa: F401  (re-exported)
 from .weights import pretrained_path, read_weights
 
 PathLike = Union[str, Path]
@@ -55,15 +55,6 @@ class Featureness:
         """(P, U, keep) sampled at (N, 2) float (x, y) points (nearest pixel, clipped to the image)."""
         rows, cols = pixel_index(points, self.mask.shape)
         return self.prob[rows, cols], self.uncertainty[rows, cols], self.mask[rows, cols] > 0
-
-
-def pixel_index(points: np.ndarray, shape: Sequence[int]) -> tuple[np.ndarray, np.ndarray]:
-    """Pixel-centre rule: point (x, y) belongs to pixel (row, col) = (floor(y+0.5), floor(x+0.5)),
-    clipped to the image."""
-    pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
-    cols = np.clip(np.floor(pts[:, 0] + 0.5), 0, shape[1] - 1).astype(np.intp)
-    rows = np.clip(np.floor(pts[:, 1] + 0.5), 0, shape[0] - 1).astype(np.intp)
-    return rows, cols
 
 
 # Per-image normalisations of P (the paper notes SiLK's P range varies per image).

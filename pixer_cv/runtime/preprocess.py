@@ -7,6 +7,8 @@ Output of :func:`to_grey_float`: C-contiguous float32 H×W in [0, 1].
 """
 from __future__ import annotations
 
+from typing import Sequence
+
 import cv2
 import numpy as np
 
@@ -52,3 +54,12 @@ def to_grey_float(image: np.ndarray, name: str = "image") -> np.ndarray:
             code = cv2.COLOR_BGR2GRAY if grey.shape[2] == 3 else cv2.COLOR_BGRA2GRAY
             grey = cv2.cvtColor(np.ascontiguousarray(grey), code)
     return np.ascontiguousarray(grey, dtype=np.float32)
+
+
+def pixel_index(points: np.ndarray, shape: Sequence[int]) -> tuple[np.ndarray, np.ndarray]:
+    """Pixel-centre rule: point (x, y) belongs to pixel (row, col) = (floor(y+0.5), floor(x+0.5)),
+    clipped to the image."""
+    pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    cols = np.clip(np.floor(pts[:, 0] + 0.5), 0, shape[1] - 1).astype(np.intp)
+    rows = np.clip(np.floor(pts[:, 1] + 0.5), 0, shape[0] - 1).astype(np.intp)
+    return rows, cols

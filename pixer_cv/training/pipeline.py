@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import dataclasses
+import json
 from pathlib import Path
 from typing import Dict, Optional
 
@@ -104,8 +105,6 @@ def export_weights(cfg: TrainConfig, net, extra: dict) -> Path:
     for stage in STAGES:
         run = Path(cfg.out) / stage / "run.json"
         if run.exists():
-            import json
-
             runs[stage] = json.loads(run.read_text())
     meta = {"preset": cfg.preset, "git_commit": git_commit(), "v_ref": extra.get("v_ref"),
             "u_definition": "U = clip(Var_MC[P] / v_ref, 0, 1), v_ref = q%.2f of MC variance on "
