@@ -44,7 +44,7 @@ def kitti_frame() -> np.ndarray:
 @pytest.fixture(scope="session")
 def random_pixer() -> Pixer:
     torch.manual_seed(0)
-    return Pixer(preset="lite")
+    return Pixer(preset="lite", backend="torch")  # the reference the other backends are checked against
 
 
 class RampPixer(Pixer):
@@ -62,4 +62,4 @@ class RampPixer(Pixer):
 
 @pytest.fixture(scope="session")
 def ramp_pixer() -> Pixer:
-    return RampPixer(preset="lite")
+    return RampPixer(preset="lite", backend="torch")

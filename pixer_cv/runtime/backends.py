@@ -1,22 +1,97 @@
-"""Inference backends: run the network on a (B, 1, H, W) float32 batch → (P, U) numpy maps."""
+"""Inference backends: run the network on a (B, 1, H, W) float32 batch → (P, U) numpy maps.
+
+A backend is built from a :class:`ModelSource` (the torch network, an ONNX graph, or both) and
+called on padded batches. ``torch`` needs PyTorch; ``onnxruntime`` and ``cv2.dnn`` run from
+the ONNX graph alone, so a :class:`~pixer_cv.Pixer` loaded from an ``.onnx`` file (e.g. the
+shipped default) never imports torch. ``auto`` picks ``onnxruntime`` when it is installed
+(fastest here, see the README's performance table), else ``torch``.
+"""
 from __future__ import annotations
 
 import copy
-from typing import Callable, Tuple
+import importlib.util
+import threading
+from typing import Any, Callable, Dict, Optional, Tuple
 
 import numpy as np
-import torch
-from torch import nn
-from torch.nn.utils.fusion import fuse_conv_bn_eval
 
-from ..model import PixerNet
 from ..registry import Registry
+from .threads import num_threads
 
-BACKENDS: Registry[Callable[..., "TorchBackend"]] = Registry("backend")
+BACKENDS: Registry[Callable[..., Any]] = Registry("backend")
 
 
-def fold_batchnorm(model: nn.Module) -> nn.Module:
+def _torch():
+    try:
+        import torch
+    except ImportError as exc:  # torch-free install
+        raise ImportError(
+            "this needs PyTorch (pip install torch); inference alone runs without it: load the "
+            "model from ONNX (Pixer.from_onnx / Pixer.from_pretrained(backend='onnxruntime'))"
+        ) from exc
+    return torch
+
+
+def resolve_backend(name: str) -> str:
+    """``"auto"`` → ``"onnxruntime"`` if importable, else ``"torch"``; other names unchanged."""
+    if name == "auto":
+        return "onnxruntime" if importlib.util.find_spec("onnxruntime") is not None else "torch"
+    return name
+
+
+class ModelSource:
+    """The network a backend runs: a torch ``PixerNet``, serialised ONNX bytes, or both.
+
+    Args:
+        net: a ``PixerNet`` (eval mode) or None.
+        onnx: ONNX bytes with dynamic (B, H, W) (as written by ``export_onnx``) or None.
+        net_factory: called (once) to build ``net`` lazily when only ONNX was given but a
+            torch network is asked for (e.g. the shipped ``.pt`` next to the ``.onnx``).
+    """
+
+    def __init__(self, net: Any = None, onnx: Optional[bytes] = None,
+                 net_factory: Optional[Callable[[], Any]] = None) -> None:
+        if net is None and onnx is None and net_factory is None:
+            raise ValueError("ModelSource needs a torch network, ONNX bytes, or a factory")
+        self._net = net
+        self._onnx = onnx
+        self._factory = net_factory
+        self._lock = threading.Lock()
+
+    @property
+    def has_net(self) -> bool:
+        return self._net is not None or self._factory is not None
+
+    def network(self) -> Any:
+        """The torch ``PixerNet`` (built on first call when a factory was given)."""
+        with self._lock:
+            if self._net is None:
+                if self._factory is None:
+                    raise ValueError(
+                        "this model was loaded from ONNX only; the torch network (and "
+                        "backend='torch', training, the SiLK adapter) needs the .pt weights"
+                    )
+                self._net = self._factory()
+            return self._net
+
+    def onnx_bytes(self) -> bytes:
+        """Dynamic-shape ONNX graph (exported from the torch network when not given)."""
+        with self._lock:
+            if self._onnx is None:
+                from .onnx import export_onnx
+
+                net = self._net if self._net is not None else self._factory()  # type: ignore[misc]
+                self._net = net
+                self._onnx = export_onnx(net)
+            return self._onnx
+
+
+def fold_batchnorm(model: Any) -> Any:
     """Copy of ``model`` (eval mode) with every Conv2d→BatchNorm2d pair folded into one conv."""
+    torch = _torch()
+    from torch import nn
+    from torch.nn.utils.fusion import fuse_conv_bn_eval
+
     model = copy.deepcopy(model).eval()
     for module in model.modules():
         if isinstance(module, nn.Sequential):
@@ -26,43 +101,72 @@ def fold_batchnorm(model: nn.Module) -> nn.Module:
                 if isinstance(conv, nn.Conv2d) and isinstance(bn, nn.BatchNorm2d):
                     module[i] = fuse_conv_bn_eval(conv, bn)
                     module[i + 1] = nn.Identity()
+    del torch
     return model
 
 
 @BACKENDS.register("torch")
 class TorchBackend:
-    """PyTorch eager inference (``inference_mode``, BatchNorm folded)."""
+    """PyTorch eager inference (``inference_mode``, BatchNorm folded).
 
-    def __init__(self, model: PixerNet, device: str = "cpu") -> None:
+    Args:
+        channels_last: run in ``torch.channels_last`` memory format (measured slower than
+            NCHW for the ``lite`` net on this 2-core CPU, hence off by default).
+        dtype: ``"float32"`` or ``"bfloat16"`` (CPU autocast; outputs are returned as float32;
+            its error against float32 is reported by ``benchmarks/bf16_error.py``).
+    """
+
+    def __init__(self, source: ModelSource, device: str = "cpu", *, channels_last: bool = False,
+                 dtype: str = "float32") -> None:
+        torch = _torch()
+        if dtype not in ("float32", "bfloat16"):
+            raise ValueError(f"dtype must be 'float32' or 'bfloat16', got {dtype!r}")
         self.device = torch.device(device)
-        self.model = fold_batchnorm(model).to(self.device)
+        self.memory_format = torch.channels_last if channels_last else torch.contiguous_format
+        self.dtype = dtype
+        self.model = fold_batchnorm(source.network()).to(self.device)
+        if channels_last:
+            self.model = self.model.to(memory_format=torch.channels_last)
 
     def __call__(self, batch: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
         """batch: (B, 1, H, W) float32 → P, U: (B, h, w) float32 in [0, 1]."""
+        import torch
+
         with torch.inference_mode():
-            x = torch.from_numpy(batch).to(self.device)
-            prob, unc = self.model.predict(x)
+            x = torch.from_numpy(batch).to(self.device).contiguous(memory_format=self.memory_format)
+            if self.dtype == "bfloat16":
+                with torch.autocast(self.device.type, dtype=torch.bfloat16):
+                    prob, unc = self.model.predict(x)
+            else:
+                prob, unc = self.model.predict(x)
         return prob[:, 0].float().cpu().numpy(), unc[:, 0].float().cpu().numpy()
+
+
+BACKENDS.register("torch-channels-last",
+                  lambda source, device="cpu": TorchBackend(source, device, channels_last=True))
+BACKENDS.register("torch-bf16",
+                  lambda source, device="cpu": TorchBackend(source, device, dtype="bfloat16"))
 
 
 @BACKENDS.register("onnxruntime")
 class OnnxRuntimeBackend:
-    """onnxruntime CPU inference of the exported network (dynamic shapes).
+    """onnxruntime CPU inference of the ONNX graph (dynamic shapes; no torch needed).
 
-    Threads: ``intra_op_num_threads`` = ``torch.get_num_threads()`` at construction.
+    Threads: ``intra_op_num_threads`` = :func:`pixer_cv.runtime.threads.num_threads`.
     """
 
-    def __init__(self, model: PixerNet, device: str = "cpu") -> None:
+    def __init__(self, source: ModelSource, device: str = "cpu") -> None:
         try:
             import onnxruntime as ort
         except ImportError as exc:
             raise ImportError("backend='onnxruntime' needs: pip install 'pixer_cv[onnx]'") from exc
-        from .onnx import export_onnx
-
+        if device != "cpu":
+            raise ValueError(f"backend='onnxruntime' runs on the CPU here, got device={device!r}")
         opts = ort.SessionOptions()
-        opts.intra_op_num_threads = torch.get_num_threads()
+        opts.intra_op_num_threads = num_threads()
         opts.inter_op_num_threads = 1
-        self.session = ort.InferenceSession(export_onnx(model), opts, providers=["CPUExecutionProvider"])
+        self.session = ort.InferenceSession(source.onnx_bytes(), opts,
+                                            providers=["CPUExecutionProvider"])
 
     def __call__(self, batch: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
         prob, unc = self.session.run(["prob", "uncertainty"], {"image": np.ascontiguousarray(batch)})
@@ -71,28 +175,27 @@ class OnnxRuntimeBackend:
 
 @BACKENDS.register("cv2.dnn")
 class OpenCVDnnBackend:
-    """OpenCV DNN inference; cv2.dnn needs static shapes, so one net is exported per input size."""
+    """OpenCV DNN inference of the ONNX graph (no torch needed); one net per input size,
+    run under a lock (a cv2.dnn net is not re-entrant)."""
 
-    def __init__(self, model: PixerNet, device: str = "cpu") -> None:
-        import threading
-
-        self.model = model
-        self.nets: dict = {}
+    def __init__(self, source: ModelSource, device: str = "cpu") -> None:
+        if device != "cpu":
+            raise ValueError(f"backend='cv2.dnn' runs on the CPU here, got device={device!r}")
+        self.source = source
+        self.nets: Dict[tuple, Any] = {}
         self.lock = threading.Lock()
 
     def __call__(self, batch: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
         import cv2
 
-        from .onnx import export_onnx
-
-        key = batch.shape
+        key = batch.shape[1:]
         with self.lock:
             if key not in self.nets:
-                data = export_onnx(self.model, height=key[2], width=key[3])
-                self.nets[key] = cv2.dnn.readNetFromONNX(np.frombuffer(data, np.uint8))
+                data = np.frombuffer(self.source.onnx_bytes(), np.uint8)
+                self.nets[key] = cv2.dnn.readNetFromONNX(data)
             net = self.nets[key]
             out = []
-            for item in batch:  # exported with batch 1
+            for item in batch:
                 net.setInput(np.ascontiguousarray(item[None]))
                 prob, unc = net.forward(["prob", "uncertainty"])
                 out.append((prob[0, 0], unc[0, 0]))

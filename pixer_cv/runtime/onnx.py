@@ -14,6 +14,19 @@ from ..model import PixerNet
 from .backends import fold_batchnorm
 
 
+def _with_metadata(data: bytes, props: dict) -> bytes:
+    """Add ``metadata_props`` (read back by onnxruntime) when the ``onnx`` package is installed."""
+    try:
+        import onnx
+    except ImportError:
+        return data
+    model = onnx.load_from_string(data)
+    for key, value in props.items():
+        entry = model.metadata_props.add()
+        entry.key, entry.value = key, value
+    return model.SerializeToString()
+
+
 class _Predict(nn.Module):
     def __init__(self, net: PixerNet) -> None:
         super().__init__()
@@ -42,7 +55,8 @@ def export_onnx(net: PixerNet, out: Union[str, Path, io.BytesIO, None] = None, *
         torch.onnx.export(module, (dummy,), buf, input_names=["image"],
                           output_names=["prob", "uncertainty"], dynamic_axes=dynamic,
                           opset_version=opset, dynamo=False)
-    data = buf.getvalue()
+    data = _with_metadata(buf.getvalue(), {"pixer_cv.preset": net.config.name,
+                                           "pixer_cv.stride": str(net.config.stride)})
     if isinstance(out, io.BytesIO):
         out.write(data)
     elif out is not None:

@@ -16,12 +16,12 @@ from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence, Union
 
 import cv2
 import numpy as np
-import torch
 
-from ..model import PRESETS, PixerNet
+from ..model.presets import PRESETS, PresetConfig
 from ..registry import Registry
-from .backends import BACKENDS
+from .backends import BACKENDS, ModelSource, resolve_backend
 from .preprocess import pixel_index, to_grey_float  # noqa: F401  (re-exported)
+from .threads import set_threads  # noqa: F401  (re-exported)
 from .weights import pretrained_path, read_weights
 
 PathLike = Union[str, Path]
@@ -87,21 +87,26 @@ class Pixer:
         weights: path to a pixer_cv weight file, a state dict, or None for random init
             (useful for tests and training only: random weights give meaningless maps).
         device: torch device string.
-        backend: inference backend name (see ``pixer_cv.runtime.BACKENDS``).
+        backend: inference backend name (see ``pixer_cv.runtime.BACKENDS``); ``"auto"``
+            = onnxruntime when installed, else torch.
         inference_scale: run the network on the image resized by this factor (0 < s ≤ 1)
             and upsample P/U back: faster, coarser.
 
-    Thread use follows ``torch.get_num_threads()``; set it with ``torch.set_num_threads``.
+    Building from ``weights`` needs PyTorch. Torch-free inference: :meth:`from_onnx`, or
+    :meth:`from_pretrained` with an ONNX backend (the shipped ``.onnx`` graph is used).
+    Threads: :func:`pixer_cv.runtime.threads.set_threads` (or ``torch.set_num_threads``).
     """
 
     def __init__(self, preset: str = "lite", weights: Union[PathLike, Mapping[str, Any], None] = None,
-                 *, device: str = "cpu", backend: str = "torch", inference_scale: float = 1.0) -> None:
-        self.config = PRESETS.get(preset)
-        if not 0.0 < float(inference_scale) <= 1.0:
-            raise ValueError(f"inference_scale must be in (0, 1], got {inference_scale}")
-        self.inference_scale = float(inference_scale)
-        self.meta: Dict[str, Any] = {}
-        net = PixerNet(self.config)
+                 *, device: str = "cpu", backend: str = "auto", inference_scale: float = 1.0) -> None:
+        config = PRESETS.get(preset)
+        meta: Dict[str, Any] = {}
+        from .backends import _torch
+
+        _torch()  # a clear error on a torch-free install
+        from ..model.network import PixerNet
+
+        net = PixerNet(config)
         if weights is not None:
             if isinstance(weights, (str, Path)):
                 payload = read_weights(weights)
@@ -110,7 +115,7 @@ class Pixer:
                         f"{weights} holds weights for preset {payload['preset']!r}, not {preset!r}"
                     )
                 state, source = payload["state_dict"], str(weights)
-                self.meta = dict(payload.get("meta", {}))
+                meta = dict(payload.get("meta", {}))
             else:
                 state, source = dict(weights), "the given state dict"
             try:
@@ -120,23 +125,95 @@ class Pixer:
                     f"{source} does not match the {preset!r} architecture: "
                     f"{str(exc).splitlines()[0]}"
                 ) from None
-        self.is_random = weights is None
-        self.net = net.eval()
-        self.backend_name = backend
-        self._run = BACKENDS.get(backend)(self.net, device=device)
+        self._setup(config, ModelSource(net=net.eval()), backend=backend, device=device,
+                    inference_scale=inference_scale, meta=meta, is_random=weights is None)
+
+    def _setup(self, config: PresetConfig, source: ModelSource, *, backend: str, device: str,
+               inference_scale: float, meta: Dict[str, Any], is_random: bool) -> None:
+        if isinstance(inference_scale, bool) or not 0.0 < float(inference_scale) <= 1.0:
+            raise ValueError(f"inference_scale must be in (0, 1], got {inference_scale}")
+        self.config = config
+        self.inference_scale = float(inference_scale)
+        self.meta = meta
+        self.is_random = is_random
+        self._source = source
+        self.backend_name = resolve_backend(backend)
+        self._run = BACKENDS.get(self.backend_name)(source, device=device)
 
     # ------------------------------------------------------------------ constructors
     @classmethod
-    def from_pretrained(cls, name: str = "default", **kwargs: Any) -> "Pixer":
-        """Shipped weights by name (sha256-checked); raises if none are shipped."""
+    def from_pretrained(cls, name: str = "default", *, backend: str = "auto", **kwargs: Any) -> "Pixer":
+        """Shipped weights by name (sha256-checked); raises if none are shipped.
+
+        With an ONNX backend (``onnxruntime``/``cv2.dnn``, or ``auto`` with onnxruntime
+        installed) the shipped ONNX graph runs and torch is not imported; :attr:`net` then
+        loads the ``.pt`` weights on first access.
+        """
         path, info = pretrained_path(name)
-        return cls(preset=info["preset"], weights=path, **kwargs)
+        resolved = resolve_backend(backend)
+        if resolved in ONNX_BACKENDS and info.get("onnx"):
+            onnx_path, _ = pretrained_path(name, kind="onnx")
+            preset = info["preset"]
+            source = ModelSource(onnx=onnx_path.read_bytes(),
+                                 net_factory=lambda: cls(preset, weights=path, backend="torch").net)
+            self = cls.__new__(cls)
+            self._setup(PRESETS.get(preset), source, backend=resolved, meta=dict(info.get("meta", {})),
+                        is_random=False, device=kwargs.pop("device", "cpu"),
+                        inference_scale=kwargs.pop("inference_scale", 1.0), **kwargs)
+            return self
+        return cls(preset=info["preset"], weights=path, backend=resolved, **kwargs)
+
+    @classmethod
+    def from_onnx(cls, path: Union[PathLike, bytes], preset: str = "lite", *, backend: str = "auto",
+                  inference_scale: float = 1.0) -> "Pixer":
+        """Torch-free: an ONNX graph written by ``pixer-cv export --onnx`` (or its bytes).
+
+        Args:
+            path: ``.onnx`` file (or its bytes) with dynamic (B, H, W).
+            preset: the preset it was exported from (gives stride and padding); checked
+                against the graph's ``pixer_cv.preset`` metadata when onnxruntime can read it.
+            backend: ``"onnxruntime"``, ``"cv2.dnn"`` or ``"auto"`` (onnxruntime if
+                installed, else cv2.dnn).
+        """
+        if backend == "auto":
+            backend = resolve_backend("auto")
+            backend = backend if backend in ONNX_BACKENDS else "cv2.dnn"
+        if backend not in ONNX_BACKENDS:
+            raise ValueError(f"from_onnx needs an ONNX backend {sorted(ONNX_BACKENDS)}, got {backend!r}")
+        config = PRESETS.get(preset)
+        if isinstance(path, (bytes, bytearray)):
+            data, where = bytes(path), "the given ONNX bytes"
+        else:
+            p = Path(path)
+            if not p.is_file():
+                raise FileNotFoundError(f"ONNX file not found: {p}")
+            data, where = p.read_bytes(), str(p)
+        self = cls.__new__(cls)
+        try:
+            self._setup(config, ModelSource(onnx=data), backend=backend, device="cpu",
+                        inference_scale=inference_scale, meta={"onnx": where}, is_random=False)
+        except (ImportError, ValueError):
+            raise
+        except Exception as exc:  # corrupt / foreign graph: the runtime's own error types
+            raise ValueError(f"could not load {where} as a PIXER ONNX graph: "
+                             f"{exc.__class__.__name__}: {str(exc).splitlines()[0] if str(exc) else ''}"
+                             ) from None
+        _check_onnx_preset(self._run, preset, where)
+        return self
 
     @classmethod
     def load(cls, path: PathLike, **kwargs: Any) -> "Pixer":
-        """A weight file written by ``pixer-cv train`` / :func:`save_weights` (preset read from it)."""
+        """A weight file written by ``pixer-cv train`` / :func:`save_weights` (preset read from it);
+        an ``.onnx`` file goes to :meth:`from_onnx`."""
+        if str(path).lower().endswith(".onnx"):
+            return cls.from_onnx(path, **kwargs)
         payload = read_weights(path)
         return cls(preset=payload["preset"], weights=path, **kwargs)
+
+    @property
+    def net(self) -> Any:
+        """The torch ``PixerNet`` (needs torch; loaded on first access for ONNX-built models)."""
+        return self._source.network()
 
     # ------------------------------------------------------------------ inference
     def _pad_to_network(self, grey: np.ndarray) -> np.ndarray:
@@ -232,6 +309,17 @@ class Pixer:
         return f"Pixer(preset={self.config.name!r}, backend={self.backend_name!r}, {state})"
 
 
-def set_threads(n: int) -> None:
-    """Convenience: ``torch.set_num_threads(n)`` (a process-wide torch setting)."""
-    torch.set_num_threads(int(n))
+ONNX_BACKENDS = frozenset({"onnxruntime", "cv2.dnn"})
+
+
+def _check_onnx_preset(run: Any, preset: str, where: str) -> None:
+    session = getattr(run, "session", None)
+    if session is None:
+        return
+    names = {i.name for i in session.get_inputs()} | {o.name for o in session.get_outputs()}
+    if not {"image", "prob", "uncertainty"} <= names:
+        raise ValueError(f"{where} is not a PIXER graph (needs input 'image' and outputs 'prob', "
+                         f"'uncertainty'; has {sorted(names)})")
+    stored = session.get_modelmeta().custom_metadata_map.get("pixer_cv.preset")
+    if stored is not None and stored.upper() != preset.upper():
+        raise ValueError(f"{where} was exported from preset {stored!r}, not {preset!r}")

@@ -15,8 +15,6 @@ from importlib import resources
 from pathlib import Path
 from typing import Any, Dict, Mapping, Optional, Union
 
-import torch
-
 FORMAT = "pixer_cv.weights/1"
 PathLike = Union[str, Path]
 
@@ -31,6 +29,9 @@ def sha256_of(path: PathLike) -> str:
 
 def safe_torch_load(path: PathLike, what: str = "weights") -> Any:
     """``torch.load`` with ``weights_only=True`` and errors that name the file."""
+    from .backends import _torch
+
+    torch = _torch()
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"{what} file not found: {path}")
@@ -44,9 +45,11 @@ def safe_torch_load(path: PathLike, what: str = "weights") -> Any:
         ) from None
 
 
-def save_weights(path: PathLike, preset: str, state_dict: Mapping[str, torch.Tensor],
+def save_weights(path: PathLike, preset: str, state_dict: Mapping[str, Any],
                  meta: Optional[Dict[str, Any]] = None) -> Path:
     """Write an inference weight file atomically (temp file + rename)."""
+    import torch
+
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.name + ".tmp")
@@ -83,20 +86,31 @@ def manifest() -> Dict[str, Dict[str, Any]]:
     return json.loads(entry.read_text())
 
 
-def pretrained_path(name: str = "default") -> tuple[Path, Dict[str, Any]]:
-    """Path of shipped weights ``name`` after checking its sha256 against the manifest."""
+def pretrained_path(name: str = "default", kind: str = "pt") -> tuple[Path, Dict[str, Any]]:
+    """Path of shipped weights ``name`` after checking its sha256 against the manifest.
+
+    Args:
+        name: manifest entry.
+        kind: ``"pt"`` (torch weight file) or ``"onnx"`` (the same network as an ONNX graph,
+            for torch-free inference; ``FileNotFoundError`` when the entry ships none).
+    """
     entries = manifest()
     if name not in entries:
         available = ", ".join(sorted(entries)) or "none (no trained weights are shipped in this build)"
         raise ValueError(f"no pretrained PIXER weights named {name!r}; available: {available}")
+    if kind not in ("pt", "onnx"):
+        raise ValueError(f"kind must be 'pt' or 'onnx', got {kind!r}")
     info = entries[name]
-    path = Path(str(_weights_dir() / info["file"]))
+    file_info = info if kind == "pt" else info.get("onnx")
+    if file_info is None:
+        raise FileNotFoundError(f"shipped weights {name!r} have no ONNX graph in this build")
+    path = Path(str(_weights_dir() / file_info["file"]))
     if not path.is_file():
         raise FileNotFoundError(f"shipped weights {name!r} missing from the package: {path}")
     digest = sha256_of(path)
-    if digest != info["sha256"]:
+    if digest != file_info["sha256"]:
         raise ValueError(
-            f"shipped weights {path} fail their sha256 check (expected {info['sha256']}, "
+            f"shipped weights {path} fail their sha256 check (expected {file_info['sha256']}, "
             f"got {digest}): the installation is corrupt; reinstall pixer_cv"
         )
     return path, info
