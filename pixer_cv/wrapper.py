@@ -18,7 +18,9 @@ Contract (same as cv2's Feature2D unless stated):
 """
 from __future__ import annotations
 
+import os
 import threading
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 from typing import Any, Callable, Optional, Sequence, Tuple
 
@@ -39,15 +41,19 @@ class Mode:
         score_weight: Featureness → H×W float32 multiplied into a dense detector's score map
             before NMS/top-k (learned adapters only), or None.
         enforce_f: drop returned keypoints where F = 0 (the user mask is always enforced).
+        concurrent: the detector does not need F, so the network may run in a worker thread
+            while the detector runs (both release the GIL): the call costs about
+            max(detector, network) wall time instead of their sum when a core is free.
     """
 
     detector_mask: Callable[[Optional[np.ndarray], np.ndarray], Optional[np.ndarray]]
     score_weight: Optional[Callable[[Featureness], np.ndarray]] = None
     enforce_f: bool = True
+    concurrent: bool = False
 
 
 MODES: Registry[Mode] = Registry("mode")
-MODES.register("filter", Mode(lambda user, feat: user))
+MODES.register("filter", Mode(lambda user, feat: user, concurrent=True))
 MODES.register("mask", Mode(lambda user, feat: feat if user is None else cv2.bitwise_and(user, feat)))
 # Dense learned detectors: re-rank by featureness before NMS/top-k, so the keypoint budget is
 # spent inside F ("score": weight = F, hard) or spread by P·(1−U) ("soft-score": no hard cut).
@@ -57,7 +63,18 @@ MODES.register("soft-score", Mode(lambda user, feat: user,
                                   lambda f: f.prob * (1.0 - f.uncertainty), enforce_f=False))
 
 _OWN = frozenset({"_detector", "_pixer", "_mode", "_spec", "_p_t", "_sigma_t", "_normalize", "_local",
-                  "_policy"})
+                  "_policy", "_concurrent"})
+
+_POOL: list = []  # [(pid, executor)]: one lazily created pool per process (fork-safe)
+_POOL_LOCK = threading.Lock()
+
+
+def _executor() -> ThreadPoolExecutor:
+    with _POOL_LOCK:
+        if not _POOL or _POOL[0][0] != os.getpid():
+            workers = max(1, min(4, os.cpu_count() or 1))
+            _POOL[:] = [(os.getpid(), ThreadPoolExecutor(workers, thread_name_prefix="pixer"))]
+        return _POOL[0][1]
 
 
 class DetectorInputError(ValueError):
@@ -100,7 +117,8 @@ class FeaturenessDetector:
     """A Feature2D-like detector filtered by PIXER featureness. Build it with :func:`wrap`."""
 
     def __init__(self, detector: Any, pixer: Pixer, *, mode: str = "filter", p_t: float = 0.0,
-                 sigma_t: float = 0.10, normalize: str = "none", policy: Any = None) -> None:
+                 sigma_t: float = 0.10, normalize: str = "none", policy: Any = None,
+                 concurrent: bool = True) -> None:
         for method in ("detect",):
             if not callable(getattr(detector, method, None)):
                 raise TypeError(
@@ -130,6 +148,7 @@ class FeaturenessDetector:
             raise TypeError(f"policy must be a pixer_cv.policies.Policy, got {type(policy).__name__}")
         set_(self, "_policy", policy if policy is not None else Fixed(self._p_t, self._sigma_t))
         set_(self, "_local", threading.local())
+        set_(self, "_concurrent", bool(concurrent) and spec.concurrent)
 
     # ---------------------------------------------------------------- introspection
     @property
@@ -166,25 +185,47 @@ class FeaturenessDetector:
     # ---------------------------------------------------------------- core
     def featureness(self, image: np.ndarray) -> Featureness:
         """PIXER maps for ``image`` with this detector's thresholds (also stored as last)."""
-        feat = self._pixer.featureness(image, self._p_t, self._sigma_t, normalize=self._normalize,
-                                       policy=self._policy)
+        feat = self._compute_featureness(image)
         self._local.featureness = feat
         return feat
 
-    def _prepare(self, image: Any, mask: Any) -> Tuple[Optional[np.ndarray], Optional[np.ndarray], dict, bool]:
-        """→ (mask for the detector, keep-mask to enforce or None, extra kwargs, image_is_empty)."""
-        check_image(image)
-        if image.shape[0] == 0 or image.shape[1] == 0:
-            return None, None, {}, True
+    def _compute_featureness(self, image: np.ndarray) -> Featureness:
+        return self._pixer.featureness(image, self._p_t, self._sigma_t, normalize=self._normalize,
+                                       policy=self._policy)
+
+    def _run_detector(self, method: str, image: np.ndarray, mask: Any,
+                      *args: Any) -> Tuple[Any, Optional[np.ndarray]]:
+        """Run ``method`` of the wrapped detector under F → (its result, keep-mask or None).
+
+        Concurrent modes run the network in a worker thread during the detector call; the
+        others compute F first and hand it to the detector (mask / score weight).
+        """
         user = check_mask(mask, image)
+        if self._concurrent:
+            future: Future = _executor().submit(self._compute_featureness, image)
+            try:
+                result = _call(self._detector, method, image, user, *args)
+            except BaseException:
+                future.cancel() or future.exception()  # do not leave the worker's error unread
+                raise
+            featureness = future.result()
+            self._local.featureness = featureness
+            return result, self._keep_mask(user, featureness.mask)
         featureness = self.featureness(image)
         feat = featureness.mask
         spec: Mode = self._spec
         extra = {} if spec.score_weight is None else {"score_weight": spec.score_weight(featureness)}
         if cv2.countNonZero(feat) == feat.size or not spec.enforce_f:
-            return user, user, extra, False  # F keeps everything: the detector's own path
-        keep = feat if user is None else cv2.bitwise_and(user, feat)
-        return spec.detector_mask(user, feat), keep, extra, False
+            keep, det_mask = user, user  # F keeps everything: the detector's own path
+        else:
+            keep, det_mask = self._keep_mask(user, feat), spec.detector_mask(user, feat)
+        return _call(self._detector, method, image, det_mask, *args, **extra), keep
+
+    @staticmethod
+    def _keep_mask(user: Optional[np.ndarray], feat: np.ndarray) -> Optional[np.ndarray]:
+        if cv2.countNonZero(feat) == feat.size:
+            return user
+        return feat if user is None else cv2.bitwise_and(user, feat)
 
     def _survivors(self, keypoints: Sequence[cv2.KeyPoint], keep: Optional[np.ndarray]) -> np.ndarray:
         """Bool (N,): inside the keep-mask, then the policy's keypoint-level selection."""
@@ -211,10 +252,10 @@ class FeaturenessDetector:
         """Keypoints of ``image`` where F (and ``mask``) keep; lists in → lists out."""
         if isinstance(image, (list, tuple)):
             return [self.detect(img, m) for img, m in zip(image, self._masks_for(image, mask))]
-        det_mask, keep, extra, empty = self._prepare(image, mask)
-        if empty:
+        check_image(image)
+        if image.shape[0] == 0 or image.shape[1] == 0:
             return ()
-        keypoints = _call(self._detector, "detect", image, det_mask, **extra)
+        keypoints, keep = self._run_detector("detect", image, mask)
         ok = self._survivors(keypoints, keep)
         return tuple(kp for kp, k in zip(keypoints, ok) if k)
 
@@ -223,10 +264,10 @@ class FeaturenessDetector:
         """(keypoints, descriptors) where F (and ``mask``) keep; descriptors None when empty."""
         if useProvidedKeypoints:
             return self._detector.detectAndCompute(image, mask, descriptors, True)
-        det_mask, keep, extra, empty = self._prepare(image, mask)
-        if empty:
+        check_image(image)
+        if image.shape[0] == 0 or image.shape[1] == 0:
             return (), None
-        keypoints, desc = _call(self._detector, "detectAndCompute", image, det_mask, descriptors, **extra)
+        (keypoints, desc), keep = self._run_detector("detectAndCompute", image, mask, descriptors)
         ok = self._survivors(keypoints, keep)
         if ok.all():
             return tuple(keypoints), desc
@@ -286,7 +327,8 @@ class FeaturenessDetector:
 
 
 def wrap(detector: Any, *, mode: str = "filter", p_t: float = 0.0, sigma_t: float = 0.10,
-         model: Optional[Pixer] = None, normalize: str = "none", policy: Any = None) -> FeaturenessDetector:
+         model: Optional[Pixer] = None, normalize: str = "none", policy: Any = None,
+         concurrent: bool = True) -> FeaturenessDetector:
     """Wrap any cv2 Feature2D (or Feature2D-like adapter) with PIXER featureness.
 
     Args:
@@ -301,8 +343,11 @@ def wrap(detector: Any, *, mode: str = "filter", p_t: float = 0.0, sigma_t: floa
         normalize: per-image normalisation of P ("none" or "minmax").
         policy: a :mod:`pixer_cv.policies` policy (keep-ratio, budget, …) replacing the fixed
             thresholds; e.g. ``policies.Budget(500)``.
+        concurrent: in "filter" mode, run the network in a worker thread while the detector
+            runs (same results; lower latency when a second core is free). False runs them
+            one after the other in the calling thread.
     """
     if model is None:
         model = Pixer.from_pretrained()
     return FeaturenessDetector(detector, model, mode=mode, p_t=p_t, sigma_t=sigma_t,
-                               normalize=normalize, policy=policy)
+                               normalize=normalize, policy=policy, concurrent=concurrent)

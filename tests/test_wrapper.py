@@ -215,3 +215,19 @@ def test_opencv5_missing_brisk_gives_a_clear_message(monkeypatch):
     monkeypatch.delattr(cv2, "BRISK_create", raising=False)
     with pytest.raises(ValueError, match="opencv-python-headless<5"):
         features.create("BRISK")
+
+
+def test_concurrent_filter_matches_sequential(kitti_frame, random_pixer):
+    """The network running in a worker thread changes timing only, not results."""
+    from pixer_cv import policies
+
+    pol = policies.KeypointKeepRatio(0.5)
+    a = pixer_cv.wrap(cv2.ORB_create(1000), model=random_pixer, policy=pol)
+    b = pixer_cv.wrap(cv2.ORB_create(1000), model=random_pixer, policy=pol, concurrent=False)
+    ka, da = a.detectAndCompute(kitti_frame, None)
+    kb, db = b.detectAndCompute(kitti_frame, None)
+    assert len(ka) == len(kb) == round(0.5 * len(cv2.ORB_create(1000).detect(kitti_frame)))
+    assert [k.pt for k in ka] == [k.pt for k in kb] and np.array_equal(da, db)
+    assert a.last_featureness is not None  # stored for the calling thread, not the worker
+    assert np.array_equal(a.last_featureness.prob, b.last_featureness.prob)
+    assert [k.pt for k in a.detect(kitti_frame)] == [k.pt for k in b.detect(kitti_frame)]

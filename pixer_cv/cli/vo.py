@@ -58,6 +58,12 @@ def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--sequence", default=None, help="KITTI sequence id when SEQ_DIR is the root")
     p.add_argument("--camera", default=None, help="TUM camera fr1/fr2/fr3 without calib.txt")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--estimator", default="ransac", choices=["ransac", "usac", "prosac"],
+                   help="essential-matrix estimator: cv2.RANSAC (default), USAC, or USAC with "
+                        "PROSAC sampling over the --order")
+    p.add_argument("--order", default="none", choices=["none", "distance", "featureness"],
+                   help="correspondence order given to the estimator (featureness: PIXER "
+                        "min(S_cur, S_ref) best first; needs --pixer)")
 
 
 def _load(path: str, args: argparse.Namespace):
@@ -89,7 +95,8 @@ def cmd_vo(args: argparse.Namespace) -> int:
     for seed in range(args.seeds):
         detector = make(args.detector, args.pixer)
         with _progress_bar(len(seq), f"{seq.name} {args.detector} seed {seed}", args.quiet) as bar:
-            results.append(run_vo(seq, detector, seed=seed, control=control, progress=bar.update))
+            results.append(run_vo(seq, detector, seed=seed, control=control, progress=bar.update,
+                                  estimator=args.estimator, order=args.order))
 
     def med(key: str) -> float:
         return float(statistics.median(getattr(r, key) for r in results))
@@ -102,6 +109,8 @@ def cmd_vo(args: argparse.Namespace) -> int:
         "p_t": args.p_t,
         "sigma_t": args.sigma_t,
         "control": args.control,
+        "estimator": args.estimator,
+        "order": args.order,
         "frames": len(seq),
         "trajectory_length_m": results[0].trajectory_length_m,
         "seeds": args.seeds,
@@ -186,7 +195,7 @@ def cmd_table(args: argparse.Namespace) -> int:
 
         rows = run_table(
             seqs, detectors, args.out, make_detector=make, seeds=args.seeds, progress=_tick,
-            jobs=args.jobs,
+            jobs=args.jobs, estimator=args.estimator, order=args.order,
         )
     print(Path(args.out, "table.md").read_text(encoding="utf-8"))
     print(f"wrote {Path(args.out, 'table.md')} and {Path(args.out, 'table.csv')} ({len(rows)} rows)")

@@ -134,15 +134,19 @@ def _seed_runs(
     make_detector: MakeDetector,
     seeds: int,
     progress: Optional[Callable[[str], Any]],
+    vo_options: Dict[str, Any],
     variant: str,
     pixer: bool,
     control: Optional[Any] = None,
 ) -> List[VOResult]:
+    options = dict(vo_options)
+    if not pixer and options.get("order") == "featureness":
+        options["order"] = "none"  # only the PIXER variant has per-keypoint featureness
     res = []
     for s in range(seeds):
         if progress is not None:
             progress(f"{seq.name} {name} {variant} seed {s}")
-        res.append(run_vo(seq, make_detector(name, pixer), seed=s, control=control))
+        res.append(run_vo(seq, make_detector(name, pixer), seed=s, control=control, **options))
     return res
 
 
@@ -157,6 +161,8 @@ def run_table(
     variants: Seq[str] = VARIANTS,
     progress: Optional[Callable[[str], Any]] = None,
     jobs: int = 1,
+    estimator: str = "ransac",
+    order: str = "none",
 ) -> List[TableRow]:
     """Run the comparison and write ``table.md`` and ``table.csv`` into ``out_dir``.
 
@@ -174,6 +180,8 @@ def run_table(
             every sequence × detector block).
         jobs: worker processes (one sequence × detector block each; torch uses 1 thread
             per worker). Frame times are then measured under that load.
+        estimator / order: passed to :func:`~pixer_cv.eval.vo.run_vo` (``order="featureness"``
+            applies to the ``pixer`` variant only; the others keep the match order).
 
     Returns:
         The rows, in output order.
@@ -187,6 +195,11 @@ def run_table(
         raise ValueError("the random/response controls need the baseline and pixer variants")
     if seeds < 1:
         raise ValueError(f"seeds must be >= 1, got {seeds}")
+    from .vo import ESTIMATORS, ORDERS
+
+    if estimator not in ESTIMATORS or order not in ORDERS:
+        raise ValueError(f"estimator must be one of {ESTIMATORS} and order one of {ORDERS}")
+    vo_options = {"estimator": estimator, "order": order}
     if "pixer" in variants:  # fail fast (e.g. no weights) before the baseline runs
         for name in detectors:
             make_detector(name, True)
@@ -194,28 +207,34 @@ def run_table(
     out.mkdir(parents=True, exist_ok=True)
     seqs = [(item if hasattr(item, "image") else load_sequence(item)).head(max_frames) for item in sequences]
     if jobs > 1:
-        rows = _run_parallel(seqs, detectors, make_detector, seeds, variants, progress, jobs)
+        rows = _run_parallel(seqs, detectors, make_detector, seeds, variants, progress, jobs,
+                             vo_options)
     else:
-        rows = _run_blocks(seqs, detectors, make_detector, seeds, variants, progress)
+        rows = _run_blocks(seqs, detectors, make_detector, seeds, variants, progress, vo_options)
     write_csv(rows, out / "table.csv")
     write_markdown(rows, out / "table.md")
     return rows
 
 
 def _worker_init() -> None:
-    import torch
+    import os
 
-    torch.set_num_threads(1)
+    from ..runtime.threads import set_threads
+
+    os.environ["OMP_NUM_THREADS"] = "1"  # for torch imported later in this worker
+    set_threads(1)
 
 
-def _run_parallel(seqs, detectors, make_detector, seeds, variants, progress, jobs) -> List[TableRow]:
+def _run_parallel(seqs, detectors, make_detector, seeds, variants, progress, jobs,
+                  vo_options) -> List[TableRow]:
     import multiprocessing as mp
     from concurrent.futures import ProcessPoolExecutor
 
     blocks = [(seq, name) for seq in seqs for name in detectors]
     with ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn"),
                              initializer=_worker_init) as pool:
-        futures = [pool.submit(_run_blocks, [seq], [name], make_detector, seeds, variants, None)
+        futures = [pool.submit(_run_blocks, [seq], [name], make_detector, seeds, variants, None,
+                               vo_options)
                    for seq, name in blocks]
         rows: List[TableRow] = []
         for (seq, name), fut in zip(blocks, futures):
@@ -225,12 +244,14 @@ def _run_parallel(seqs, detectors, make_detector, seeds, variants, progress, job
     return rows
 
 
-def _run_blocks(seqs, detectors, make_detector, seeds, variants, progress) -> List[TableRow]:
+def _run_blocks(seqs, detectors, make_detector, seeds, variants, progress,
+                vo_options=None) -> List[TableRow]:
     rows: List[TableRow] = []
     for seq in seqs:
         for name in detectors:
             runs: Dict[str, List[VOResult]] = {}
-            _runs = functools.partial(_seed_runs, seq, name, make_detector, seeds, progress)
+            _runs = functools.partial(_seed_runs, seq, name, make_detector, seeds, progress,
+                                      vo_options or {})
             if "baseline" in variants:
                 runs["baseline"] = _runs("baseline", False)
             if "pixer" in variants:

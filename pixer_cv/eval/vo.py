@@ -21,9 +21,11 @@ is therefore ``T_wc_cur = T_wc_ref · [R | s·t]`` (see :func:`compose_pose`;
 inverse composition fails).
 
 Seeds. OpenCV's ``cv2.RANSAC`` essential-matrix estimator uses a fixed internal RNG,
-so ``cv2.setRNGSeed`` alone does not change its result. To make ``seed`` meaningful,
-the correspondences are also shuffled with a generator seeded from ``(seed, frame)``
-before each call (the sample sets differ, the model family does not).
+so ``cv2.setRNGSeed`` alone does not change its result. Seed 0 is the plain, deterministic
+OpenCV run (correspondences in matcher order). For seeds ≥ 1 the correspondences are
+shuffled with a generator seeded from ``(seed, frame)`` before each call, which draws other
+RANSAC sample sets: on KITTI 00 the ATE of one detector varies 2–4× across seeds, so compare
+medians over seeds, and prefer RPE for small differences.
 """
 from __future__ import annotations
 
@@ -44,6 +46,18 @@ KeepMaskFn = Callable[[int, np.ndarray], Optional[np.ndarray]]
 """``fn(frame_index, image) -> (H, W) mask`` (non-zero = keep) or None for "keep all"."""
 
 CONTROLS = ("random", "response")
+
+ESTIMATORS = ("ransac", "usac", "prosac")
+"""Essential-matrix estimators: ``ransac`` = ``cv2.RANSAC`` (the pySLAM-style default);
+``usac`` = OpenCV's USAC (uniform sampling, MSAC score, local optimisation); ``prosac`` = the
+same USAC with PROSAC sampling, which draws early samples from the top of the correspondence
+order (so order them best-first, e.g. ``order="featureness"``). Comparing ``prosac`` with
+``usac`` isolates the effect of the ordering."""
+
+ORDERS = ("none", "distance", "featureness")
+"""Correspondence orders passed to the estimator: as matched, by descriptor-distance ratio
+(best first), or by PIXER featureness ``min(S_cur, S_ref)``, S = P·(1 − U) (best first; needs
+a ``pixer_cv.wrap`` detector)."""
 
 
 @dataclass
@@ -86,6 +100,7 @@ def estimate_relative_pose(
     prob: float = 0.999,
     threshold_px: float = 1.0,
     distance_thresh: float = 1e9,
+    estimator: str = "ransac",
 ) -> Optional[RelativePose]:
     """Essential matrix (RANSAC) + ``recoverPose`` for matched pixel coordinates.
 
@@ -103,6 +118,8 @@ def estimate_relative_pose(
             them, and OpenCV then returns an arbitrary one of the four decompositions
             (observed: 180-degree flips on the checkerboard-desk sequence). The large
             default keeps all RANSAC inliers voting; on KITTI results are unchanged.
+        estimator: one of :data:`ESTIMATORS`. ``usac``/``prosac`` keep the input order
+            (PROSAC relies on it) and take ``seed`` as USAC's generator state.
 
     Returns:
         :class:`RelativePose`, or None when there are fewer than 5 points or no solution.
@@ -115,14 +132,24 @@ def estimate_relative_pose(
     if m < 5:
         return None
     K = np.asarray(K, dtype=np.float64)
-    if seed is not None:
+    if estimator not in ESTIMATORS:
+        raise ValueError(f"unknown estimator {estimator!r}; choose from {ESTIMATORS}")
+    if seed is not None and estimator == "ransac":
         cv2.setRNGSeed(int(seed))
         perm = np.random.default_rng(int(seed)).permutation(m)
     else:
         perm = np.arange(m)
     ref_p = np.ascontiguousarray(pts_ref[perm])
     cur_p = np.ascontiguousarray(pts_cur[perm])
-    E, mask = cv2.findEssentialMat(cur_p, ref_p, K, cv2.RANSAC, prob, threshold_px)
+    if estimator == "ransac":
+        E, mask = cv2.findEssentialMat(cur_p, ref_p, K, cv2.RANSAC, prob, threshold_px)
+    else:
+        params = cv2.UsacParams()
+        params.sampler = cv2.SAMPLING_PROSAC if estimator == "prosac" else cv2.SAMPLING_UNIFORM
+        params.confidence = float(prob)
+        params.threshold = float(threshold_px)
+        params.randomGeneratorState = int(seed or 0) & 0x7FFFFFFF
+        E, mask = cv2.findEssentialMat(cur_p, ref_p, K, None, K, None, params)
     if E is None or mask is None or E.shape[0] < 3:
         return None
     E = E[:3]
@@ -237,8 +264,10 @@ class _Tracker:
         min_inliers: int,
         prob: float,
         threshold_px: float,
+        estimator: str = "ransac",
     ) -> None:
         self.K = np.asarray(K, dtype=np.float64)
+        self.estimator = estimator
         self.gt = np.asarray(gt_poses, dtype=np.float64)
         self.centres = self.gt[:, :3, 3]
         self.seed = seed
@@ -265,9 +294,10 @@ class _Tracker:
                     pts_ref,
                     pts_cur,
                     self.K,
-                    seed=frame_seed(self.seed, k),
+                    seed=frame_seed(self.seed, k) if self.seed != 0 else None,
                     prob=self.prob,
                     threshold_px=self.threshold_px,
+                    estimator=self.estimator,
                 )
                 if rel is not None:
                     n_inl = rel.n_inliers
@@ -466,6 +496,8 @@ def run_vo(
     threshold_px: float = 1.0,
     max_frames: Optional[int] = None,
     progress: Optional[Callable[[int], Any]] = None,
+    estimator: str = "ransac",
+    order: str = "none",
 ) -> VOResult:
     """Frame-to-frame monocular VO of ``sequence`` with ``detector``.
 
@@ -485,10 +517,20 @@ def run_vo(
         prob / threshold_px: RANSAC confidence and pixel threshold.
         max_frames: use only the first frames.
         progress: called with 1 after every frame (e.g. ``tqdm.update``).
+        estimator: essential-matrix estimator, one of :data:`ESTIMATORS`.
+        order: correspondence order handed to the estimator, one of :data:`ORDERS`
+            (``featureness`` uses ``detector.keypoint_featureness``; its time is counted).
 
     Returns:
         :class:`VOResult`.
     """
+    if estimator not in ESTIMATORS:
+        raise ValueError(f"unknown estimator {estimator!r}; choose from {ESTIMATORS}")
+    if order not in ORDERS:
+        raise ValueError(f"unknown order {order!r}; choose from {ORDERS}")
+    if order == "featureness" and not callable(getattr(detector, "keypoint_featureness", None)):
+        raise ValueError("order='featureness' needs a pixer_cv.wrap(...) detector "
+                         "(it reads per-keypoint P and U from it)")
     if not hasattr(sequence, "image"):
         from ..data.sequences import load_sequence
 
@@ -503,7 +545,8 @@ def run_vo(
     norm = int(detector.defaultNorm())
     matcher = cv2.BFMatcher(norm, crossCheck=False)
     rng = np.random.default_rng(np.random.SeedSequence([int(seed) & 0xFFFFFFFF, 0x5EED]))
-    tr = _Tracker(sequence.K, sequence.poses, seed, min_shift_px, min_inliers, prob, threshold_px)
+    tr = _Tracker(sequence.K, sequence.poses, seed, min_shift_px, min_inliers, prob, threshold_px,
+                  estimator)
 
     n_kp: List[int] = []
     n_match: List[int] = []
@@ -514,6 +557,8 @@ def run_vo(
     ref_pts = np.zeros((0, 2))
     ref_des: Optional[np.ndarray] = None
     ref_mask: Optional[np.ndarray] = None
+    ref_score = np.zeros(0)
+    score = np.zeros(0)
 
     for k in range(n):
         image = sequence.image(k)
@@ -534,17 +579,31 @@ def run_vo(
         if des is None or len(kps) == 0:
             des = None
             pts = np.zeros((0, 2))
+        if order == "featureness":
+            if len(pts):
+                p_at, u_at = detector.keypoint_featureness(kps)
+                score = (p_at * (1.0 - u_at)).astype(np.float64)
+            else:
+                score = np.zeros(0)
         m_count, inl, ok = 0, 0, k == 0
         if k > 0:
             p_ref = p_cur = np.zeros((0, 2))
             if des is not None and ref_des is not None and len(ref_des) >= 2:
                 pairs = matcher.knnMatch(des, ref_des, k=2)
-                good = [
-                    p[0] for p in pairs if len(p) == 2 and p[0].distance < ratio * p[1].distance
+                passed = [
+                    (p[0].distance / max(p[1].distance, 1e-12), i, p[0])
+                    for i, p in enumerate(pairs)
+                    if len(p) == 2 and p[0].distance < ratio * p[1].distance
                 ]
+                if order == "distance":  # best (lowest) ratio first, ties in match order
+                    passed.sort(key=lambda item: item[:2])
+                good = [item[2] for item in passed]
                 if good:
                     qi = np.fromiter((g.queryIdx for g in good), dtype=np.int64, count=len(good))
                     ti = np.fromiter((g.trainIdx for g in good), dtype=np.int64, count=len(good))
+                    if order == "featureness":
+                        rank = np.argsort(-np.minimum(score[qi], ref_score[ti]), kind="stable")
+                        qi, ti = qi[rank], ti[rank]
                     p_cur = pts[qi]
                     p_ref = ref_pts[ti]
                     if keep_mask_fn is not None:
@@ -555,7 +614,7 @@ def run_vo(
         # a frame becomes the reference when its pose was estimated, or when the
         # reference has nothing to match against
         if k == 0 or ok or ref_des is None:
-            ref_pts, ref_des, ref_mask = pts, des, keep_mask
+            ref_pts, ref_des, ref_mask, ref_score = pts, des, keep_mask, score
             if not ok and k > 0:
                 tr.ref = k
         times.append((time.perf_counter() - t0) * 1e3)

@@ -1,0 +1,127 @@
+"""Sweep threshold policies with the VO table on one sequence and pick the ``auto`` default.
+
+For each detector: the baseline, and for each candidate policy the +PIXER run and the two
+equal-count controls (random / response top-k at PIXER's measured keep ratio), each over
+``--seeds`` seeds. A policy *wins* for a detector when its median ATE is below all three of
+baseline, random and response. The policy with the most wins is chosen (ties: the lower
+geometric-mean ATE ratio to the best control). Writes ``sweep.json`` (every run's summary)
+and ``sweep.md`` into ``--out``.
+
+    OMP_NUM_THREADS=1 python scripts/sweep_policies.py ../shared/data/kitti_00_first200 \
+        --out results/sweep_kitti --jobs 2
+
+The sweep sequence must not be the one the chosen default is reported on.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import statistics
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+from typing import Any, Dict, List, Optional
+
+CANDIDATES = ("keypoint-keep:0.5", "keypoint-keep:0.7", "area-keep:0.7", "budget:1000")
+DETECTORS = ("ORB", "SIFT", "BRISK", "FAST", "GFTT")
+
+
+def _init() -> None:
+    os.environ["OMP_NUM_THREADS"] = "1"
+    from pixer_cv.runtime.threads import set_threads
+
+    set_threads(1)
+
+
+def _runs(seq_dir: str, det: str, policy: Optional[str], control: Optional[List[Any]],
+          seeds: int, max_frames: Optional[int]) -> Dict[str, Any]:
+    from pixer_cv.data.sequences import load_sequence
+    from pixer_cv.eval.table import default_make_detector
+    from pixer_cv.eval.vo import run_vo
+
+    seq = load_sequence(seq_dir, max_frames=max_frames)
+    out = []
+    for s in range(seeds):
+        d = default_make_detector(det, policy is not None, policy=policy)
+        r = run_vo(seq, d, seed=s, control=tuple(control) if control else None)
+        out.append(r.summary())
+    return {"detector": det, "policy": policy, "control": control, "runs": out}
+
+
+def _median(runs: List[Dict[str, Any]], key: str) -> float:
+    return float(statistics.median(r[key] for r in runs))
+
+
+def main(argv: Optional[List[str]] = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("seq_dir")
+    ap.add_argument("--out", required=True)
+    ap.add_argument("--detectors", default=",".join(DETECTORS))
+    ap.add_argument("--policies", default=",".join(CANDIDATES), help="';'-free list, comma-separated")
+    ap.add_argument("--seeds", type=int, default=3)
+    ap.add_argument("--max-frames", type=int, default=None)
+    ap.add_argument("--jobs", type=int, default=2)
+    args = ap.parse_args(argv)
+    dets = [d for d in args.detectors.split(",") if d]
+    pols = [p for p in args.policies.split(",") if p]
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    common = (args.seeds, args.max_frames)
+    with ProcessPoolExecutor(args.jobs, initializer=_init) as pool:
+        first = [pool.submit(_runs, args.seq_dir, d, None, None, *common) for d in dets]
+        first += [pool.submit(_runs, args.seq_dir, d, p, None, *common) for d in dets for p in pols]
+        done = [f.result() for f in first]
+        base = {r["detector"]: r for r in done if r["policy"] is None}
+        pix = {(r["detector"], r["policy"]): r for r in done if r["policy"] is not None}
+        ctrl_jobs = []
+        for (d, p), r in pix.items():
+            keep = min(1.0, _median(r["runs"], "kp_mean") / max(_median(base[d]["runs"], "kp_mean"), 1e-9))
+            r["keep_ratio"] = keep
+            for kind in ("random", "response"):
+                ctrl_jobs.append(((d, p, kind), pool.submit(_runs, args.seq_dir, d, None, [kind, keep], *common)))
+        ctrls = {key: f.result() for key, f in ctrl_jobs}
+
+    table, score = [], {}
+    for p in pols:
+        wins, logs = 0, []
+        for d in dets:
+            b = _median(base[d]["runs"], "rmse_m")
+            x = _median(pix[(d, p)]["runs"], "rmse_m")
+            rnd = _median(ctrls[(d, p, "random")]["runs"], "rmse_m")
+            rsp = _median(ctrls[(d, p, "response")]["runs"], "rmse_m")
+            win = x < min(b, rnd, rsp)
+            wins += win
+            logs.append(math.log(x / min(rnd, rsp)))
+            table.append({"policy": p, "detector": d, "baseline": b, "pixer": x, "random": rnd,
+                          "response": rsp, "keep_ratio": pix[(d, p)]["keep_ratio"], "win": win,
+                          "rpe_rot": {k: _median(v, "rpe_rot_deg") for k, v in (
+                              ("baseline", base[d]["runs"]), ("pixer", pix[(d, p)]["runs"]),
+                              ("random", ctrls[(d, p, "random")]["runs"]),
+                              ("response", ctrls[(d, p, "response")]["runs"]))}})
+        score[p] = (wins, -math.exp(statistics.mean(logs)))
+    chosen = max(pols, key=lambda p: score[p])
+    result = {"sequence": args.seq_dir, "seeds": args.seeds, "detectors": dets, "policies": pols,
+              "chosen": chosen, "score": {p: [s[0], -s[1]] for p, s in score.items()}, "table": table,
+              "raw": {"baseline": base, "pixer": {f"{d}|{p}": v for (d, p), v in pix.items()},
+                      "controls": {"|".join(k): v for k, v in ctrls.items()}}}
+    (out / "sweep.json").write_text(json.dumps(result, indent=1) + "\n")
+    lines = [f"Sweep on `{args.seq_dir}` (median ATE m over {args.seeds} seeds; **bold** = PIXER "
+             "below baseline and both equal-count controls)", "",
+             "| policy | detector | keep | baseline | PIXER | random | response | RPE rot PIXER / base |",
+             "|---|---|---|---|---|---|---|---|"]
+    for row in table:
+        px = f"**{row['pixer']:.3f}**" if row["win"] else f"{row['pixer']:.3f}"
+        lines.append(f"| {row['policy']} | {row['detector']} | {row['keep_ratio']:.2f} | {row['baseline']:.3f} | "
+                     f"{px} | {row['random']:.3f} | {row['response']:.3f} | "
+                     f"{row['rpe_rot']['pixer']:.3f} / {row['rpe_rot']['baseline']:.3f} |")
+    lines += ["", "| policy | wins (of %d) | geo-mean ATE / best control |" % len(dets), "|---|---|---|"]
+    lines += [f"| {p} | {score[p][0]} | {-score[p][1]:.3f} |" for p in pols]
+    lines += ["", f"Chosen: `{chosen}`"]
+    (out / "sweep.md").write_text("\n".join(lines) + "\n")
+    print("\n".join(lines))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
