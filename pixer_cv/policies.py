@@ -142,11 +142,29 @@ for _cls in (Fixed, AreaKeepRatio, KeypointKeepRatio, Budget):
     POLICIES.register(_cls.name, _cls)
 
 
+AUTO = "keypoint-keep:0.5"
+"""The ``auto`` policy (the default of :func:`pixer_cv.wrap`), chosen by
+``scripts/sweep_policies.py`` on KITTI 00 frames 0–199 (``results/sweep_kitti/sweep.md``) and
+reported on the checkerboard-desk sequence (README, "Choosing the default policy")."""
+
+
+def auto() -> Policy:
+    """The evidence-chosen default policy (see :data:`AUTO`)."""
+    return parse_policy(AUTO)
+
+
 def parse_policy(text: str) -> Policy:
-    """``"fixed:0,0.1"``, ``"area-keep:0.7"``, ``"keypoint-keep:0.5"``, ``"budget:1000"``."""
+    """``"auto"``, ``"fixed:0,0.1"``, ``"area-keep:0.7"``, ``"keypoint-keep:0.5"``, ``"budget:1000"``."""
+    if not isinstance(text, str):
+        raise TypeError(f"policy text must be a str, got {type(text).__name__}")
+    if text.strip().lower() == "auto":
+        return parse_policy(AUTO)
     name, _, args = text.partition(":")
     cls = POLICIES.get(name)
-    values = [float(v) for v in args.split(",")] if args else []
+    try:
+        values = [float(v) for v in args.split(",")] if args else []
+    except ValueError:
+        raise ValueError(f"bad arguments for policy {name!r}: {args!r} (numbers expected)") from None
     if cls is Budget:
         values = [int(v) for v in values]
     try:

@@ -116,9 +116,9 @@ def check_mask(mask: object, image: np.ndarray, name: str = "mask") -> Optional[
 class FeaturenessDetector:
     """A Feature2D-like detector filtered by PIXER featureness. Build it with :func:`wrap`."""
 
-    def __init__(self, detector: Any, pixer: Pixer, *, mode: str = "filter", p_t: float = 0.0,
-                 sigma_t: float = 0.10, normalize: str = "none", policy: Any = None,
-                 concurrent: bool = True) -> None:
+    def __init__(self, detector: Any, pixer: Pixer, *, mode: str = "filter",
+                 p_t: Optional[float] = None, sigma_t: Optional[float] = None,
+                 normalize: str = "none", policy: Any = None, concurrent: bool = True) -> None:
         for method in ("detect",):
             if not callable(getattr(detector, method, None)):
                 raise TypeError(
@@ -138,15 +138,22 @@ class FeaturenessDetector:
                 f"(pixer_cv adapters); {type(detector).__name__} does not: use 'filter' or 'mask'"
             )
         set_(self, "_spec", spec)
-        set_(self, "_p_t", _check_threshold(p_t, "p_t"))
-        set_(self, "_sigma_t", _check_threshold(sigma_t, "sigma_t"))
+        thresholds = p_t is not None or sigma_t is not None
+        set_(self, "_p_t", _check_threshold(0.0 if p_t is None else p_t, "p_t"))
+        set_(self, "_sigma_t", _check_threshold(0.10 if sigma_t is None else sigma_t, "sigma_t"))
         NORMALIZERS.get(normalize)
         set_(self, "_normalize", normalize)
-        from .policies import Fixed
+        from .policies import Fixed, auto, parse_policy
 
+        if isinstance(policy, str):
+            policy = parse_policy(policy)
         if policy is not None and not isinstance(policy, Policy):
-            raise TypeError(f"policy must be a pixer_cv.policies.Policy, got {type(policy).__name__}")
-        set_(self, "_policy", policy if policy is not None else Fixed(self._p_t, self._sigma_t))
+            raise TypeError(f"policy must be a pixer_cv.policies.Policy or its text, got {type(policy).__name__}")
+        if policy is not None and thresholds:
+            raise ValueError("give either p_t/sigma_t (the paper's fixed thresholds) or a policy, not both")
+        if policy is None:
+            policy = Fixed(self._p_t, self._sigma_t) if thresholds else auto()
+        set_(self, "_policy", policy)
         set_(self, "_local", threading.local())
         set_(self, "_concurrent", bool(concurrent) and spec.concurrent)
 
@@ -163,6 +170,11 @@ class FeaturenessDetector:
     @property
     def mode(self) -> str:
         return self._mode
+
+    @property
+    def policy(self) -> Policy:
+        """The threshold policy in use (``auto`` unless thresholds or a policy were given)."""
+        return self._policy
 
     @property
     def last_featureness(self) -> Optional[Featureness]:
@@ -322,13 +334,13 @@ class FeaturenessDetector:
         )
 
     def __repr__(self) -> str:
-        return (f"FeaturenessDetector({self._detector!r}, mode={self._mode!r}, p_t={self._p_t}, "
-                f"sigma_t={self._sigma_t}, model={self._pixer!r})")
+        return (f"FeaturenessDetector({self._detector!r}, mode={self._mode!r}, "
+                f"policy={self._policy!r}, model={self._pixer!r})")
 
 
-def wrap(detector: Any, *, mode: str = "filter", p_t: float = 0.0, sigma_t: float = 0.10,
-         model: Optional[Pixer] = None, normalize: str = "none", policy: Any = None,
-         concurrent: bool = True) -> FeaturenessDetector:
+def wrap(detector: Any, *, mode: str = "filter", p_t: Optional[float] = None,
+         sigma_t: Optional[float] = None, model: Optional[Pixer] = None, normalize: str = "none",
+         policy: Any = None, concurrent: bool = True) -> FeaturenessDetector:
     """Wrap any cv2 Feature2D (or Feature2D-like adapter) with PIXER featureness.
 
     Args:
@@ -337,12 +349,15 @@ def wrap(detector: Any, *, mode: str = "filter", p_t: float = 0.0, sigma_t: floa
         mode: "filter" (detect, then drop keypoints where F = 0), "mask" (pass F as the mask);
             for dense learned adapters also "score" (F multiplied into the score map before
             NMS/top-k) and "soft-score" (P·(1−U) multiplied in, no hard cut).
-        p_t: probability threshold in [0, 1] (paper: 0).
-        sigma_t: uncertainty threshold in [0, 1] (paper, KITTI: 0.10).
+        p_t: probability threshold in [0, 1] (paper: 0). Giving p_t or sigma_t selects the
+            paper's fixed rule F = (P ≥ p_t) ∧ (U ≤ σ_t) (the other defaults to 0 / 0.10).
+        sigma_t: uncertainty threshold in [0, 1] (paper, KITTI: 0.10; with the shipped U
+            scale it keeps only ~1 % of keypoints, see the README).
         model: a :class:`~pixer_cv.Pixer`; default: the shipped pretrained weights.
         normalize: per-image normalisation of P ("none" or "minmax").
-        policy: a :mod:`pixer_cv.policies` policy (keep-ratio, budget, …) replacing the fixed
-            thresholds; e.g. ``policies.Budget(500)``.
+        policy: a :mod:`pixer_cv.policies` policy or its text (``"keypoint-keep:0.7"``,
+            ``"budget:500"``, ``"auto"``). Default (no thresholds, no policy): ``auto``, the
+            policy chosen by the sweep in the README (:data:`pixer_cv.policies.AUTO`).
         concurrent: in "filter" mode, run the network in a worker thread while the detector
             runs (same results; lower latency when a second core is free). False runs them
             one after the other in the calling thread.

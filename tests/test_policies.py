@@ -59,4 +59,25 @@ def test_policy_validation_and_parsing():
     with pytest.raises(ValueError, match="unknown policy"):
         parse_policy("magic:1")
     with pytest.raises(TypeError, match="policy"):
-        pixer_cv.wrap(cv2.ORB_create(), model=pixer_cv.Pixer(), policy="budget:5")
+        pixer_cv.wrap(cv2.ORB_create(), model=pixer_cv.Pixer(), policy=5)
+
+
+def test_wrap_default_is_the_auto_policy(kitti_frame, random_pixer):
+    import cv2
+
+    import pixer_cv
+    from pixer_cv.policies import AUTO, Fixed, auto, parse_policy
+
+    w = pixer_cv.wrap(cv2.ORB_create(1000), model=random_pixer)
+    assert w.policy == auto() == parse_policy("auto") == parse_policy(AUTO)
+    assert not isinstance(w.policy, Fixed)
+    n_bare = len(cv2.ORB_create(1000).detect(kitti_frame))
+    kept = len(w.detect(kitti_frame))
+    assert 0.3 * n_bare <= kept < n_bare  # drops some, never collapses like sigma_t = 0.10
+    # thresholds select the paper's rule; a policy text is parsed; both at once is an error
+    assert pixer_cv.wrap(cv2.ORB_create(), model=random_pixer, sigma_t=0.2).policy == Fixed(0.0, 0.2)
+    assert pixer_cv.wrap(cv2.ORB_create(), model=random_pixer, policy="budget:300").policy == parse_policy("budget:300")
+    with pytest.raises(ValueError, match="not both"):
+        pixer_cv.wrap(cv2.ORB_create(), model=random_pixer, sigma_t=0.2, policy="budget:300")
+    with pytest.raises(ValueError, match="numbers expected"):
+        parse_policy("budget:lots")

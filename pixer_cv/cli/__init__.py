@@ -15,6 +15,7 @@ COMMAND_MODULES = (
     "pixer_cv.cli.train",
     "pixer_cv.cli.vo",
     "pixer_cv.cli.export",
+    "pixer_cv.cli.maps",
     "pixer_cv.cli.demo",
 )
 

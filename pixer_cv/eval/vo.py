@@ -149,7 +149,7 @@ def estimate_relative_pose(
         params.confidence = float(prob)
         params.threshold = float(threshold_px)
         params.randomGeneratorState = int(seed or 0) & 0x7FFFFFFF
-        E, mask = cv2.findEssentialMat(cur_p, ref_p, K, None, K, None, params)
+        E, mask = cv2.findEssentialMat(cur_p, ref_p, K, K, None, None, params)
     if E is None or mask is None or E.shape[0] < 3:
         return None
     E = E[:3]

@@ -210,3 +210,51 @@ def test_small_baseline_has_no_decomposition_flips():
         rel = vo.estimate_relative_pose(p_ref, p_cur, Kd, seed=1)
         assert rel is not None
         assert rotation_angle_deg(rel.R.T @ R) < 10
+
+
+@pytest.mark.parametrize("estimator", ["usac", "prosac"])
+def test_usac_estimators_recover_trajectory(estimator):
+    gt = _camera_path(12)
+    res = vo.run_vo_on_tracks(_project_tracks(gt), K, gt, seed=0)
+    tr = vo._Tracker(K, gt, 1, 1.5, 5, 0.999, 1.0, estimator)
+    tracks = _project_tracks(gt)
+    for k in range(1, len(gt)):
+        both = np.isfinite(tracks[k]).all(1) & np.isfinite(tracks[tr.ref]).all(1)
+        tr.step(k, tracks[tr.ref][both], tracks[k][both])
+    np.testing.assert_allclose(tr.poses[:, :3, 3], gt[:, :3, 3], atol=0.05)
+    np.testing.assert_allclose(tr.poses[:, :3, 3], res.poses[:, :3, 3], atol=0.05)
+    with pytest.raises(ValueError, match="unknown estimator"):
+        vo.estimate_relative_pose(tracks[0, :10], tracks[1, :10], K, estimator="lmeds")
+
+
+def test_seed_zero_is_the_plain_opencv_run(monkeypatch):
+    """Seed 0 hands the correspondences to cv2 in matcher order (no shuffle)."""
+    seen = []
+    orig = vo.estimate_relative_pose
+
+    def spy(*args, **kwargs):
+        seen.append(kwargs.get("seed"))
+        return orig(*args, **kwargs)
+
+    monkeypatch.setattr(vo, "estimate_relative_pose", spy)
+    gt = _camera_path(4)
+    vo.run_vo_on_tracks(_project_tracks(gt), K, gt, seed=0)
+    vo.run_vo_on_tracks(_project_tracks(gt), K, gt, seed=2)
+    assert seen[:3] == [None] * 3 and all(isinstance(s, int) for s in seen[3:])
+
+
+def test_orders_and_prosac_on_real_frames(sample15, random_pixer):
+    import pixer_cv
+    from pixer_cv import policies
+
+    seq = sample15.head(6)
+    with pytest.raises(ValueError, match="needs a pixer_cv.wrap"):
+        vo.run_vo(seq, cv2.ORB_create(500), order="featureness")
+    with pytest.raises(ValueError, match="unknown order"):
+        vo.run_vo(seq, cv2.ORB_create(500), order="best")
+    det = pixer_cv.wrap(cv2.ORB_create(1000), model=random_pixer, policy=policies.KeypointKeepRatio(0.7))
+    length = trajectory_length(seq.poses)
+    for order in ("featureness", "distance"):
+        res = vo.run_vo(seq, det, estimator="prosac", order=order)
+        assert res.updated[1:].all() and res.ate_rmse_m < 0.05 * length, (order, res.summary())
+        assert res.kp_mean == pytest.approx(700, abs=2)
