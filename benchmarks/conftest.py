@@ -35,4 +35,4 @@ def pixer():
     from pixer_cv import Pixer
     from pixer_cv.runtime.weights import manifest
 
-    return Pixer.from_pretrained() if "default" in manifest() else Pixer()
+    return Pixer.from_pretrained(backend="torch") if "default" in manifest() else Pixer(backend="torch")

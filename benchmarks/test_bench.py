@@ -11,9 +11,11 @@ DETECTORS = ["ORB", "SIFT", "BRISK", "FAST", "GFTT"]
 
 
 @pytest.mark.parametrize("size", SIZES)
-@pytest.mark.parametrize("backend", ["torch", "onnxruntime"])
+@pytest.mark.parametrize("backend", ["torch", "onnxruntime", "cv2.dnn", "torch-bf16", "torch-channels-last"])
 def test_featureness(benchmark, frames, pixer, size, backend):
     benchmark.group = f"featureness-{size}"
+    if backend != "onnxruntime" and size != "1241x376":
+        pytest.skip("other backends are timed at the KITTI size only")
     p = pixer if backend == "torch" else Pixer(weights=pixer.net.state_dict(), backend=backend)
     benchmark(p.featureness, frames[size])
 
@@ -25,14 +27,16 @@ def test_featureness_half_scale(benchmark, frames, pixer, scale):
     benchmark(p.featureness, frames["1241x376"])
 
 
-@pytest.mark.parametrize("variant", ["bare", "wrapped", "wrapped-onnx"])
+@pytest.mark.parametrize("variant", ["bare", "wrapped", "wrapped-sequential", "wrapped-torch"])
 @pytest.mark.parametrize("name", DETECTORS)
 def test_detect_and_compute(benchmark, frames, pixer, name, variant):
+    """``wrapped`` = the defaults of ``pixer_cv.wrap`` (onnxruntime, auto policy, network
+    concurrent with the detector); ``-sequential``: concurrent=False; ``-torch``: torch backend."""
     benchmark.group = f"detectAndCompute-{name}-1241x376"
     det = features.create(name)
     if variant != "bare":
-        model = pixer if variant == "wrapped" else Pixer(weights=pixer.net.state_dict(), backend="onnxruntime")
-        det = pixer_cv.wrap(det, model=model)
+        model = pixer if variant == "wrapped-torch" else Pixer(weights=pixer.net.state_dict(), backend="onnxruntime")
+        det = pixer_cv.wrap(det, model=model, concurrent=variant != "wrapped-sequential")
     benchmark(det.detectAndCompute, frames["1241x376"], None)
 
 
@@ -58,12 +62,10 @@ def test_vo_frames(benchmark, pixer, variant):
     seq = load_sequence(sample_path(), max_frames=30)
     model = Pixer(weights=pixer.net.state_dict(), backend="onnxruntime")
 
-    from pixer_cv.policies import KeypointKeepRatio
-
-    def run():  # the README's VO policy: drop the half of the keypoints with the lowest P·(1−U)
+    def run():  # wrap()'s defaults: the auto policy, network concurrent with the detector
         det = features.create("ORB")
         if variant == "pixer":
-            det = pixer_cv.wrap(det, model=model, policy=KeypointKeepRatio(0.5))
+            det = pixer_cv.wrap(det, model=model)
         return run_vo(seq, det)
 
     benchmark.pedantic(run, rounds=3, iterations=1)

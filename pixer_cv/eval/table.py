@@ -10,6 +10,9 @@ median of every metric over seeds is reported:
 
 where ``r = KP_mean(pixer) / KP_mean(baseline)`` (median over seeds, clipped to 1) so
 the controls match PIXER's keypoint count. Seeds drive RANSAC and the random control.
+Detection is deterministic, so it runs once per detector and variant and is replayed for the
+other seeds and the controls (:mod:`pixer_cv.eval.replay`; frame times still include the
+recorded detection time).
 """
 from __future__ import annotations
 
@@ -20,8 +23,9 @@ from collections.abc import Iterable
 from collections.abc import Sequence as Seq
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, Dict, List, Optional, Union
+from typing import Any, Callable, Dict, List, Optional, Tuple, Union
 
+from .replay import RecordingDetector
 from .vo import VOResult, run_vo
 
 MakeDetector = Callable[[str, bool], Any]
@@ -138,7 +142,9 @@ def _seed_runs(
     variant: str,
     pixer: bool,
     control: Optional[Any] = None,
-) -> List[VOResult]:
+    recording: Optional[RecordingDetector] = None,
+) -> Tuple[List[VOResult], RecordingDetector]:
+    """``seeds`` VO runs; detection runs once (recorded on the first run, replayed after)."""
     options = dict(vo_options)
     if not pixer and options.get("order") == "featureness":
         options["order"] = "none"  # only the PIXER variant has per-keypoint featureness
@@ -146,8 +152,13 @@ def _seed_runs(
     for s in range(seeds):
         if progress is not None:
             progress(f"{seq.name} {name} {variant} seed {s}")
-        res.append(run_vo(seq, make_detector(name, pixer), seed=s, control=control, **options))
-    return res
+        if recording is None:
+            recording = RecordingDetector(make_detector(name, pixer))
+            detector: Any = recording
+        else:
+            detector = recording.replay()
+        res.append(run_vo(seq, detector, seed=s, control=control, **options))
+    return res, recording
 
 
 def run_table(
@@ -252,17 +263,19 @@ def _run_blocks(seqs, detectors, make_detector, seeds, variants, progress,
             runs: Dict[str, List[VOResult]] = {}
             _runs = functools.partial(_seed_runs, seq, name, make_detector, seeds, progress,
                                       vo_options or {})
+            plain: Optional[RecordingDetector] = None  # the bare detector's recorded pass
             if "baseline" in variants:
-                runs["baseline"] = _runs("baseline", False)
+                runs["baseline"], plain = _runs("baseline", False)
             if "pixer" in variants:
-                runs["pixer"] = _runs("pixer", True)
+                runs["pixer"], _ = _runs("pixer", True)
             kp_base = _median(r.kp_mean for r in runs["baseline"]) if "baseline" in runs else 0.0
             keep = 1.0
             if "pixer" in runs and kp_base > 0:
                 keep = min(1.0, _median(r.kp_mean for r in runs["pixer"]) / kp_base)
             for ctrl in ("random", "response"):
                 if ctrl in variants:
-                    runs[ctrl] = _runs(ctrl, False, (ctrl, keep) if keep < 1.0 else None)
+                    runs[ctrl], plain = _runs(ctrl, False, (ctrl, keep) if keep < 1.0 else None,
+                                              plain)
             for variant in VARIANTS:
                 if variant in runs:
                     rows.append(_row(seq.name, name, variant, runs[variant], kp_base, keep))

@@ -467,6 +467,9 @@ def _detector_name(detector: Any) -> str:
 
 
 def _mask_pct(detector: Any) -> Optional[float]:
+    recorded = getattr(detector, "mask_area_pct", None)  # a replayed detector
+    if recorded is not None:
+        return float(recorded)
     feat = getattr(detector, "last_featureness", None)
     mask = getattr(feat, "mask", None) if feat is not None else None
     if mask is None:
@@ -564,6 +567,8 @@ def run_vo(
         image = sequence.image(k)
         t0 = time.perf_counter()
         kps, des = detector.detectAndCompute(image, None)
+        t_det = time.perf_counter()
+        replayed_ms = getattr(detector, "detection_ms", None)  # a replay: charge the recorded time
         kps = list(kps) if kps is not None else []
         if control is not None:
             kps, des = apply_control(kps, des, control, rng)
@@ -617,7 +622,10 @@ def run_vo(
             ref_pts, ref_des, ref_mask, ref_score = pts, des, keep_mask, score
             if not ok and k > 0:
                 tr.ref = k
-        times.append((time.perf_counter() - t0) * 1e3)
+        elapsed = time.perf_counter() - t0
+        if replayed_ms is not None:
+            elapsed = elapsed - (t_det - t0) + replayed_ms / 1e3
+        times.append(elapsed * 1e3)
         n_kp.append(len(kps))
         n_match.append(m_count)
         n_inl.append(inl)
