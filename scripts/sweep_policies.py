@@ -23,7 +23,10 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any, Dict, List, Optional
 
-CANDIDATES = ("keypoint-keep:0.5", "keypoint-keep:0.7", "area-keep:0.7", "budget:1000")
+CANDIDATES = ("keypoint-keep:0.5", "keypoint-keep:0.7", "area-keep:0.7", "budget:1000",
+              "fixed:0,0.4559")
+"""``fixed:0,0.4559``: the paper's rule with σ_t calibrated on held-out training images to keep
+85 % of their area (``scripts/calibrate_sigma.py``); on KITTI it keeps ~60 % of ORB keypoints."""
 DETECTORS = ("ORB", "SIFT", "BRISK", "FAST", "GFTT")
 
 
@@ -34,19 +37,38 @@ def _init() -> None:
     set_threads(1)
 
 
-def _runs(seq_dir: str, det: str, policy: Optional[str], control: Optional[List[Any]],
-          seeds: int, max_frames: Optional[int]) -> Dict[str, Any]:
+def _detector_task(seq_dir: str, det: str, policies: List[str], seeds: int,
+                   max_frames: Optional[int]) -> Dict[str, Any]:
+    """Baseline, every policy and its two controls for one detector (detection recorded once
+    per variant and replayed for the other seeds and the controls)."""
     from pixer_cv.data.sequences import load_sequence
+    from pixer_cv.eval.replay import RecordingDetector
     from pixer_cv.eval.table import default_make_detector
     from pixer_cv.eval.vo import run_vo
 
     seq = load_sequence(seq_dir, max_frames=max_frames)
-    out = []
-    for s in range(seeds):
-        d = default_make_detector(det, policy is not None, policy=policy)
-        r = run_vo(seq, d, seed=s, control=tuple(control) if control else None)
-        out.append(r.summary())
-    return {"detector": det, "policy": policy, "control": control, "runs": out}
+
+    def runs(make, control=None, recording=None):
+        out = []
+        for s in range(seeds):
+            if recording is None:
+                recording = RecordingDetector(make())
+                d = recording
+            else:
+                d = recording.replay()
+            out.append(run_vo(seq, d, seed=s, control=control).summary())
+        return out, recording
+
+    base, plain = runs(lambda: default_make_detector(det, False))
+    result: Dict[str, Any] = {"baseline": base, "pixer": {}, "controls": {}, "keep": {}}
+    kp_base = _median(base, "kp_mean")
+    for pol in policies:
+        pix, _ = runs(lambda: default_make_detector(det, True, policy=pol))
+        keep = min(1.0, _median(pix, "kp_mean") / max(kp_base, 1e-9))
+        result["pixer"][pol], result["keep"][pol] = pix, keep
+        for kind in ("random", "response"):
+            result["controls"][f"{pol}|{kind}"], _ = runs(None, (kind, keep), plain)
+    return result
 
 
 def _median(runs: List[Dict[str, Any]], key: str) -> float:
@@ -58,29 +80,23 @@ def main(argv: Optional[List[str]] = None) -> int:
     ap.add_argument("seq_dir")
     ap.add_argument("--out", required=True)
     ap.add_argument("--detectors", default=",".join(DETECTORS))
-    ap.add_argument("--policies", default=",".join(CANDIDATES), help="';'-free list, comma-separated")
+    ap.add_argument("--policies", default=";".join(CANDIDATES), help="policies separated by ;")
     ap.add_argument("--seeds", type=int, default=3)
     ap.add_argument("--max-frames", type=int, default=None)
     ap.add_argument("--jobs", type=int, default=2)
     args = ap.parse_args(argv)
     dets = [d for d in args.detectors.split(",") if d]
-    pols = [p for p in args.policies.split(",") if p]
+    pols = [p for p in args.policies.split(";") if p]
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    common = (args.seeds, args.max_frames)
     with ProcessPoolExecutor(args.jobs, initializer=_init) as pool:
-        first = [pool.submit(_runs, args.seq_dir, d, None, None, *common) for d in dets]
-        first += [pool.submit(_runs, args.seq_dir, d, p, None, *common) for d in dets for p in pols]
-        done = [f.result() for f in first]
-        base = {r["detector"]: r for r in done if r["policy"] is None}
-        pix = {(r["detector"], r["policy"]): r for r in done if r["policy"] is not None}
-        ctrl_jobs = []
-        for (d, p), r in pix.items():
-            keep = min(1.0, _median(r["runs"], "kp_mean") / max(_median(base[d]["runs"], "kp_mean"), 1e-9))
-            r["keep_ratio"] = keep
-            for kind in ("random", "response"):
-                ctrl_jobs.append(((d, p, kind), pool.submit(_runs, args.seq_dir, d, None, [kind, keep], *common)))
-        ctrls = {key: f.result() for key, f in ctrl_jobs}
+        futures = {d: pool.submit(_detector_task, args.seq_dir, d, pols, args.seeds, args.max_frames)
+                   for d in dets}
+        res = {d: f.result() for d, f in futures.items()}
+    base = {d: {"runs": res[d]["baseline"]} for d in dets}
+    pix = {(d, p): {"runs": res[d]["pixer"][p], "keep_ratio": res[d]["keep"][p]} for d in dets for p in pols}
+    ctrls = {(d, p, k): {"runs": res[d]["controls"][f"{p}|{k}"]} for d in dets for p in pols
+             for k in ("random", "response")}
 
     table, score = [], {}
     for p in pols:
