@@ -108,11 +108,42 @@ class KeypointKeepRatio(Policy):
         return np.sort(order[:k])
 
 
+def spread_select(points: np.ndarray, score: np.ndarray, n: int, cell: int = 32,
+                  tiebreak: Optional[np.ndarray] = None) -> np.ndarray:
+    """Indices (sorted) of at most ``n`` points ranked by ``score`` and spread over a grid.
+
+    Cells of ``cell`` × ``cell`` px are visited round-robin: round r takes the r-th best point
+    of every cell, best cells first, so a budget does not clump where the score is highest.
+
+    Args:
+        points: (N, 2) float (x, y).
+        score: (N,) float, higher is better.
+        n: how many to keep.
+        cell: grid cell size in pixels.
+        tiebreak: (N,) float, higher first among equal scores (e.g. detector response).
+    """
+    m = len(points)
+    if n >= m:
+        return np.arange(m)
+    tb = np.zeros(m) if tiebreak is None else -np.asarray(tiebreak, np.float64)
+    order = np.lexsort((tb, -np.asarray(score, np.float64)))
+    cx = (points[order, 0] // cell).astype(np.int64)
+    cy = (points[order, 1] // cell).astype(np.int64)
+    cells = cy * 1_000_003 + cx
+    rank = np.empty(m, np.int64)  # rank within its cell (0 = best) = its round
+    seen: dict = {}
+    for i, c in enumerate(cells.tolist()):
+        r = seen.get(c, 0)
+        rank[i] = r
+        seen[c] = r + 1
+    pick = np.lexsort((np.arange(m), rank))[: max(int(n), 0)]  # by round, then by score
+    return np.sort(order[pick])
+
+
 @dataclass(frozen=True)
 class Budget(Policy):
-    """At most ``n`` keypoints ranked by S = P·(1−U), spread over a grid of ``cell`` px:
-    cells are visited round-robin (best remaining keypoint of each cell per round), so the
-    budget does not clump in the most featureful region."""
+    """At most ``n`` keypoints ranked by S = P·(1−U), spread over a grid of ``cell`` px
+    (:func:`spread_select`), so the budget does not clump in the most featureful region."""
 
     n: int = 1000
     cell: int = 32
@@ -125,20 +156,30 @@ class Budget(Policy):
     def select(self, points, prob_at, unc_at, responses, shape):
         if len(points) <= self.n:
             return None
-        score = featureness_score(prob_at, unc_at)
-        order = np.lexsort((-responses, -score))
-        cells = (points[order, 1] // self.cell).astype(np.int64) * 100_000 + (points[order, 0] // self.cell).astype(np.int64)
-        rank = np.empty(len(order), np.int64)  # rank within its cell (0 = best) = its round
-        seen: dict = {}
-        for i, c in enumerate(cells):
-            rank[i] = seen.get(c, 0)
-            seen[c] = rank[i] + 1
-        pick = np.lexsort((np.arange(len(order)), rank))[: self.n]  # by round, then by score
-        return np.sort(order[pick])
+        return spread_select(points, featureness_score(prob_at, unc_at), int(self.n), int(self.cell), responses)
+
+
+@dataclass(frozen=True)
+class SpreadKeepRatio(Policy):
+    """Keep the fraction ``keep`` of detected keypoints, ranked by S = P·(1−U) and spread over
+    a grid of ``cell`` px (:func:`spread_select`): :class:`Budget` with a relative count."""
+
+    keep: float = 0.5
+    cell: int = 32
+    name = "spread-keep"
+
+    def __post_init__(self) -> None:
+        _ratio(self.keep, "keep")
+        if int(self.cell) <= 0:
+            raise ValueError(f"cell must be positive, got {self.cell}")
+
+    def select(self, points, prob_at, unc_at, responses, shape):
+        k = int(round(self.keep * len(points)))
+        return spread_select(points, featureness_score(prob_at, unc_at), k, int(self.cell), responses)
 
 
 POLICIES: Registry[type] = Registry("policy")
-for _cls in (Fixed, AreaKeepRatio, KeypointKeepRatio, Budget):
+for _cls in (Fixed, AreaKeepRatio, KeypointKeepRatio, Budget, SpreadKeepRatio):
     POLICIES.register(_cls.name, _cls)
 
 
@@ -154,7 +195,8 @@ def auto() -> Policy:
 
 
 def parse_policy(text: str) -> Policy:
-    """``"auto"``, ``"fixed:0,0.1"``, ``"area-keep:0.7"``, ``"keypoint-keep:0.5"``, ``"budget:1000"``."""
+    """``"auto"``, ``"fixed:0,0.1"``, ``"area-keep:0.7"``, ``"keypoint-keep:0.5"``, ``"budget:1000"``,
+    ``"spread-keep:0.5"`` (optionally ``",cell"`` for the grid policies)."""
     if not isinstance(text, str):
         raise TypeError(f"policy text must be a str, got {type(text).__name__}")
     if text.strip().lower() == "auto":
@@ -167,6 +209,8 @@ def parse_policy(text: str) -> Policy:
         raise ValueError(f"bad arguments for policy {name!r}: {args!r} (numbers expected)") from None
     if cls is Budget:
         values = [int(v) for v in values]
+    elif cls is SpreadKeepRatio and len(values) > 1:
+        values = [values[0], int(values[1])]
     try:
         return cls(*values)
     except TypeError:

@@ -66,7 +66,7 @@ def _detector_task(seq_dir: str, det: str, policies: List[str], seeds: int,
         pix, _ = runs(lambda: default_make_detector(det, True, policy=pol))
         keep = min(1.0, _median(pix, "kp_mean") / max(kp_base, 1e-9))
         result["pixer"][pol], result["keep"][pol] = pix, keep
-        for kind in ("random", "response"):
+        for kind in ("random", "response", "spread"):
             result["controls"][f"{pol}|{kind}"], _ = runs(None, (kind, keep), plain)
     return result
 
@@ -96,7 +96,7 @@ def main(argv: Optional[List[str]] = None) -> int:
     base = {d: {"runs": res[d]["baseline"]} for d in dets}
     pix = {(d, p): {"runs": res[d]["pixer"][p], "keep_ratio": res[d]["keep"][p]} for d in dets for p in pols}
     ctrls = {(d, p, k): {"runs": res[d]["controls"][f"{p}|{k}"]} for d in dets for p in pols
-             for k in ("random", "response")}
+             for k in ("random", "response", "spread")}
 
     table, score = [], {}
     for p in pols:
@@ -106,15 +106,18 @@ def main(argv: Optional[List[str]] = None) -> int:
             x = _median(pix[(d, p)]["runs"], "rmse_m")
             rnd = _median(ctrls[(d, p, "random")]["runs"], "rmse_m")
             rsp = _median(ctrls[(d, p, "response")]["runs"], "rmse_m")
+            spr = _median(ctrls[(d, p, "spread")]["runs"], "rmse_m")
             win = x < min(b, rnd, rsp)
             wins += win
             logs.append(math.log(x / min(rnd, rsp)))
             table.append({"policy": p, "detector": d, "baseline": b, "pixer": x, "random": rnd,
-                          "response": rsp, "keep_ratio": pix[(d, p)]["keep_ratio"], "win": win,
+                          "response": rsp, "spread": spr, "beats_spread": x < spr,
+                          "keep_ratio": pix[(d, p)]["keep_ratio"], "win": win,
                           "rpe_rot": {k: _median(v, "rpe_rot_deg") for k, v in (
                               ("baseline", base[d]["runs"]), ("pixer", pix[(d, p)]["runs"]),
                               ("random", ctrls[(d, p, "random")]["runs"]),
-                              ("response", ctrls[(d, p, "response")]["runs"]))}})
+                              ("response", ctrls[(d, p, "response")]["runs"]),
+                              ("spread", ctrls[(d, p, "spread")]["runs"]))}})
         score[p] = (wins, -math.exp(statistics.mean(logs)))
     chosen = max(pols, key=lambda p: score[p])
     result = {"sequence": args.seq_dir, "seeds": args.seeds, "detectors": dets, "policies": pols,
@@ -124,15 +127,18 @@ def main(argv: Optional[List[str]] = None) -> int:
     (out / "sweep.json").write_text(json.dumps(result, indent=1) + "\n")
     lines = [f"Sweep on `{args.seq_dir}` (median ATE m over {args.seeds} seeds; **bold** = PIXER "
              "below baseline and both equal-count controls)", "",
-             "| policy | detector | keep | baseline | PIXER | random | response | RPE rot PIXER / base |",
-             "|---|---|---|---|---|---|---|---|"]
+             "| policy | detector | keep | baseline | PIXER | random | response | spread | RPE rot PIXER / base / spread |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for row in table:
         px = f"**{row['pixer']:.3f}**" if row["win"] else f"{row['pixer']:.3f}"
         lines.append(f"| {row['policy']} | {row['detector']} | {row['keep_ratio']:.2f} | {row['baseline']:.3f} | "
-                     f"{px} | {row['random']:.3f} | {row['response']:.3f} | "
-                     f"{row['rpe_rot']['pixer']:.3f} / {row['rpe_rot']['baseline']:.3f} |")
-    lines += ["", "| policy | wins (of %d) | geo-mean ATE / best control |" % len(dets), "|---|---|---|"]
-    lines += [f"| {p} | {score[p][0]} | {-score[p][1]:.3f} |" for p in pols]
+                     f"{px} | {row['random']:.3f} | {row['response']:.3f} | {row['spread']:.3f} | "
+                     f"{row['rpe_rot']['pixer']:.3f} / {row['rpe_rot']['baseline']:.3f} / "
+                     f"{row['rpe_rot']['spread']:.3f} |")
+    lines += ["", "| policy | wins (of %d) | geo-mean ATE / best of random, response | below spread control |" % len(dets),
+              "|---|---|---|---|"]
+    lines += [f"| {p} | {score[p][0]} | {-score[p][1]:.3f} | "
+              f"{sum(r['beats_spread'] for r in table if r['policy'] == p)} |" for p in pols]
     lines += ["", f"Chosen: `{chosen}`"]
     (out / "sweep.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))

@@ -81,3 +81,24 @@ def test_wrap_default_is_the_auto_policy(kitti_frame, random_pixer):
         pixer_cv.wrap(cv2.ORB_create(), model=random_pixer, sigma_t=0.2, policy="budget:300")
     with pytest.raises(ValueError, match="numbers expected"):
         parse_policy("budget:lots")
+
+
+def test_spread_keep_and_spread_control_spread_out(kitti_frame, ramp_pixer):
+    """spread-keep keeps round(k·N), ranked by S but over more grid cells than plain top-k;
+    the spread control does the same by response at equal count."""
+    from pixer_cv.eval.vo import apply_control
+    from pixer_cv.policies import SpreadKeepRatio, spread_select
+
+    bare = cv2.ORB_create(1500).detect(kitti_frame)
+    top = pixer_cv.wrap(cv2.ORB_create(1500), model=ramp_pixer, policy=KeypointKeepRatio(0.4)).detect(kitti_frame)
+    spread = pixer_cv.wrap(cv2.ORB_create(1500), model=ramp_pixer, policy=SpreadKeepRatio(0.4)).detect(kitti_frame)
+    cells = lambda kps: len({(int(k.pt[0] // 32), int(k.pt[1] // 32)) for k in kps})  # noqa: E731
+    assert len(spread) == len(top) == round(0.4 * len(bare))
+    assert cells(spread) > 1.3 * cells(top)
+    assert parse_policy("spread-keep:0.4") == SpreadKeepRatio(0.4)
+    kept, _ = apply_control(list(bare), None, ("spread", 0.4), np.random.default_rng(0))
+    best, _ = apply_control(list(bare), None, ("response", 0.4), np.random.default_rng(0))
+    assert len(kept) == len(best) and cells(kept) > cells(best)
+    # spread_select: the best point of every cell comes before any cell's second best
+    pts = np.array([[1.0, 1.0], [2.0, 2.0], [40.0, 1.0]])
+    assert list(spread_select(pts, np.array([3.0, 2.0, 1.0]), 2)) == [0, 2]

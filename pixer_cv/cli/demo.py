@@ -15,8 +15,8 @@ def register(sub) -> None:
     p.add_argument("--detectors", default="ORB,FAST", help="comma-separated feature types")
     p.add_argument("--seeds", type=int, default=3)
     p.add_argument("--out", default="pixer_demo", help="output folder (table, overlays)")
-    p.add_argument("--policy", default="keypoint-keep:0.5",
-                   help="PIXER policy (default: drop the half of the keypoints with the lowest P·(1−U))")
+    p.add_argument("--policy", default="auto",
+                   help="PIXER policy (default: auto, the sweep-chosen default of wrap())")
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=run)
 

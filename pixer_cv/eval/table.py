@@ -7,6 +7,8 @@ median of every metric over seeds is reported:
 ``pixer``     ``make_detector(name, pixer=True)``;
 ``random``    the plain detector keeping a random fraction ``r`` of each frame's keypoints;
 ``response``  the plain detector keeping the top fraction ``r`` by response;
+``spread``    the plain detector keeping a fraction ``r`` ranked by response and spread over a
+              32-px grid (the fair control for the spreading policies ``budget``/``spread-keep``);
 
 where ``r = KP_mean(pixer) / KP_mean(baseline)`` (median over seeds, clipped to 1) so
 the controls match PIXER's keypoint count. Seeds drive RANSAC and the random control.
@@ -43,7 +45,7 @@ COLUMNS = (
     ("kp_reduction_pct", "KP reduction %"),
 )
 
-VARIANTS = ("baseline", "pixer", "random", "response")
+VARIANTS = ("baseline", "pixer", "random", "response", "spread")
 
 
 def default_make_detector(
@@ -185,7 +187,7 @@ def run_table(
         make_detector: ``make_detector(name, pixer) -> detector``; called afresh per run.
         seeds: seeds 0..seeds-1 per variant; metrics are medians over them.
         max_frames: truncate every sequence.
-        variants: subset of ``("baseline", "pixer", "random", "response")``; the controls
+        variants: subset of :data:`VARIANTS`; the controls
             need both ``baseline`` and ``pixer``.
         progress: called with a short text before every run (with ``jobs`` > 1: after
             every sequence × detector block).
@@ -202,7 +204,7 @@ def run_table(
     unknown = set(variants) - set(VARIANTS)
     if unknown:
         raise ValueError(f"unknown variants {sorted(unknown)}; choose from {VARIANTS}")
-    if {"random", "response"} & set(variants) and not {"baseline", "pixer"} <= set(variants):
+    if {"random", "response", "spread"} & set(variants) and not {"baseline", "pixer"} <= set(variants):
         raise ValueError("the random/response controls need the baseline and pixer variants")
     if seeds < 1:
         raise ValueError(f"seeds must be >= 1, got {seeds}")
@@ -272,7 +274,7 @@ def _run_blocks(seqs, detectors, make_detector, seeds, variants, progress,
             keep = 1.0
             if "pixer" in runs and kp_base > 0:
                 keep = min(1.0, _median(r.kp_mean for r in runs["pixer"]) / kp_base)
-            for ctrl in ("random", "response"):
+            for ctrl in ("random", "response", "spread"):
                 if ctrl in variants:
                     runs[ctrl], plain = _runs(ctrl, False, (ctrl, keep) if keep < 1.0 else None,
                                               plain)
@@ -314,6 +316,7 @@ def write_markdown(rows: Seq[TableRow], path: Union[str, Path]) -> None:
     lines.append("")
     lines.append(
         f"Medians over {n_seeds} seed(s). Controls keep PIXER's keypoint fraction "
-        "(KP_mean pixer / baseline) per frame: `random` uniformly, `response` by detector response."
+        "(KP_mean pixer / baseline) per frame: `random` uniformly, `response` by detector response, "
+        "`spread` by response over a 32-px grid."
     )
     Path(path).write_text("\n".join(lines) + "\n", encoding="utf-8")

@@ -45,7 +45,10 @@ Control = Tuple[str, float]
 KeepMaskFn = Callable[[int, np.ndarray], Optional[np.ndarray]]
 """``fn(frame_index, image) -> (H, W) mask`` (non-zero = keep) or None for "keep all"."""
 
-CONTROLS = ("random", "response")
+CONTROLS = ("random", "response", "spread")
+"""Equal-count keypoint controls: a uniform random subset; the top fraction by detector
+response; the same count ranked by response and spread over a 32-px grid (the control for the
+spatially spreading policies ``budget`` / ``spread-keep``)."""
 
 ESTIMATORS = ("ransac", "usac", "prosac")
 """Essential-matrix estimators: ``ransac`` = ``cv2.RANSAC`` (the pySLAM-style default);
@@ -403,7 +406,7 @@ def run_vo_on_tracks(
 
 # --------------------------------------------------------------------------- image level
 def parse_control(text: Optional[str]) -> Optional[Control]:
-    """Parse ``"random:0.5"`` / ``"response:0.5"`` (None or ``""`` → None)."""
+    """Parse ``"random:0.5"`` / ``"response:0.5"`` / ``"spread:0.5"`` (None or ``""`` → None)."""
     if not text:
         return None
     kind, sep, frac = text.partition(":")
@@ -412,7 +415,7 @@ def parse_control(text: Optional[str]) -> Optional[Control]:
     except ValueError:
         value = float("nan")
     if not sep or not np.isfinite(value):
-        raise ValueError(f"control must look like 'random:0.5' or 'response:0.5', got {text!r}")
+        raise ValueError(f"control must look like 'random:0.5', 'response:0.5' or 'spread:0.5', got {text!r}")
     return _check_control((kind.strip().lower(), value))
 
 
@@ -439,7 +442,9 @@ def apply_control(
         keypoints: N keypoints from ``detectAndCompute``.
         descriptors: (N, D) descriptors aligned with ``keypoints`` (or None).
         control: ``("random", f)`` keeps ``round(f·N)`` uniformly chosen keypoints;
-            ``("response", f)`` keeps the ``round(f·N)`` strongest by ``response``.
+            ``("response", f)`` keeps the ``round(f·N)`` strongest by ``response``;
+            ``("spread", f)`` keeps ``round(f·N)`` ranked by ``response`` and spread over a
+            32-px grid (:func:`pixer_cv.policies.spread_select`).
         rng: generator for the random control.
 
     Returns:
@@ -452,9 +457,15 @@ def apply_control(
         return list(keypoints), descriptors
     if kind == "random":
         idx = np.sort(rng.choice(n, size=n_keep, replace=False))
-    else:
+    elif kind == "response":
         resp = np.asarray([kp.response for kp in keypoints], dtype=np.float64)
         idx = np.sort(np.argsort(-resp, kind="stable")[:n_keep])
+    else:
+        from ..policies import spread_select
+
+        resp = np.asarray([kp.response for kp in keypoints], dtype=np.float64)
+        pts = np.asarray([kp.pt for kp in keypoints], dtype=np.float64)
+        idx = spread_select(pts, resp, n_keep)
     kept = [keypoints[i] for i in idx]
     return kept, (descriptors[idx] if descriptors is not None else None)
 

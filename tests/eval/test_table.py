@@ -43,13 +43,14 @@ def fake_make_detector(name: str, pixer: bool):
 def test_run_table_writes_files(tmp_path):
     seq = load_sequence("sample", max_frames=6)
     rows = run_table([seq], ["ORB"], tmp_path / "out", make_detector=fake_make_detector, seeds=2)
-    assert [r.variant for r in rows] == ["baseline", "pixer", "random", "response"]
-    base, pix, rnd, rsp = rows
+    assert [r.variant for r in rows] == ["baseline", "pixer", "random", "response", "spread"]
+    base, pix, rnd, rsp, spr = rows
     assert pix.kp_mean < base.kp_mean
     ratio = pix.kp_mean / base.kp_mean
     assert rnd.keep_ratio == pytest.approx(ratio)
     assert rnd.kp_mean == pytest.approx(pix.kp_mean, rel=0.02)
     assert rsp.kp_mean == pytest.approx(pix.kp_mean, rel=0.02)
+    assert spr.kp_mean == pytest.approx(pix.kp_mean, rel=0.02)
     assert base.kp_reduction_pct == pytest.approx(0.0)
     assert pix.kp_reduction_pct == pytest.approx(100 * (1 - ratio))
     assert all(len(r.seeds) == 2 for r in rows)
@@ -59,7 +60,7 @@ def test_run_table_writes_files(tmp_path):
         reader = csv.DictReader(fh)
         got = list(reader)
         assert reader.fieldnames[: len(COLUMNS)] == [k for k, _ in COLUMNS]
-    assert len(got) == 4 and got[0]["sequence"] == seq.name and got[1]["variant"] == "pixer"
+    assert len(got) == 5 and got[0]["sequence"] == seq.name and got[1]["variant"] == "pixer"
     assert float(got[0]["rmse_m"]) == pytest.approx(base.rmse_m)
     md = (tmp_path / "out" / "table.md").read_text()
     header = md.splitlines()[0]
