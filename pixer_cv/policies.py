@@ -183,10 +183,13 @@ for _cls in (Fixed, AreaKeepRatio, KeypointKeepRatio, Budget, SpreadKeepRatio):
     POLICIES.register(_cls.name, _cls)
 
 
-AUTO = "keypoint-keep:0.5"
-"""The ``auto`` policy (the default of :func:`pixer_cv.wrap`), chosen by
-``scripts/sweep_policies.py`` on KITTI 00 frames 0–199 (``results/sweep_kitti/sweep.md``) and
-reported on the checkerboard-desk sequence (README, "Choosing the default policy")."""
+AUTO = "budget:1000"
+"""The ``auto`` policy (the default of :func:`pixer_cv.wrap`): at most 1000 keypoints, ranked by
+S = P·(1−U) and spread over a 32-px grid. Chosen by ``scripts/sweep_policies.py`` on KITTI 00
+frames 0–199 among 7 candidates (``results/sweep_kitti*/sweep.md``: most detectors where PIXER's
+median ATE is below the baseline and the random / response-top-k controls, 3 of 5; then the
+lowest ATE relative to the controls), reported on the checkerboard-desk sequence (README,
+"Choosing the default policy"). Detectors returning ≤ 1000 keypoints are left unchanged."""
 
 
 def auto() -> Policy:

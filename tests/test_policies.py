@@ -68,10 +68,10 @@ def test_wrap_default_is_the_auto_policy(kitti_frame, random_pixer):
     import pixer_cv
     from pixer_cv.policies import AUTO, Fixed, auto, parse_policy
 
-    w = pixer_cv.wrap(cv2.ORB_create(1000), model=random_pixer)
+    w = pixer_cv.wrap(cv2.ORB_create(2000), model=random_pixer)
     assert w.policy == auto() == parse_policy("auto") == parse_policy(AUTO)
     assert not isinstance(w.policy, Fixed)
-    n_bare = len(cv2.ORB_create(1000).detect(kitti_frame))
+    n_bare = len(cv2.ORB_create(2000).detect(kitti_frame))
     kept = len(w.detect(kitti_frame))
     assert 0.3 * n_bare <= kept < n_bare  # drops some, never collapses like sigma_t = 0.10
     # thresholds select the paper's rule; a policy text is parsed; both at once is an error
