@@ -165,6 +165,10 @@ class OnnxRuntimeBackend:
         opts = ort.SessionOptions()
         opts.intra_op_num_threads = num_threads()
         opts.inter_op_num_threads = 1
+        # no busy-waiting after a run: spinning threads would steal the cores from the
+        # detector and the pre/post-processing that run right after (measured: 10x slower
+        # resizes, and no gain from running the network concurrently with the detector)
+        opts.add_session_config_entry("session.intra_op.allow_spinning", "0")
         self.session = ort.InferenceSession(source.onnx_bytes(), opts,
                                             providers=["CPUExecutionProvider"])
 
