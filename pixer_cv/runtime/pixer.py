@@ -10,7 +10,7 @@ Conventions (written once):
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+import functools
 from pathlib import Path
 from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence, Union
 
@@ -27,7 +27,39 @@ from .weights import pretrained_path, read_weights
 PathLike = Union[str, Path]
 
 
-@dataclass(frozen=True)
+def _linear_at(src: np.ndarray, rows: np.ndarray, cols: np.ndarray, dst_hw: tuple[int, int]) -> np.ndarray:
+    """Values of ``cv2.resize(src, dst_hw[::-1], INTER_LINEAR)`` at integer pixels (rows, cols),
+    without resizing the whole map (half-pixel centres, edge-clamped, as OpenCV)."""
+    sh, sw = src.shape
+    if (sh, sw) == tuple(dst_hw):
+        return src[rows, cols]
+    fy = np.clip((rows + 0.5) * (sh / dst_hw[0]) - 0.5, 0, sh - 1)
+    fx = np.clip((cols + 0.5) * (sw / dst_hw[1]) - 0.5, 0, sw - 1)
+    y0, x0 = np.floor(fy).astype(np.int64), np.floor(fx).astype(np.int64)
+    y1, x1 = np.minimum(y0 + 1, sh - 1), np.minimum(x0 + 1, sw - 1)
+    wy, wx = (fy - y0).astype(np.float32), (fx - x0).astype(np.float32)
+    top = src[y0, x0] * (1 - wx) + src[y0, x1] * wx
+    bottom = src[y1, x0] * (1 - wx) + src[y1, x1] * wx
+    return (top * (1 - wy) + bottom * wy).astype(np.float32)
+
+
+class _CoarseMaps:
+    """Network-resolution P and U of one image and how they map to image pixels; the full-size
+    maps are made only when asked for (most keypoint-level policies never need them)."""
+
+    def __init__(self, prob: np.ndarray, unc: np.ndarray, net_hw: tuple[int, int],
+                 hw: tuple[int, int], to_image: Callable[[np.ndarray], np.ndarray], exact_sampling: bool) -> None:
+        self.prob, self.unc, self.net_hw, self.hw = prob, unc, tuple(net_hw), tuple(hw)
+        self._to_image = to_image
+        self.exact_sampling = exact_sampling  # True when sampling reproduces the full maps
+
+    def full(self) -> tuple[np.ndarray, np.ndarray]:
+        return self._to_image(self.prob), self._to_image(self.unc)
+
+    def at(self, rows: np.ndarray, cols: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return (_linear_at(self.prob, rows, cols, self.net_hw), _linear_at(self.unc, rows, cols, self.net_hw))
+
+
 class Featureness:
     """Featureness maps of one image (all H×W, the input image's size).
 
@@ -37,14 +69,35 @@ class Featureness:
         mask: uint8 F, 255 keep / 0 drop.
         p_t: probability threshold used.
         sigma_t: uncertainty threshold used.
+        policy: name of the policy that made ``mask``.
+
+    ``prob`` and ``uncertainty`` may be computed on first access (from the network's coarse
+    output); :meth:`at` then samples the coarse maps directly, with the same values (≤ 1e-5).
     """
 
-    prob: np.ndarray
-    uncertainty: np.ndarray
-    mask: np.ndarray
-    p_t: float
-    sigma_t: float
-    policy: str = "fixed"
+    __slots__ = ("_prob", "_unc", "mask", "p_t", "sigma_t", "policy", "_coarse")
+
+    def __init__(self, prob: Optional[np.ndarray], uncertainty: Optional[np.ndarray], mask: np.ndarray,
+                 p_t: float, sigma_t: float, policy: str = "fixed", *,
+                 coarse: Optional[_CoarseMaps] = None) -> None:
+        if (prob is None or uncertainty is None) and coarse is None:
+            raise ValueError("Featureness needs prob and uncertainty maps")
+        self._prob, self._unc, self.mask = prob, uncertainty, mask
+        self.p_t, self.sigma_t, self.policy, self._coarse = p_t, sigma_t, policy, coarse
+
+    def _materialise(self) -> None:
+        if self._prob is None or self._unc is None:
+            self._prob, self._unc = self._coarse.full()  # type: ignore[union-attr]
+
+    @property
+    def prob(self) -> np.ndarray:
+        self._materialise()
+        return self._prob  # type: ignore[return-value]
+
+    @property
+    def uncertainty(self) -> np.ndarray:
+        self._materialise()
+        return self._unc  # type: ignore[return-value]
 
     @property
     def keep_fraction(self) -> float:
@@ -54,7 +107,15 @@ class Featureness:
     def at(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(P, U, keep) sampled at (N, 2) float (x, y) points (nearest pixel, clipped to the image)."""
         rows, cols = pixel_index(points, self.mask.shape)
-        return self.prob[rows, cols], self.uncertainty[rows, cols], self.mask[rows, cols] > 0
+        keep = self.mask[rows, cols] > 0
+        if self._prob is None and self._coarse is not None and self._coarse.exact_sampling:
+            prob, unc = self._coarse.at(rows, cols)
+            return prob, unc, keep
+        return self.prob[rows, cols], self.uncertainty[rows, cols], keep
+
+    def __repr__(self) -> str:
+        return (f"Featureness({self.mask.shape[1]}x{self.mask.shape[0]}, policy={self.policy!r}, "
+                f"keep_fraction={self.keep_fraction:.3f})")
 
 
 # Per-image normalisations of P (the paper notes SiLK's P range varies per image).
@@ -255,20 +316,24 @@ class Pixer:
 
     def maps_batch(self, images: Sequence[np.ndarray]) -> List[tuple[np.ndarray, np.ndarray]]:
         """:meth:`maps` for a list; same-size images run as one batch."""
+        return [c.full() for c in self._coarse_batch(images)]
+
+    def _coarse_batch(self, images: Sequence[np.ndarray]) -> List[_CoarseMaps]:
         if not isinstance(images, (list, tuple)):
             raise TypeError("images must be a list or tuple of numpy arrays")
         prepared = [self._prepare(img, f"images[{i}]") for i, img in enumerate(images)]
-        results: List[Optional[tuple[np.ndarray, np.ndarray]]] = [None] * len(images)
+        results: List[Optional[_CoarseMaps]] = [None] * len(images)
         groups: Dict[tuple[int, int], List[int]] = {}
         for i, p in enumerate(prepared):
             groups.setdefault(p.shape, []).append(i)
+        exact = self.inference_scale == 1.0 and self.config.border == 0
         for shape, idx in groups.items():
             batch = np.stack([prepared[i] for i in idx])[:, None]
             probs, uncs = self._run(batch)
             for j, i in enumerate(idx):
                 hw = images[i].shape[:2]
-                results[i] = (self._to_image_size(probs[j], shape, hw),
-                              self._to_image_size(uncs[j], shape, hw))
+                results[i] = _CoarseMaps(probs[j], uncs[j], shape, hw,
+                                         functools.partial(self._to_image_size, net_hw=shape, hw=hw), exact)
         return results  # type: ignore[return-value]
 
     def featureness(self, image: np.ndarray, p_t: float = 0.0, sigma_t: float = 0.10,
@@ -297,11 +362,25 @@ class Pixer:
         policy = policy if policy is not None else Fixed(p_t, sigma_t)
         if not callable(getattr(policy, "mask", None)):
             raise TypeError(f"policy must be a pixer_cv.policies.Policy, got {type(policy).__name__}")
+        from ..policies import Policy
+
+        needs_maps = normalize != "none" or type(policy).mask is not Policy.mask
+        if type(self).maps_batch is not Pixer.maps_batch:  # a subclass supplies full-size maps
+            sources = [_CoarseMaps(p, u, p.shape, p.shape, lambda m: m, True) for p, u in self.maps_batch(images)]
+        else:
+            sources = self._coarse_batch(images)
         out = []
-        for prob, unc in self.maps_batch(images):
-            prob = norm(prob)
-            out.append(Featureness(prob=prob, uncertainty=unc, mask=policy.mask(prob, unc), p_t=p_t,
-                                   sigma_t=sigma_t, policy=getattr(policy, "name", "custom")))
+        for coarse in sources:
+            if needs_maps:
+                prob, unc = coarse.full()
+                prob = norm(prob)
+                mask = policy.mask(prob, unc)
+                feat = Featureness(prob, unc, mask, p_t, sigma_t, getattr(policy, "name", "custom"))
+            else:  # keypoint-level policy: F keeps the whole image, maps made on demand
+                mask = np.full(coarse.hw, 255, np.uint8)
+                feat = Featureness(None, None, mask, p_t, sigma_t, getattr(policy, "name", "custom"),
+                                   coarse=coarse)
+            out.append(feat)
         return out
 
     def __repr__(self) -> str:

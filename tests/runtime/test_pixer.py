@@ -195,3 +195,21 @@ def test_bit_identical_across_processes(kitti_frame):
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == here
+
+
+def test_lazy_maps_sample_like_the_full_maps(kitti_frame, camera, random_pixer):
+    """Keypoint-level policies skip the full-size maps; at() on the coarse maps gives the
+    values of the full maps (and the maps themselves appear on first access)."""
+    from pixer_cv.policies import Budget
+
+    rng = np.random.default_rng(0)
+    for img in (kitti_frame, camera[:101, :77]):
+        lazy = random_pixer.featureness(img, policy=Budget(100))
+        full = random_pixer.featureness(img)
+        h, w = img.shape[:2]
+        pts = np.column_stack([rng.uniform(-3, w + 3, 500), rng.uniform(-3, h + 3, 500)])
+        p0, u0, _ = full.at(pts)
+        p1, u1, keep = lazy.at(pts)
+        assert keep.all() and lazy.mask.shape == (h, w)
+        assert np.abs(p1 - p0).max() <= 1e-5 and np.abs(u1 - u0).max() <= 1e-5
+        assert np.array_equal(lazy.prob, full.prob) and np.array_equal(lazy.uncertainty, full.uncertainty)
