@@ -1,7 +1,7 @@
 """``pixer-cv demo``: the README's main job on the bundled defaults.
 
 Runs frame-to-frame VO on the bundled KITTI sample with a detector bare, +PIXER (shipped
-weights) and the equal-count random / response controls, prints the table and writes a
+weights) and the equal-count random / response / spread controls, prints the table and writes a
 featureness overlay of the first frame.
 """
 from __future__ import annotations
@@ -38,7 +38,9 @@ def run(args) -> int:
     maps = heatmaps(pixer, seq.image(0), str(out / "frame0"))
     detectors = [d.strip() for d in args.detectors.split(",") if d.strip()]
     print(f"sequence: {seq.name} ({len(seq)} frames), model: {pixer}, policy: {args.policy}")
-    with tqdm(total=len(detectors) * 4 * args.seeds, desc="demo", unit="run", disable=args.quiet,
+    from ..eval.table import VARIANTS
+
+    with tqdm(total=len(detectors) * len(VARIANTS) * args.seeds, desc="demo", unit="run", disable=args.quiet,
               file=sys.stderr) as bar:
         make = functools.partial(default_make_detector, policy=args.policy)
         run_table([seq], detectors, out, seeds=args.seeds, make_detector=make,

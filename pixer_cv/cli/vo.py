@@ -184,7 +184,9 @@ def cmd_table(args: argparse.Namespace) -> int:
     seqs = [_load(p, args) for p in args.seq_dirs]
     make = functools.partial(default_make_detector, p_t=args.p_t, sigma_t=args.sigma_t,
                              policy=args.policy)
-    total = len(seqs) * len(detectors) * (4 * args.seeds if args.jobs <= 1 else 1)
+    from ..eval.table import VARIANTS
+
+    total = len(seqs) * len(detectors) * (len(VARIANTS) * args.seeds if args.jobs <= 1 else 1)
     from tqdm import tqdm
 
     with tqdm(total=total, desc="table", unit="run", disable=args.quiet, file=sys.stderr) as bar:
