@@ -98,3 +98,12 @@ def test_aliked_on_kitti_frames():
     wrapped = pixer_cv.wrap(det, policy="keypoint-keep:0.5")
     kw, dw = wrapped.detectAndCompute(a, None)
     assert len(kw) == round(0.5 * len(ka)) and dw.shape == (len(kw), 128)
+    # parity: F keeping everything changes nothing; no keypoint escapes F in any mode
+    same = pixer_cv.wrap(det, p_t=0.0, sigma_t=1.0)
+    kp, dp = same.detectAndCompute(a, None)
+    assert [k.pt for k in kp] == [k.pt for k in ka] and np.array_equal(dp, da)
+    for mode in ("filter", "mask", "score"):
+        strict = pixer_cv.wrap(det, mode=mode, policy="area-keep:0.5")
+        kps = strict.detect(a)
+        feat = strict.last_featureness
+        assert kps and all(feat.mask[int(k.pt[1] + 0.5), int(k.pt[0] + 0.5)] for k in kps)
