@@ -71,7 +71,7 @@ def test_vo_frames(benchmark, pixer, variant):
     benchmark.pedantic(run, rounds=3, iterations=1)
 
 
-@pytest.mark.parametrize("name", ["SILK", "XFEAT", "DISK", "ORB"])
+@pytest.mark.parametrize("name", ["SILK", "XFEAT", "ALIKED", "DISK", "ORB"])
 def test_adapter_640x480(benchmark, frames, name):
     """CPU time per 640×480 frame of each learned adapter (ORB for reference)."""
     benchmark.group = "adapters-640x480"
@@ -86,4 +86,4 @@ def test_adapter_640x480(benchmark, frames, name):
             det._cache = (None, None, None)   # time the network, not the per-image cache
         return det.detectAndCompute(img, None)
 
-    benchmark.pedantic(run, rounds=3 if name == "DISK" else 10, iterations=1, warmup_rounds=1)
+    benchmark.pedantic(run, rounds=3 if name in ("DISK", "ALIKED") else 10, iterations=1, warmup_rounds=1)
