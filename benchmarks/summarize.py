@@ -45,7 +45,7 @@ def main(path: str) -> str:
                          f"{'≤ 2.0' if d == 'ORB' and v == 'wrapped' else ''} |")
     lines.append(f"| VO frame with PIXER / without (ORB, bundled sample) | "
                  f"{ratio('test_vo_frames[pixer]', 'test_vo_frames[bare]')} | ≤ 1.0 |")
-    for a in ("SILK", "XFEAT", "ALIKED", "DISK"):
+    for a in ("SILK", "XFEAT", "SUPERPOINT", "ALIKED", "DISK"):
         lines.append(f"| {a} / ORB-2000 detectAndCompute at 640×480 | "
                      f"{ratio(f'test_adapter_640x480[{a}]', 'test_adapter_640x480[ORB]')} | |")
     lines.append(f"| batch(8×640×480) / 8 single calls | "

@@ -71,12 +71,17 @@ def test_vo_frames(benchmark, pixer, variant):
     benchmark.pedantic(run, rounds=3, iterations=1)
 
 
-@pytest.mark.parametrize("name", ["SILK", "XFEAT", "ALIKED", "DISK", "ORB"])
+@pytest.mark.parametrize("name", ["SILK", "XFEAT", "SUPERPOINT", "ALIKED", "DISK", "ORB"])
 def test_adapter_640x480(benchmark, frames, name):
     """CPU time per 640×480 frame of each learned adapter (ORB for reference)."""
     benchmark.group = "adapters-640x480"
     try:
-        det = features.create(name, nfeatures=2000) if name == "ORB" else features.create(name, max_keypoints=2000)
+        if name == "ORB":
+            det = features.create(name, nfeatures=2000)
+        elif name == "SUPERPOINT":  # random weights: the network's cost does not depend on them
+            det = features.create(name, max_keypoints=2000, allow_random=True)
+        else:
+            det = features.create(name, max_keypoints=2000)
     except ImportError as exc:
         pytest.skip(str(exc))
     img = frames["640x480"]
