@@ -130,12 +130,13 @@ def spread_select(points: np.ndarray, score: np.ndarray, n: int, cell: int = 32,
     cx = (points[order, 0] // cell).astype(np.int64)
     cy = (points[order, 1] // cell).astype(np.int64)
     cells = cy * 1_000_003 + cx
-    rank = np.empty(m, np.int64)  # rank within its cell (0 = best) = its round
-    seen: dict = {}
-    for i, c in enumerate(cells.tolist()):
-        r = seen.get(c, 0)
-        rank[i] = r
-        seen[c] = r + 1
+    # rank of each point within its cell (0 = best) = the round it is taken in
+    by_cell = np.argsort(cells, kind="stable")  # groups cells, keeps score order inside each
+    sorted_cells = cells[by_cell]
+    starts = np.flatnonzero(np.r_[True, sorted_cells[1:] != sorted_cells[:-1]])
+    first = np.repeat(starts, np.diff(np.r_[starts, m]))
+    rank = np.empty(m, np.int64)
+    rank[by_cell] = np.arange(m) - first
     pick = np.lexsort((np.arange(m), rank))[: max(int(n), 0)]  # by round, then by score
     return np.sort(order[pick])
 

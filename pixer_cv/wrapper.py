@@ -244,7 +244,7 @@ class FeaturenessDetector:
         ok = np.ones(len(keypoints), dtype=bool)
         if len(keypoints) == 0:
             return ok
-        pts = np.asarray([kp.pt for kp in keypoints], np.float64)
+        pts = cv2.KeyPoint_convert(list(keypoints)).astype(np.float64).reshape(-1, 2)
         if keep is not None:
             rows, cols = pixel_index(pts, keep.shape)
             ok = keep[rows, cols] > 0
