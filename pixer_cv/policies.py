@@ -47,6 +47,16 @@ class Policy:
         """Indices (sorted ascending) of keypoints to keep, or None for all."""
         return None
 
+    @classmethod
+    def makes_mask(cls) -> bool:
+        """Whether the policy works at area level (overrides :meth:`mask`, needs full maps)."""
+        return cls.mask is not Policy.mask
+
+    @classmethod
+    def selects(cls) -> bool:
+        """Whether the policy works at keypoint level (overrides :meth:`select`)."""
+        return cls.select is not Policy.select
+
 
 @dataclass(frozen=True)
 class Fixed(Policy):

@@ -222,7 +222,9 @@ class FeaturenessDetector:
                 raise
             featureness = future.result()
             self._local.featureness = featureness
-            return result, self._keep_mask(user, featureness.mask)
+            feat = featureness.mask
+            keeps_all = cv2.countNonZero(feat) == feat.size
+            return result, user if keeps_all else self._keep_mask(user, feat)
         featureness = self.featureness(image)
         feat = featureness.mask
         spec: Mode = self._spec
@@ -234,9 +236,8 @@ class FeaturenessDetector:
         return _call(self._detector, method, image, det_mask, *args, **extra), keep
 
     @staticmethod
-    def _keep_mask(user: Optional[np.ndarray], feat: np.ndarray) -> Optional[np.ndarray]:
-        if cv2.countNonZero(feat) == feat.size:
-            return user
+    def _keep_mask(user: Optional[np.ndarray], feat: np.ndarray) -> np.ndarray:
+        """F ∧ user mask (F alone without one)."""
         return feat if user is None else cv2.bitwise_and(user, feat)
 
     def _survivors(self, keypoints: Sequence[cv2.KeyPoint], keep: Optional[np.ndarray]) -> np.ndarray:
@@ -249,8 +250,7 @@ class FeaturenessDetector:
             rows, cols = pixel_index(pts, keep.shape)
             ok = keep[rows, cols] > 0
         feat = self.last_featureness
-        selects = type(self._policy).select is not Policy.select  # area-only policies skip this
-        if selects and feat is not None and ok.any():
+        if self._policy.selects() and feat is not None and ok.any():  # area-only policies skip it
             idx = np.nonzero(ok)[0]
             prob, unc, _ = feat.at(pts[idx])
             resp = np.asarray([keypoints[i].response for i in idx], np.float32)

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import statistics
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
@@ -21,23 +20,18 @@ CONFIGS = (("ransac", "none"), ("usac", "none"), ("prosac", "distance"), ("prosa
 
 
 def _task(seq_dir: str, det: str, seeds: int, max_frames):
-    os.environ["OMP_NUM_THREADS"] = "1"
     from pixer_cv.data.sequences import load_sequence
-    from pixer_cv.eval.replay import RecordingDetector
+    from pixer_cv.eval.replay import record_or_replay
     from pixer_cv.eval.table import default_make_detector
     from pixer_cv.eval.vo import run_vo
-    from pixer_cv.runtime.threads import set_threads
 
-    set_threads(1)
     seq = load_sequence(seq_dir, max_frames=max_frames)
-    rec = RecordingDetector(default_make_detector(det, True))
+    rec = None
     out = {}
-    first = True
     for est, order in CONFIGS:
         runs = []
         for s in range(seeds):
-            d = rec if first else rec.replay()
-            first = False
+            d, rec = record_or_replay(lambda: default_make_detector(det, True), rec)
             runs.append(run_vo(seq, d, seed=s, estimator=est, order=order).summary())
         out[f"{est}/{order}"] = runs
     return det, out
@@ -53,7 +47,9 @@ def main() -> int:
     ap.add_argument("--jobs", type=int, default=2)
     args = ap.parse_args()
     dets = [d for d in args.detectors.split(",") if d]
-    with ProcessPoolExecutor(args.jobs) as pool:
+    from pixer_cv.eval.table import worker_init
+
+    with ProcessPoolExecutor(args.jobs, initializer=worker_init) as pool:
         res = dict(f.result() for f in [pool.submit(_task, args.seq_dir, d, args.seeds, args.max_frames)
                                         for d in dets])
     med = lambda runs, k: statistics.median(r[k] for r in runs)  # noqa: E731

@@ -17,7 +17,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
 import statistics
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
@@ -30,19 +29,12 @@ CANDIDATES = ("keypoint-keep:0.5", "keypoint-keep:0.7", "area-keep:0.7", "budget
 DETECTORS = ("ORB", "SIFT", "BRISK", "FAST", "GFTT")
 
 
-def _init() -> None:
-    os.environ["OMP_NUM_THREADS"] = "1"
-    from pixer_cv.runtime.threads import set_threads
-
-    set_threads(1)
-
-
 def _detector_task(seq_dir: str, det: str, policies: List[str], seeds: int,
                    max_frames: Optional[int]) -> Dict[str, Any]:
     """Baseline, every policy and its two controls for one detector (detection recorded once
     per variant and replayed for the other seeds and the controls)."""
     from pixer_cv.data.sequences import load_sequence
-    from pixer_cv.eval.replay import RecordingDetector
+    from pixer_cv.eval.replay import record_or_replay
     from pixer_cv.eval.table import default_make_detector
     from pixer_cv.eval.vo import run_vo
 
@@ -51,11 +43,7 @@ def _detector_task(seq_dir: str, det: str, policies: List[str], seeds: int,
     def runs(make, control=None, recording=None):
         out = []
         for s in range(seeds):
-            if recording is None:
-                recording = RecordingDetector(make())
-                d = recording
-            else:
-                d = recording.replay()
+            d, recording = record_or_replay(make, recording)
             out.append(run_vo(seq, d, seed=s, control=control).summary())
         return out, recording
 
@@ -89,7 +77,9 @@ def main(argv: Optional[List[str]] = None) -> int:
     pols = [p for p in args.policies.split(";") if p]
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    with ProcessPoolExecutor(args.jobs, initializer=_init) as pool:
+    from pixer_cv.eval.table import worker_init
+
+    with ProcessPoolExecutor(args.jobs, initializer=worker_init) as pool:
         futures = {d: pool.submit(_detector_task, args.seq_dir, d, pols, args.seeds, args.max_frames)
                    for d in dets}
         res = {d: f.result() for d, f in futures.items()}

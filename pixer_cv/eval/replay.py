@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
-from typing import Any, List, Optional, Sequence, Tuple
+from typing import Any, Callable, List, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -62,6 +62,16 @@ class RecordingDetector:
     def replay(self) -> "ReplayDetector":
         """A detector that returns the recorded calls again, in the same order."""
         return ReplayDetector(self.calls, self.defaultNorm(), self.getDefaultName())
+
+
+def record_or_replay(make: Callable[[], Any],
+                     recording: Optional["RecordingDetector"]) -> Tuple[Any, "RecordingDetector"]:
+    """The detector for one more VO run: a new :class:`RecordingDetector` around ``make()`` for
+    the first run, a replay of ``recording`` after. Returns (detector, the recording)."""
+    if recording is None:
+        recording = RecordingDetector(make())
+        return recording, recording
+    return recording.replay(), recording
 
 
 class ReplayDetector:

@@ -27,7 +27,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Dict, List, Optional, Tuple, Union
 
-from .replay import RecordingDetector
+from .replay import RecordingDetector, record_or_replay
 from .vo import VOResult, run_vo
 
 MakeDetector = Callable[[str, bool], Any]
@@ -154,11 +154,7 @@ def _seed_runs(
     for s in range(seeds):
         if progress is not None:
             progress(f"{seq.name} {name} {variant} seed {s}")
-        if recording is None:
-            recording = RecordingDetector(make_detector(name, pixer))
-            detector: Any = recording
-        else:
-            detector = recording.replay()
+        detector, recording = record_or_replay(lambda: make_detector(name, pixer), recording)
         res.append(run_vo(seq, detector, seed=s, control=control, **options))
     return res, recording
 
@@ -229,7 +225,8 @@ def run_table(
     return rows
 
 
-def _worker_init() -> None:
+def worker_init() -> None:
+    """Process-pool initialiser: one inference thread per worker (no oversubscription)."""
     import os
 
     from ..runtime.threads import set_threads
@@ -245,7 +242,7 @@ def _run_parallel(seqs, detectors, make_detector, seeds, variants, progress, job
 
     blocks = [(seq, name) for seq in seqs for name in detectors]
     with ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn"),
-                             initializer=_worker_init) as pool:
+                             initializer=worker_init) as pool:
         futures = [pool.submit(_run_blocks, [seq], [name], make_detector, seeds, variants, None,
                                vo_options)
                    for seq, name in blocks]

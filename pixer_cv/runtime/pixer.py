@@ -364,7 +364,7 @@ class Pixer:
             raise TypeError(f"policy must be a pixer_cv.policies.Policy, got {type(policy).__name__}")
         from ..policies import Policy
 
-        needs_maps = normalize != "none" or type(policy).mask is not Policy.mask
+        needs_maps = normalize != "none" or not isinstance(policy, Policy) or policy.makes_mask()
         if type(self).maps_batch is not Pixer.maps_batch:  # a subclass supplies full-size maps
             sources = [_CoarseMaps(p, u, p.shape, p.shape, lambda m: m, True) for p, u in self.maps_batch(images)]
         else:
