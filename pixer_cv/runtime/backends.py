@@ -3,8 +3,10 @@
 A backend is built from a :class:`ModelSource` (the torch network, an ONNX graph, or both) and
 called on padded batches. ``torch`` needs PyTorch; ``onnxruntime`` and ``cv2.dnn`` run from
 the ONNX graph alone, so a :class:`~pixer_cv.Pixer` loaded from an ``.onnx`` file (e.g. the
-shipped default) never imports torch. ``auto`` picks ``onnxruntime`` when it is installed
-(fastest here, see the README's performance table), else ``torch``.
+shipped default) never imports torch. ``onnxruntime-int8`` runs the statically quantised graph
+(:mod:`pixer_cv.runtime.quantize`; shipped for the default weights). ``auto`` picks
+``onnxruntime`` when it is installed, else ``torch``; ``Pixer.from_pretrained``'s ``auto``
+prefers the shipped int8 graph (fastest here, see the README's performance table).
 """
 from __future__ import annotations
 
@@ -47,14 +49,17 @@ class ModelSource:
         onnx: ONNX bytes with dynamic (B, H, W) (as written by ``export_onnx``) or None.
         net_factory: called (once) to build ``net`` lazily when only ONNX was given but a
             torch network is asked for (e.g. the shipped ``.pt`` next to the ``.onnx``).
+        int8: the statically quantised graph (:mod:`pixer_cv.runtime.quantize`) or None.
     """
 
     def __init__(self, net: Any = None, onnx: Optional[bytes] = None,
-                 net_factory: Optional[Callable[[], Any]] = None) -> None:
-        if net is None and onnx is None and net_factory is None:
+                 net_factory: Optional[Callable[[], Any]] = None,
+                 int8: Optional[bytes] = None) -> None:
+        if net is None and onnx is None and net_factory is None and int8 is None:
             raise ValueError("ModelSource needs a torch network, ONNX bytes, or a factory")
         self._net = net
         self._onnx = onnx
+        self._int8 = int8
         self._factory = net_factory
         self._lock = threading.Lock()
 
@@ -73,6 +78,15 @@ class ModelSource:
                     )
                 self._net = self._factory()
             return self._net
+
+    def int8_bytes(self) -> bytes:
+        """The int8 graph; int8 needs calibration images, so it is never made implicitly."""
+        if self._int8 is None:
+            raise ValueError(
+                "backend='onnxruntime-int8' needs a quantised graph: the shipped weights carry "
+                "one (Pixer.from_pretrained); for other weights run `pixer-cv export --onnx "
+                "OUT.onnx --int8 --calib IMAGE_DIR` and load OUT.onnx with Pixer.from_onnx")
+        return self._int8
 
     def onnx_bytes(self) -> bytes:
         """Dynamic-shape ONNX graph (exported from the torch network when not given)."""
@@ -153,9 +167,10 @@ class OnnxRuntimeBackend:
     """onnxruntime CPU inference of the ONNX graph (dynamic shapes; no torch needed).
 
     Threads: ``intra_op_num_threads`` = :func:`pixer_cv.runtime.threads.num_threads`.
+    ``int8=True`` runs the source's quantised graph (backend ``onnxruntime-int8``).
     """
 
-    def __init__(self, source: ModelSource, device: str = "cpu") -> None:
+    def __init__(self, source: ModelSource, device: str = "cpu", *, int8: bool = False) -> None:
         try:
             import onnxruntime as ort
         except ImportError as exc:
@@ -169,12 +184,17 @@ class OnnxRuntimeBackend:
         # detector and the pre/post-processing that run right after (measured: 10x slower
         # resizes, and no gain from running the network concurrently with the detector)
         opts.add_session_config_entry("session.intra_op.allow_spinning", "0")
-        self.session = ort.InferenceSession(source.onnx_bytes(), opts,
+        graph = source.int8_bytes() if int8 else source.onnx_bytes()
+        self.session = ort.InferenceSession(graph, opts,
                                             providers=["CPUExecutionProvider"])
 
     def __call__(self, batch: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
         prob, unc = self.session.run(["prob", "uncertainty"], {"image": np.ascontiguousarray(batch)})
         return prob[:, 0], unc[:, 0]
+
+
+BACKENDS.register("onnxruntime-int8",
+                  lambda source, device="cpu": OnnxRuntimeBackend(source, device, int8=True))
 
 
 @BACKENDS.register("cv2.dnn")

@@ -20,7 +20,7 @@ import numpy as np
 from ..model.presets import PRESETS, PresetConfig
 from ..registry import Registry
 from .backends import BACKENDS, ModelSource, resolve_backend
-from .preprocess import pixel_index, to_grey_float  # noqa: F401  (re-exported)
+from .preprocess import pad_for_network, pixel_index, to_grey_float  # noqa: F401  (re-exported)
 from .threads import set_threads  # noqa: F401  (re-exported)
 from .weights import pretrained_path, read_weights
 
@@ -149,7 +149,8 @@ class Pixer:
             (useful for tests and training only: random weights give meaningless maps).
         device: torch device string.
         backend: inference backend name (see ``pixer_cv.runtime.BACKENDS``); ``"auto"``
-            = onnxruntime when installed, else torch.
+            = onnxruntime when installed, else torch (:meth:`from_pretrained`'s ``auto``
+            prefers the shipped int8 graph).
         inference_scale: run the network on the image resized by this factor (0 < s ≤ 1)
             and upsample P/U back: faster, coarser.
 
@@ -206,16 +207,21 @@ class Pixer:
     def from_pretrained(cls, name: str = "default", *, backend: str = "auto", **kwargs: Any) -> "Pixer":
         """Shipped weights by name (sha256-checked); raises if none are shipped.
 
-        With an ONNX backend (``onnxruntime``/``cv2.dnn``, or ``auto`` with onnxruntime
-        installed) the shipped ONNX graph runs and torch is not imported; :attr:`net` then
-        loads the ``.pt`` weights on first access.
+        With an ONNX backend (``onnxruntime``/``onnxruntime-int8``/``cv2.dnn``, or ``auto``
+        with onnxruntime installed) the shipped ONNX graph runs and torch is not imported;
+        :attr:`net` then loads the ``.pt`` weights on first access. ``auto`` picks the shipped
+        int8 graph (``onnxruntime-int8``; its error against float32 is in the README) when the
+        entry has one; ``backend="onnxruntime"`` runs the float32 graph.
         """
         path, info = pretrained_path(name)
         resolved = resolve_backend(backend)
+        if backend == "auto" and resolved == "onnxruntime" and info.get("int8"):
+            resolved = "onnxruntime-int8"
         if resolved in ONNX_BACKENDS and info.get("onnx"):
             onnx_path, _ = pretrained_path(name, kind="onnx")
+            int8 = pretrained_path(name, kind="int8")[0].read_bytes() if resolved == "onnxruntime-int8" else None
             preset = info["preset"]
-            source = ModelSource(onnx=onnx_path.read_bytes(),
+            source = ModelSource(onnx=onnx_path.read_bytes(), int8=int8,
                                  net_factory=lambda: cls(preset, weights=path, backend="torch").net)
             self = cls.__new__(cls)
             self._setup(PRESETS.get(preset), source, backend=resolved, meta=dict(info.get("meta", {})),
@@ -234,7 +240,8 @@ class Pixer:
             preset: the preset it was exported from (gives stride and padding); checked
                 against the graph's ``pixer_cv.preset`` metadata when onnxruntime can read it.
             backend: ``"onnxruntime"``, ``"cv2.dnn"`` or ``"auto"`` (onnxruntime if
-                installed, else cv2.dnn).
+                installed, else cv2.dnn). An int8 graph (``pixer-cv export --int8``) runs as
+                ``onnxruntime-int8``.
         """
         if backend == "auto":
             backend = resolve_backend("auto")
@@ -249,9 +256,13 @@ class Pixer:
             if not p.is_file():
                 raise FileNotFoundError(f"ONNX file not found: {p}")
             data, where = p.read_bytes(), str(p)
+        quantized = b"DequantizeLinear" in data  # written by pixer_cv.runtime.quantize
+        if quantized and backend == "onnxruntime":
+            backend = "onnxruntime-int8"
         self = cls.__new__(cls)
         try:
-            self._setup(config, ModelSource(onnx=data), backend=backend, device="cpu",
+            self._setup(config, ModelSource(onnx=data, int8=data if quantized else None),
+                        backend=backend, device="cpu",
                         inference_scale=inference_scale, meta={"onnx": where}, is_random=False)
         except (ImportError, ValueError):
             raise
@@ -278,14 +289,7 @@ class Pixer:
 
     # ------------------------------------------------------------------ inference
     def _pad_to_network(self, grey: np.ndarray) -> np.ndarray:
-        s, b = max(self.config.stride, self.config.pad_multiple), self.config.border
-        h, w = grey.shape
-        min_side = 2 * b + 8
-        ph = max(-(-h // s) * s, min_side) - h
-        pw = max(-(-w // s) * s, min_side) - w
-        if ph or pw:
-            grey = cv2.copyMakeBorder(grey, 0, ph, 0, pw, cv2.BORDER_REPLICATE)
-        return grey
+        return pad_for_network(grey, self.config)
 
     def _to_image_size(self, out: np.ndarray, net_hw: tuple[int, int], hw: tuple[int, int]) -> np.ndarray:
         """Network output map → H×W float32 at the original image size."""
@@ -328,7 +332,8 @@ class Pixer:
             groups.setdefault(p.shape, []).append(i)
         exact = self.inference_scale == 1.0 and self.config.border == 0
         for shape, idx in groups.items():
-            batch = np.stack([prepared[i] for i in idx])[:, None]
+            # one image: a view, no copy
+            batch = prepared[idx[0]][None, None] if len(idx) == 1 else np.stack([prepared[i] for i in idx])[:, None]
             probs, uncs = self._run(batch)
             for j, i in enumerate(idx):
                 hw = images[i].shape[:2]
@@ -388,7 +393,7 @@ class Pixer:
         return f"Pixer(preset={self.config.name!r}, backend={self.backend_name!r}, {state})"
 
 
-ONNX_BACKENDS = frozenset({"onnxruntime", "cv2.dnn"})
+ONNX_BACKENDS = frozenset({"onnxruntime", "onnxruntime-int8", "cv2.dnn"})
 
 
 def _check_onnx_preset(run: Any, preset: str, where: str) -> None:

@@ -7,10 +7,13 @@ Output of :func:`to_grey_float`: C-contiguous float32 H×W in [0, 1].
 """
 from __future__ import annotations
 
-from typing import Sequence
+from typing import TYPE_CHECKING, Sequence
 
 import cv2
 import numpy as np
+
+if TYPE_CHECKING:
+    from ..model.presets import PresetConfig
 
 _SCALE = {np.dtype(np.uint8): 1.0 / 255.0, np.dtype(np.uint16): 1.0 / 65535.0}
 
@@ -63,3 +66,24 @@ def pixel_index(points: np.ndarray, shape: Sequence[int]) -> tuple[np.ndarray, n
     cols = np.clip(np.floor(pts[:, 0] + 0.5), 0, shape[1] - 1).astype(np.intp)
     rows = np.clip(np.floor(pts[:, 1] + 0.5), 0, shape[0] - 1).astype(np.intp)
     return rows, cols
+
+
+def pad_for_network(grey: np.ndarray, config: "PresetConfig") -> np.ndarray:
+    """Replicate-pad a float32 H×W image on the bottom/right to the network's input multiple.
+
+    Args:
+        grey: (H, W) float32 in [0, 1].
+        config: the network preset (its ``stride``, ``pad_multiple`` and ``border``).
+
+    Returns:
+        (H', W') float32 with H', W' multiples of ``max(stride, pad_multiple)`` and at least
+        ``2·border + 8``.
+    """
+    s, b = max(config.stride, config.pad_multiple), config.border
+    h, w = grey.shape
+    min_side = 2 * b + 8
+    ph = max(-(-h // s) * s, min_side) - h
+    pw = max(-(-w // s) * s, min_side) - w
+    if ph or pw:
+        grey = cv2.copyMakeBorder(grey, 0, ph, 0, pw, cv2.BORDER_REPLICATE)
+    return grey

@@ -91,19 +91,21 @@ def pretrained_path(name: str = "default", kind: str = "pt") -> tuple[Path, Dict
 
     Args:
         name: manifest entry.
-        kind: ``"pt"`` (torch weight file) or ``"onnx"`` (the same network as an ONNX graph,
-            for torch-free inference; ``FileNotFoundError`` when the entry ships none).
+        kind: ``"pt"`` (torch weight file), ``"onnx"`` (the same network as an ONNX graph,
+            for torch-free inference) or ``"int8"`` (that graph statically quantised);
+            ``FileNotFoundError`` when the entry ships none.
     """
     entries = manifest()
     if name not in entries:
         available = ", ".join(sorted(entries)) or "none (no trained weights are shipped in this build)"
         raise ValueError(f"no pretrained PIXER weights named {name!r}; available: {available}")
-    if kind not in ("pt", "onnx"):
-        raise ValueError(f"kind must be 'pt' or 'onnx', got {kind!r}")
+    if kind not in ("pt", "onnx", "int8"):
+        raise ValueError(f"kind must be 'pt', 'onnx' or 'int8', got {kind!r}")
     info = entries[name]
-    file_info = info if kind == "pt" else info.get("onnx")
+    file_info = info if kind == "pt" else info.get(kind)
     if file_info is None:
-        raise FileNotFoundError(f"shipped weights {name!r} have no ONNX graph in this build")
+        what = "ONNX graph" if kind == "onnx" else "int8 graph"
+        raise FileNotFoundError(f"shipped weights {name!r} have no {what} in this build")
     path = Path(str(_weights_dir() / file_info["file"]))
     if not path.is_file():
         raise FileNotFoundError(f"shipped weights {name!r} missing from the package: {path}")

@@ -92,7 +92,8 @@ print(json.dumps({"n": len(kps), "desc": list(desc.shape), "backend": orb.pixer.
 
 
 def test_inference_runs_without_torch(tmp_path, kitti_frame):
-    """wrap() with the shipped model imports no torch: onnxruntime (or cv2.dnn) on the .onnx."""
+    """wrap() with the shipped model imports no torch: onnxruntime on the shipped int8 graph
+    (the default) or cv2.dnn on the float .onnx."""
     pytest.importorskip("onnxruntime")
     import cv2
 
@@ -106,12 +107,13 @@ def test_inference_runs_without_torch(tmp_path, kitti_frame):
                          env={**os.environ, "OMP_NUM_THREADS": "1"})
     assert out.returncode == 0, out.stderr
     res = json.loads(out.stdout.strip().splitlines()[-1])
-    assert res["torch"] and res["backend"] == "onnxruntime"
+    assert res["torch"] and res["backend"] == "onnxruntime-int8"
     assert 300 <= res["n"] <= 700 and res["desc"] == [res["n"], 32]
     assert "PyTorch" in res["err"]  # a clear message when a torch-only path is asked for
     maps = np.load(tmp_path / "p.npy")
     ref = Pixer.from_pretrained(backend="torch").maps(kitti_frame)[0]
-    assert np.abs(maps[0] - ref).max() <= 1e-4 and np.abs(maps[1] - ref).max() <= 1e-4
+    assert np.abs(maps[0] - ref).max() <= 0.05  # int8 (bounds in test_quantize.py)
+    assert np.abs(maps[1] - ref).max() <= 1e-4
 
 
 def test_from_onnx_errors(tmp_path, random_pixer):
