@@ -29,17 +29,15 @@ def main(path: str) -> str:
                 f"{stats[a]['median'] / stats[b]['median']:.2f} (median)")
 
     lines += ["", "| ratio | value | target |", "|---|---|---|"]
-    lines.append(f"| featureness(1241×376, torch) / ORB-2000 detectAndCompute | "
-                 f"{ratio('test_featureness[torch-1241x376]', 'test_detect_and_compute[ORB-bare]')} | ≤ 1.0 |")
-    lines.append(f"| featureness(1241×376, onnxruntime) / ORB-2000 detectAndCompute | "
-                 f"{ratio('test_featureness[onnxruntime-1241x376]', 'test_detect_and_compute[ORB-bare]')} | ≤ 1.0 |")
-    for b in ("cv2.dnn", "torch-bf16", "torch-channels-last"):
+    lines.append(f"| featureness(1241×376, default = onnxruntime int8) / ORB-2000 detectAndCompute | "
+                 f"{ratio('test_featureness[default-1241x376]', 'test_detect_and_compute[ORB-bare]')} | ≤ 1.0 |")
+    for b in ("onnxruntime", "torch", "cv2.dnn", "torch-bf16", "torch-channels-last"):
         lines.append(f"| featureness(1241×376, {b}) / ORB-2000 detectAndCompute | "
                      f"{ratio(f'test_featureness[{b}-1241x376]', 'test_detect_and_compute[ORB-bare]')} | |")
-    lines.append(f"| featureness(1241×376, onnxruntime, ½ scale) / ORB-2000 | "
+    lines.append(f"| featureness(1241×376, default, ½ scale) / ORB-2000 | "
                  f"{ratio('test_featureness_half_scale[0.5]', 'test_detect_and_compute[ORB-bare]')} | ≤ 1.0 |")
     for d in ("ORB", "SIFT", "BRISK", "FAST", "GFTT"):
-        for v in ("wrapped", "wrapped-sequential", "wrapped-torch"):
+        for v in ("wrapped", "wrapped-fp32", "wrapped-sequential", "wrapped-torch"):
             lines.append(f"| {d} {v} / bare detectAndCompute | "
                          f"{ratio(f'test_detect_and_compute[{d}-{v}]', f'test_detect_and_compute[{d}-bare]')} | "
                          f"{'≤ 2.0' if d == 'ORB' and v == 'wrapped' else ''} |")

@@ -10,34 +10,55 @@ SIZES = ["1241x376", "752x480", "640x480"]
 DETECTORS = ["ORB", "SIFT", "BRISK", "FAST", "GFTT"]
 
 
+def _timed(benchmark, fn, *args):
+    """Benchmark ``fn(*args)`` after 20 untimed calls (thread pools, allocator and caches warm;
+    without it the first test of a run measured up to 40 % slower)."""
+    for _ in range(20):
+        fn(*args)
+    return benchmark(fn, *args)
+
+
+def _model(backend: str, pixer, **kwargs):
+    """The shipped model on ``backend`` (``default`` = from_pretrained's auto: the int8 graph)."""
+    if backend == "torch":
+        return pixer
+    from pixer_cv.runtime.weights import manifest
+
+    if "default" not in manifest():
+        return Pixer(weights=pixer.net.state_dict(), backend="onnxruntime", **kwargs)
+    return Pixer.from_pretrained(backend="auto" if backend == "default" else backend, **kwargs)
+
+
 @pytest.mark.parametrize("size", SIZES)
-@pytest.mark.parametrize("backend", ["torch", "onnxruntime", "cv2.dnn", "torch-bf16", "torch-channels-last"])
+@pytest.mark.parametrize("backend", ["default", "onnxruntime", "torch", "cv2.dnn", "torch-bf16",
+                                     "torch-channels-last"])
 def test_featureness(benchmark, frames, pixer, size, backend):
+    """``default`` = ``Pixer.from_pretrained()`` (onnxruntime on the shipped int8 graph)."""
     benchmark.group = f"featureness-{size}"
-    if backend != "onnxruntime" and size != "1241x376":
+    if backend not in ("default", "onnxruntime") and size != "1241x376":
         pytest.skip("other backends are timed at the KITTI size only")
-    p = pixer if backend == "torch" else Pixer(weights=pixer.net.state_dict(), backend=backend)
-    benchmark(p.featureness, frames[size])
+    _timed(benchmark, _model(backend, pixer).featureness, frames[size])
 
 
 @pytest.mark.parametrize("scale", [0.5])
 def test_featureness_half_scale(benchmark, frames, pixer, scale):
     benchmark.group = "featureness-1241x376"
-    p = Pixer(weights=pixer.net.state_dict(), backend="onnxruntime", inference_scale=scale)
-    benchmark(p.featureness, frames["1241x376"])
+    _timed(benchmark, _model("default", pixer, inference_scale=scale).featureness, frames["1241x376"])
 
 
-@pytest.mark.parametrize("variant", ["bare", "wrapped", "wrapped-sequential", "wrapped-torch"])
+@pytest.mark.parametrize("variant", ["bare", "wrapped", "wrapped-fp32", "wrapped-sequential",
+                                     "wrapped-torch"])
 @pytest.mark.parametrize("name", DETECTORS)
 def test_detect_and_compute(benchmark, frames, pixer, name, variant):
-    """``wrapped`` = the defaults of ``pixer_cv.wrap`` (onnxruntime, auto policy, network
-    concurrent with the detector); ``-sequential``: concurrent=False; ``-torch``: torch backend."""
+    """``wrapped`` = the defaults of ``pixer_cv.wrap`` (shipped int8 graph on onnxruntime, auto
+    policy, network concurrent with the detector); ``-fp32``: the float graph on onnxruntime;
+    ``-sequential``: concurrent=False; ``-torch``: torch backend."""
     benchmark.group = f"detectAndCompute-{name}-1241x376"
     det = features.create(name)
     if variant != "bare":
-        model = pixer if variant == "wrapped-torch" else Pixer(weights=pixer.net.state_dict(), backend="onnxruntime")
-        det = pixer_cv.wrap(det, model=model, concurrent=variant != "wrapped-sequential")
-    benchmark(det.detectAndCompute, frames["1241x376"], None)
+        backend = {"wrapped-torch": "torch", "wrapped-fp32": "onnxruntime"}.get(variant, "default")
+        det = pixer_cv.wrap(det, model=_model(backend, pixer), concurrent=variant != "wrapped-sequential")
+    _timed(benchmark, det.detectAndCompute, frames["1241x376"], None)
 
 
 def test_batch_throughput(benchmark, frames, pixer):
@@ -60,7 +81,7 @@ def test_vo_frames(benchmark, pixer, variant):
 
     benchmark.group = "vo-30-frames-ORB"
     seq = load_sequence(sample_path(), max_frames=30)
-    model = Pixer(weights=pixer.net.state_dict(), backend="onnxruntime")
+    model = _model("default", pixer)
 
     def run():  # wrap()'s defaults: the auto policy, network concurrent with the detector
         det = features.create("ORB")
