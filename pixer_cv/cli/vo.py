@@ -36,6 +36,8 @@ def register(subparsers: Any) -> None:
     p.add_argument("--plot", default=None, help="write a top-down (x-z) trajectory plot (PNG)")
     p.set_defaults(func=cmd_vo)
 
+    from ..eval.table import TABLE_I, VARIANTS
+
     t = subparsers.add_parser(
         "table",
         help="Table-I comparison: baseline / +PIXER / random / response controls",
@@ -49,6 +51,8 @@ def register(subparsers: Any) -> None:
     _common(t)
     t.add_argument("--out", required=True, help="output folder for table.md / table.csv")
     t.add_argument("--jobs", type=int, default=1, help="worker processes (sequence × detector blocks)")
+    t.add_argument("--variants", default=",".join(TABLE_I),
+                   help=f"comma-separated subset of {','.join(VARIANTS)} (default: %(default)s)")
     t.set_defaults(func=cmd_table)
 
 
@@ -184,9 +188,8 @@ def cmd_table(args: argparse.Namespace) -> int:
     seqs = [_load(p, args) for p in args.seq_dirs]
     make = functools.partial(default_make_detector, p_t=args.p_t, sigma_t=args.sigma_t,
                              policy=args.policy)
-    from ..eval.table import VARIANTS
-
-    total = len(seqs) * len(detectors) * (len(VARIANTS) * args.seeds if args.jobs <= 1 else 1)
+    variants = tuple(v.strip().lower() for v in args.variants.split(",") if v.strip())
+    total = len(seqs) * len(detectors) * (len(variants) * args.seeds if args.jobs <= 1 else 1)
     from tqdm import tqdm
 
     with tqdm(total=total, desc="table", unit="run", disable=args.quiet, file=sys.stderr) as bar:
@@ -197,7 +200,7 @@ def cmd_table(args: argparse.Namespace) -> int:
 
         rows = run_table(
             seqs, detectors, args.out, make_detector=make, seeds=args.seeds, progress=_tick,
-            jobs=args.jobs, estimator=args.estimator, order=args.order,
+            jobs=args.jobs, estimator=args.estimator, order=args.order, variants=variants,
         )
     print(Path(args.out, "table.md").read_text(encoding="utf-8"))
     print(f"wrote {Path(args.out, 'table.md')} and {Path(args.out, 'table.csv')} ({len(rows)} rows)")

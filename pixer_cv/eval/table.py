@@ -28,7 +28,7 @@ from pathlib import Path
 from typing import Any, Callable, Dict, List, Optional, Tuple, Union
 
 from .replay import RecordingDetector, record_or_replay
-from .vo import VOResult, run_vo
+from .vo import MatchCache, VOResult, run_vo
 
 MakeDetector = Callable[[str, bool], Any]
 
@@ -46,6 +46,10 @@ COLUMNS = (
 )
 
 VARIANTS = ("baseline", "pixer", "random", "response", "spread")
+
+TABLE_I = ("baseline", "pixer", "random", "response")
+"""The variants of the paper's Table I plus the two equal-count controls the VO issue asks for
+(the default of ``pixer-cv table``; add ``spread`` with ``--variants``)."""
 
 
 def default_make_detector(
@@ -150,12 +154,14 @@ def _seed_runs(
     options = dict(vo_options)
     if not pixer and options.get("order") == "featureness":
         options["order"] = "none"  # only the PIXER variant has per-keypoint featureness
+    # the seeds see the same keypoints (except under the random control): match once
+    cache: Optional[MatchCache] = {} if control is None or control[0] != "random" else None
     res = []
     for s in range(seeds):
         if progress is not None:
             progress(f"{seq.name} {name} {variant} seed {s}")
         detector, recording = record_or_replay(lambda: make_detector(name, pixer), recording)
-        res.append(run_vo(seq, detector, seed=s, control=control, **options))
+        res.append(run_vo(seq, detector, seed=s, control=control, match_cache=cache, **options))
     return res, recording
 
 
@@ -243,15 +249,27 @@ def _run_parallel(seqs, detectors, make_detector, seeds, variants, progress, job
     blocks = [(seq, name) for seq in seqs for name in detectors]
     with ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn"),
                              initializer=worker_init) as pool:
-        futures = [pool.submit(_run_blocks, [seq], [name], make_detector, seeds, variants, None,
-                               vo_options)
-                   for seq, name in blocks]
+        # longest blocks first (workers take tasks in submission order): less idle tail
+        order = sorted(range(len(blocks)), key=lambda i: -block_cost(*blocks[i]))
+        futures = {i: pool.submit(_run_blocks, [blocks[i][0]], [blocks[i][1]], make_detector,
+                                  seeds, variants, None, vo_options)
+                   for i in order}
         rows: List[TableRow] = []
-        for (seq, name), fut in zip(blocks, futures):
-            rows.extend(fut.result())
+        for i, (seq, name) in enumerate(blocks):  # rows in the table's order
+            rows.extend(futures[i].result())
             if progress is not None:
                 progress(f"{seq.name} {name} done")
     return rows
+
+
+# relative per-frame cost of a VO run (matching + RANSAC dominate; more keypoints, more cost);
+# only used to schedule the longest blocks first
+_COST = {"FAST": 0.3, "GFTT": 0.3, "SIFT": 0.6, "SILK": 1.6, "ALIKED": 2.0, "DISK": 3.0}
+
+
+def block_cost(seq: Any, name: str) -> float:
+    """Scheduling estimate of a sequence × detector block: frames × a per-detector weight."""
+    return len(seq) * _COST.get(str(name).upper(), 1.0)
 
 
 def _run_blocks(seqs, detectors, make_detector, seeds, variants, progress,
@@ -273,6 +291,9 @@ def _run_blocks(seqs, detectors, make_detector, seeds, variants, progress,
                 keep = min(1.0, _median(r.kp_mean for r in runs["pixer"]) / kp_base)
             for ctrl in ("random", "response", "spread"):
                 if ctrl in variants:
+                    if keep >= 1.0 and "baseline" in runs:  # keeping everything is the baseline
+                        runs[ctrl] = runs["baseline"]
+                        continue
                     runs[ctrl], plain = _runs(ctrl, False, (ctrl, keep) if keep < 1.0 else None,
                                               plain)
             for variant in VARIANTS:

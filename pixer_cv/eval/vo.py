@@ -496,6 +496,29 @@ def _in_mask(mask: Optional[np.ndarray], pts: np.ndarray) -> np.ndarray:
     return mask[rows, cols] > 0
 
 
+MatchCache = Dict[Tuple[int, int], Tuple[np.ndarray, np.ndarray, float]]
+"""(reference frame, current frame) → (query indices, train indices, matching ms)."""
+
+
+def _match(matcher: Any, des: np.ndarray, ref_des: np.ndarray, ratio: float, order: str,
+           score: np.ndarray, ref_score: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+    """kNN (k=2) + ratio test, in ``order``; returns (M,) int64 current / reference indices."""
+    pairs = matcher.knnMatch(des, ref_des, k=2)
+    passed = [
+        (p[0].distance / max(p[1].distance, 1e-12), i, p[0])
+        for i, p in enumerate(pairs)
+        if len(p) == 2 and p[0].distance < ratio * p[1].distance
+    ]
+    if order == "distance":  # best (lowest) ratio first, ties in match order
+        passed.sort(key=lambda item: item[:2])
+    qi = np.fromiter((g[2].queryIdx for g in passed), dtype=np.int64, count=len(passed))
+    ti = np.fromiter((g[2].trainIdx for g in passed), dtype=np.int64, count=len(passed))
+    if order == "featureness" and len(qi):
+        rank = np.argsort(-np.minimum(score[qi], ref_score[ti]), kind="stable")
+        qi, ti = qi[rank], ti[rank]
+    return qi, ti
+
+
 def run_vo(
     sequence: Any,
     detector: Any,
@@ -512,6 +535,7 @@ def run_vo(
     progress: Optional[Callable[[int], Any]] = None,
     estimator: str = "ransac",
     order: str = "none",
+    match_cache: Optional[MatchCache] = None,
 ) -> VOResult:
     """Frame-to-frame monocular VO of ``sequence`` with ``detector``.
 
@@ -534,6 +558,11 @@ def run_vo(
         estimator: essential-matrix estimator, one of :data:`ESTIMATORS`.
         order: correspondence order handed to the estimator, one of :data:`ORDERS`
             (``featureness`` uses ``detector.keypoint_featureness``; its time is counted).
+        match_cache: a dict shared by runs that see the same keypoints and descriptors per
+            frame (e.g. the seeds of one replayed detector; not the random control, which
+            sub-samples per seed): the correspondences of (reference, current) frame pairs
+            are computed once and replayed, and each replay is charged the recorded matching
+            time. Exact: matching is deterministic.
 
     Returns:
         :class:`VOResult`.
@@ -572,6 +601,7 @@ def run_vo(
     ref_des: Optional[np.ndarray] = None
     ref_mask: Optional[np.ndarray] = None
     ref_score = np.zeros(0)
+    ref_index = 0
     score = np.zeros(0)
 
     for k in range(n):
@@ -602,24 +632,19 @@ def run_vo(
             else:
                 score = np.zeros(0)
         m_count, inl, ok = 0, 0, k == 0
+        cached_ms: Optional[float] = None
         if k > 0:
             p_ref = p_cur = np.zeros((0, 2))
             if des is not None and ref_des is not None and len(ref_des) >= 2:
-                pairs = matcher.knnMatch(des, ref_des, k=2)
-                passed = [
-                    (p[0].distance / max(p[1].distance, 1e-12), i, p[0])
-                    for i, p in enumerate(pairs)
-                    if len(p) == 2 and p[0].distance < ratio * p[1].distance
-                ]
-                if order == "distance":  # best (lowest) ratio first, ties in match order
-                    passed.sort(key=lambda item: item[:2])
-                good = [item[2] for item in passed]
-                if good:
-                    qi = np.fromiter((g.queryIdx for g in good), dtype=np.int64, count=len(good))
-                    ti = np.fromiter((g.trainIdx for g in good), dtype=np.int64, count=len(good))
-                    if order == "featureness":
-                        rank = np.argsort(-np.minimum(score[qi], ref_score[ti]), kind="stable")
-                        qi, ti = qi[rank], ti[rank]
+                key = (ref_index, k)
+                if match_cache is not None and key in match_cache:
+                    qi, ti, cached_ms = match_cache[key]
+                else:
+                    t_m = time.perf_counter()
+                    qi, ti = _match(matcher, des, ref_des, ratio, order, score, ref_score)
+                    if match_cache is not None:
+                        match_cache[key] = (qi, ti, (time.perf_counter() - t_m) * 1e3)
+                if len(qi):
                     p_cur = pts[qi]
                     p_ref = ref_pts[ti]
                     if keep_mask_fn is not None:
@@ -631,11 +656,14 @@ def run_vo(
         # reference has nothing to match against
         if k == 0 or ok or ref_des is None:
             ref_pts, ref_des, ref_mask, ref_score = pts, des, keep_mask, score
+            ref_index = k
             if not ok and k > 0:
                 tr.ref = k
         elapsed = time.perf_counter() - t0
         if replayed_ms is not None:
             elapsed = elapsed - (t_det - t0) + replayed_ms / 1e3
+        if cached_ms is not None:
+            elapsed += cached_ms / 1e3
         times.append(elapsed * 1e3)
         n_kp.append(len(kps))
         n_match.append(m_count)

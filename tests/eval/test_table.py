@@ -81,3 +81,38 @@ def test_parallel_jobs_give_the_same_rows(tmp_path):
     serial = run_table([seq], ["ORB"], tmp_path / "a", make_detector=fake_make_detector, seeds=1)
     parallel = run_table([seq], ["ORB"], tmp_path / "b", make_detector=fake_make_detector, seeds=1, jobs=2)
     assert [(r.variant, r.rmse_m, r.kp_mean) for r in serial] == [(r.variant, r.rmse_m, r.kp_mean) for r in parallel]
+
+
+def test_keep_all_controls_reuse_the_baseline(tmp_path):
+    """When PIXER keeps every keypoint the equal-count controls are the baseline run itself."""
+    seq = load_sequence("sample", max_frames=5)
+    calls = []
+
+    def make(name, pixer):
+        calls.append(pixer)
+        return cv2.ORB_create(500)  # "pixer" variant identical to the baseline: keep ratio 1
+
+    rows = run_table([seq], ["ORB"], tmp_path / "o", make_detector=make, seeds=2)
+    base, pix, rnd, rsp, spr = rows
+    assert rnd.keep_ratio == 1.0
+    assert rnd.seeds is base.seeds and rsp.seeds is base.seeds and spr.seeds is base.seeds
+    assert rnd.rmse_m == base.rmse_m and pix.rmse_m == base.rmse_m
+    assert calls.count(False) == 1  # one recorded detection pass of the bare detector
+
+
+def test_cli_table_variants(tmp_path):
+    from pixer_cv.cli import main
+
+    assert main(["table", "sample", "--max-frames", "4", "--seeds", "1", "--quiet",
+                 "--variants", "baseline", "--out", str(tmp_path / "t")]) == 0
+    rows = list(csv.DictReader(open(tmp_path / "t" / "table.csv", newline="")))
+    assert [r["variant"] for r in rows] == ["baseline"]
+    assert main(["table", "sample", "--max-frames", "4", "--quiet", "--variants", "baseline,bogus",
+                 "--out", str(tmp_path / "u")]) == 2
+
+
+def test_longest_blocks_are_scheduled_first():
+    from pixer_cv.eval.table import block_cost
+
+    long_seq, short_seq = list(range(700)), list(range(200))
+    assert block_cost(long_seq, "ORB") > block_cost(short_seq, "ALIKED") > block_cost(short_seq, "FAST")

@@ -258,3 +258,22 @@ def test_orders_and_prosac_on_real_frames(sample15, random_pixer):
         res = vo.run_vo(seq, det, estimator="prosac", order=order)
         assert res.updated[1:].all() and res.ate_rmse_m < 0.05 * length, (order, res.summary())
         assert res.kp_mean == pytest.approx(700, abs=2)
+
+
+@pytest.mark.parametrize("order", ["none", "distance"])
+def test_match_cache_is_exact(sample15, order):
+    """Seeds sharing a match cache give the same poses as without it; the cached matching time
+    is still charged to the frame."""
+    cache: dict = {}
+    first = vo.run_vo(sample15, cv2.ORB_create(1500), seed=0, order=order, match_cache=cache)
+    assert len(cache) == len(sample15) - 1  # one (reference, frame) pair per frame
+    assert all(ms > 0 for _, _, ms in cache.values())
+    np.testing.assert_array_equal(first.poses, vo.run_vo(sample15, cv2.ORB_create(1500), order=order).poses)
+    for seed in (0, 1):
+        cached = vo.run_vo(sample15, cv2.ORB_create(1500), seed=seed, order=order, match_cache=cache)
+        plain = vo.run_vo(sample15, cv2.ORB_create(1500), seed=seed, order=order)
+        np.testing.assert_array_equal(cached.poses, plain.poses)
+        np.testing.assert_array_equal(cached.n_matches, plain.n_matches)
+        np.testing.assert_array_equal(cached.n_inliers, plain.n_inliers)
+        matching_ms = sum(ms for (ref, k), (_, _, ms) in cache.items() if ref == k - 1)
+        assert cached.frame_ms[1:].sum() >= 0.5 * matching_ms  # replayed matching is charged
