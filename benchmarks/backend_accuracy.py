@@ -17,7 +17,7 @@ import numpy as np
 
 from pixer_cv import Pixer, policies, wrap
 
-BACKENDS = ("torch", "torch-channels-last", "torch-bf16", "onnxruntime", "cv2.dnn")
+BACKENDS = ("torch", "torch-channels-last", "torch-bf16", "onnxruntime", "onnxruntime-int8", "cv2.dnn")
 
 
 def _frames(n: int):

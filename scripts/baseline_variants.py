@@ -8,7 +8,7 @@ dist50 (recoverPose depth limit 50), prevcur (E estimated ref->cur and inverted)
 Results: results/baseline_investigation.md. Written for the pre-change seed rule; "base" shuffles
 every seed, "noshuffle" is what seed 0 now does.
 """
-import sys, json, time
+import sys, json
 import numpy as np, cv2
 from pixer_cv.data.sequences import load_sequence
 from pixer_cv.eval import vo as V

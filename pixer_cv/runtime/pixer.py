@@ -332,8 +332,10 @@ class Pixer:
             groups.setdefault(p.shape, []).append(i)
         exact = self.inference_scale == 1.0 and self.config.border == 0
         for shape, idx in groups.items():
-            # one image: a view, no copy
-            batch = prepared[idx[0]][None, None] if len(idx) == 1 else np.stack([prepared[i] for i in idx])[:, None]
+            if len(idx) == 1:  # a view, no copy
+                batch = prepared[idx[0]][None, None]
+            else:
+                batch = np.stack([prepared[i] for i in idx])[:, None]
             probs, uncs = self._run(batch)
             for j, i in enumerate(idx):
                 hw = images[i].shape[:2]
