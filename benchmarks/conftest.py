@@ -36,3 +36,23 @@ def pixer():
     from pixer_cv.runtime.weights import manifest
 
     return Pixer.from_pretrained(backend="torch") if "default" in manifest() else Pixer(backend="torch")
+
+
+@pytest.fixture(scope="session", autouse=True)
+def _warm_machine(frames):
+    """~3 s of the timed work before the first benchmark: the first test of a run otherwise
+    measured up to 40 % slower than the same code later in the run (CPU clocks, page cache)."""
+    import time
+
+    from pixer_cv import Pixer
+    from pixer_cv.runtime.weights import manifest
+
+    if "default" not in manifest():
+        return
+    models = [Pixer.from_pretrained(), Pixer.from_pretrained(backend="onnxruntime")]
+    orb = cv2.ORB_create(2000)
+    t0 = time.perf_counter()
+    while time.perf_counter() - t0 < 3.0:
+        for m in models:
+            m.featureness(frames["1241x376"])
+        orb.detectAndCompute(frames["1241x376"], None)
