@@ -12,7 +12,7 @@ DETECTORS = ["ORB", "SIFT", "BRISK", "FAST", "GFTT"]
 
 def _timed(benchmark, fn, *args):
     """Benchmark ``fn(*args)`` after 20 untimed calls (thread pools, allocator and caches warm;
-    without it the first test of a run measured up to 40 % slower)."""
+    the machine itself is warmed once per run by ``conftest._warm_machine``)."""
     for _ in range(20):
         fn(*args)
     return benchmark(fn, *args)

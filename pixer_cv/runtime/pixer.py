@@ -219,7 +219,9 @@ class Pixer:
             resolved = "onnxruntime-int8"
         if resolved in ONNX_BACKENDS and info.get("onnx"):
             onnx_path, _ = pretrained_path(name, kind="onnx")
-            int8 = pretrained_path(name, kind="int8")[0].read_bytes() if resolved == "onnxruntime-int8" else None
+            int8 = None
+            if resolved == "onnxruntime-int8":
+                int8 = pretrained_path(name, kind="int8")[0].read_bytes()
             preset = info["preset"]
             source = ModelSource(onnx=onnx_path.read_bytes(), int8=int8,
                                  net_factory=lambda: cls(preset, weights=path, backend="torch").net)
@@ -256,7 +258,9 @@ class Pixer:
             if not p.is_file():
                 raise FileNotFoundError(f"ONNX file not found: {p}")
             data, where = p.read_bytes(), str(p)
-        quantized = b"DequantizeLinear" in data  # written by pixer_cv.runtime.quantize
+        from .quantize import is_quantized
+
+        quantized = is_quantized(data)
         if quantized and backend == "onnxruntime":
             backend = "onnxruntime-int8"
         self = cls.__new__(cls)

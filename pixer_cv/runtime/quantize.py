@@ -1,7 +1,7 @@
 """Static int8 quantisation of the inference graph (onnxruntime QDQ, per-channel weights).
 
 The ``lite`` network is a stack of 3×3 convolutions, which onnxruntime runs in int8 with VNNI /
-AMX where the CPU has them (about 1.4× faster than float32 here at 1241×376, see the README's
+AMX where the CPU has them (about 1.3× faster than float32 here at 1241×376, see the README's
 performance table). Activation ranges are calibrated (min–max) on a few real grey images run
 through the same padding as inference; the two one-channel output convolutions stay float so
 the sigmoids see unquantised logits. The error against the float graph is measured by
@@ -20,6 +20,7 @@ from typing import List, Optional, Union
 import cv2
 import numpy as np
 
+from ..data.images import IMAGE_SUFFIXES
 from ..model.presets import PRESETS
 from .preprocess import pad_for_network, to_grey_float
 
@@ -28,8 +29,6 @@ CALIBRATION_SIZE = (480, 640)
 
 FLOAT_NODES = ("/keypoint_head/keypoint_head.2/Conv", "/uncertainty_head/uncertainty_head.4/Conv")
 """Graph nodes left in float32: the one-channel logit convolutions of the two heads."""
-
-IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".pgm", ".ppm")
 
 
 def calibration_images(folder: Union[str, Path], count: int = 40) -> List[np.ndarray]:
@@ -133,11 +132,6 @@ def quantize_onnx(onnx_model: bytes, images: Sequence[np.ndarray], *, preset: st
 
 
 def is_quantized(onnx_model: bytes) -> bool:
-    """Whether the graph carries int8 QuantizeLinear/DequantizeLinear nodes."""
-    try:
-        import onnx
-    except ImportError:
-        return b"QuantizeLinear" in onnx_model
-    model = onnx.load_from_string(onnx_model)
-    return any(n.op_type in ("QuantizeLinear", "DequantizeLinear") for n in model.graph.node)
-
+    """Whether the serialised graph holds DequantizeLinear nodes (as :func:`quantize_onnx`
+    writes); a byte search, so it needs neither the ``onnx`` package nor a parse."""
+    return b"DequantizeLinear" in onnx_model
