@@ -1,0 +1,264 @@
+"""Ground-truth correctness of matches under keypoint selections (no RANSAC, no trajectory).
+
+The VO table measures a selection through a chaotic chain (RANSAC samples, drift). This
+module measures what a selection is supposed to improve directly: of the correspondences
+that survive the ratio test between two frames, how many agree with the *ground-truth*
+epipolar geometry? For a frame pair with known poses, the true essential matrix is
+``E = [t]ₓ R`` with ``X_ref = R · X_cur + t`` (the current camera in the reference one),
+``F = K⁻ᵀ E K⁻¹``, and a match is *correct* when its Sampson distance to ``F`` is below a
+pixel threshold (a mismatch lying on its epipolar line also passes: the test is necessary,
+not sufficient, the usual "epipolar precision").
+
+Every selection keeps the same number of keypoints per frame (equal-count comparison) and is
+applied to both frames of a pair before matching, as in the VO:
+
+* ``all`` — every detected keypoint (the baseline);
+* ``pixer`` — a :mod:`pixer_cv.policies` policy's keypoint-level selection (e.g. ``auto``);
+* ``score-top`` — the top-k by S = P·(1 − U), no spreading;
+* ``spread`` — the top-k by detector response, spread over the policy's grid;
+* ``response`` — the top-k by detector response;
+* ``random`` — a uniform random subset (median over draws is not needed: many pairs).
+
+When the policy keeps everything on a frame (fewer keypoints than its budget), ``keep`` (a
+fraction) sets the count instead, so sparse frames are measured too.
+"""
+from __future__ import annotations
+
+from collections import OrderedDict
+from dataclasses import dataclass, field
+from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple
+
+import cv2
+import numpy as np
+
+from ..policies import Policy, featureness_score, spread_select
+
+SELECTIONS = ("all", "pixer", "score-top", "spread", "response", "random")
+
+RANK_KEYS = ("S", "P", "U", "response")
+"""Per-keypoint quantities whose within-frame rank is related to match correctness by
+:func:`evaluate_selections` (``by_rank``): S = P·(1 − U), P, U, detector response."""
+
+
+def within_frame_quantile(values: np.ndarray) -> np.ndarray:
+    """(N,) float64 rank quantile in [0, 1] of each value within its frame (ties by order)."""
+    v = np.asarray(values, np.float64).reshape(-1)
+    if len(v) < 2:
+        return np.zeros(len(v))
+    return np.argsort(np.argsort(v, kind="stable"), kind="stable") / (len(v) - 1.0)
+
+
+def gt_fundamental(T_wc_ref: np.ndarray, T_wc_cur: np.ndarray, K: np.ndarray) -> np.ndarray:
+    """(3, 3) float64 F with ``x_refᵀ F x_cur = 0`` for pixel points of a true correspondence.
+
+    Args:
+        T_wc_ref, T_wc_cur: (4, 4) or (3, 4) camera-to-world poses.
+        K: (3, 3) intrinsics.
+    """
+    def full(T):
+        T = np.asarray(T, np.float64)
+        if T.shape == (3, 4):
+            T = np.vstack([T, [0.0, 0.0, 0.0, 1.0]])
+        if T.shape != (4, 4):
+            raise ValueError(f"pose must be 3x4 or 4x4, got {T.shape}")
+        return T
+
+    T_ref_cur = np.linalg.inv(full(T_wc_ref)) @ full(T_wc_cur)
+    R, t = T_ref_cur[:3, :3], T_ref_cur[:3, 3]
+    if np.linalg.norm(t) < 1e-12:
+        raise ValueError("the two poses have the same camera centre: epipolar geometry is undefined")
+    tx = np.array([[0.0, -t[2], t[1]], [t[2], 0.0, -t[0]], [-t[1], t[0], 0.0]])
+    Kinv = np.linalg.inv(np.asarray(K, np.float64))
+    return Kinv.T @ (tx @ R) @ Kinv
+
+
+def sampson_px(F: np.ndarray, pts_ref: np.ndarray, pts_cur: np.ndarray) -> np.ndarray:
+    """(M,) float64 Sampson distance in pixels of matches ``pts_ref[i] ↔ pts_cur[i]`` ((M, 2))."""
+    pr = np.c_[np.asarray(pts_ref, np.float64).reshape(-1, 2), np.ones(len(pts_ref))]
+    pc = np.c_[np.asarray(pts_cur, np.float64).reshape(-1, 2), np.ones(len(pts_cur))]
+    Fx = pc @ F.T          # F · x_cur
+    Ftx = pr @ F           # Fᵀ · x_ref
+    num = np.einsum("ij,ij->i", pr, Fx)
+    den = Fx[:, 0] ** 2 + Fx[:, 1] ** 2 + Ftx[:, 0] ** 2 + Ftx[:, 1] ** 2
+    return np.abs(num) / np.sqrt(np.maximum(den, 1e-300))
+
+
+def pairs_by_baseline(centres: np.ndarray, min_baseline: float, stride: int = 1,
+                      max_gap: int = 30) -> List[Tuple[int, int]]:
+    """Frame pairs (i, j): for every ``stride``-th i, the first j > i whose camera centre is at
+    least ``min_baseline`` (GT units) away, within ``max_gap`` frames (else no pair for i)."""
+    c = np.asarray(centres, np.float64)
+    if min_baseline <= 0 or stride < 1 or max_gap < 1:
+        raise ValueError("min_baseline must be > 0 and stride, max_gap ≥ 1")
+    out = []
+    for i in range(0, len(c) - 1, stride):
+        for j in range(i + 1, min(len(c), i + max_gap + 1)):
+            if np.linalg.norm(c[j] - c[i]) >= min_baseline:
+                out.append((i, j))
+                break
+    return out
+
+
+@dataclass
+class Frame:
+    """One frame's detections: (N, 2) points, (N,) responses, (N, D) descriptors, (N,) S."""
+
+    points: np.ndarray
+    responses: np.ndarray
+    descriptors: Optional[np.ndarray]
+    prob: np.ndarray
+    unc: np.ndarray
+    selections: Dict[str, np.ndarray] = field(default_factory=dict)
+    ranks: Dict[str, np.ndarray] = field(default_factory=dict)
+
+
+def select_all(frame: Frame, policy: Policy, keep: float, rng: np.random.Generator,
+               shape: Tuple[int, int], cell: int = 32) -> Dict[str, np.ndarray]:
+    """Indices kept by every selection of :data:`SELECTIONS` (equal counts, see module doc)."""
+    n = len(frame.points)
+    idx_all = np.arange(n)
+    chosen = policy.select(frame.points, frame.prob, frame.unc, frame.responses, shape) if n else None
+    k = len(chosen) if chosen is not None else int(round(keep * n))
+    pixer = np.sort(np.asarray(chosen)) if chosen is not None else spread_select(
+        frame.points, featureness_score(frame.prob, frame.unc), k, cell, frame.responses)
+    s = featureness_score(frame.prob, frame.unc)
+    return {
+        "all": idx_all,
+        "pixer": pixer,
+        "score-top": np.sort(np.lexsort((-frame.responses, -s))[:k]),
+        "spread": spread_select(frame.points, frame.responses, k, cell),
+        "response": np.sort(np.argsort(-frame.responses, kind="stable")[:k]),
+        "random": np.sort(rng.choice(n, size=k, replace=False)) if n else idx_all,
+    }
+
+
+def match_ratio(matcher: Any, des_cur: np.ndarray, des_ref: np.ndarray,
+                ratio: float = 0.8) -> Tuple[np.ndarray, np.ndarray]:
+    """kNN (k=2) + ratio test → (M,) int64 current / reference indices."""
+    if des_cur is None or des_ref is None or len(des_cur) < 1 or len(des_ref) < 2:
+        return np.zeros(0, np.int64), np.zeros(0, np.int64)
+    q, t = [], []
+    for p in matcher.knnMatch(des_cur, des_ref, k=2):
+        if len(p) == 2 and p[0].distance < ratio * p[1].distance:
+            q.append(p[0].queryIdx)
+            t.append(p[0].trainIdx)
+    return np.asarray(q, np.int64), np.asarray(t, np.int64)
+
+
+def _rank_keys(frame: "Frame") -> Dict[str, np.ndarray]:
+    return {"S": within_frame_quantile(featureness_score(frame.prob, frame.unc)),
+            "P": within_frame_quantile(frame.prob), "U": within_frame_quantile(frame.unc),
+            "response": within_frame_quantile(frame.responses)}
+
+
+@dataclass
+class SelectionStats:
+    """Sums over pairs for one selection."""
+
+    pairs: int = 0
+    keypoints: int = 0
+    matches: int = 0
+    correct: int = 0
+    cells: int = 0  # grid cells (``coverage_cell`` px) holding ≥ 1 correct match, summed
+
+    def as_dict(self) -> Dict[str, float]:
+        p = max(self.pairs, 1)
+        return {"pairs": self.pairs, "kp_per_frame": self.keypoints / p,
+                "matches_per_pair": self.matches / p, "correct_per_pair": self.correct / p,
+                "precision": self.correct / max(self.matches, 1), "cells_per_pair": self.cells / p}
+
+
+def evaluate_selections(
+    sequence: Any,
+    detector: Any,
+    pixer: Any,
+    policy: Policy,
+    pairs: Sequence[Tuple[int, int]],
+    *,
+    keep: float = 0.7,
+    threshold_px: float = 1.0,
+    ratio: float = 0.8,
+    seed: int = 0,
+    coverage_cell: int = 64,
+    bins: int = 5,
+    progress: Optional[Callable[[int], Any]] = None,
+) -> Dict[str, Dict[str, float]]:
+    """Per-selection match statistics over ``pairs`` of ``sequence``.
+
+    Args:
+        sequence: a :class:`pixer_cv.data.sequences.Sequence` (``image(i)``, ``poses``, ``K``).
+        detector: a bare Feature2D-like detector (``detectAndCompute``, ``defaultNorm``).
+        pixer: a :class:`pixer_cv.Pixer` (P and U at the keypoints).
+        policy: the keypoint-level policy measured as ``pixer`` (must ``select``).
+        pairs: (reference, current) frame indices, e.g. from :func:`pairs_by_baseline`.
+        keep: fraction kept on frames the policy leaves untouched (see module doc).
+        threshold_px: Sampson distance below which a match is correct.
+
+    Returns:
+        ``{selection: SelectionStats.as_dict()}`` for every name in :data:`SELECTIONS`, and
+        ``"by_rank"``: ``{key: [precision per bin]}`` for :data:`RANK_KEYS` — the matches of
+        ``all`` split into ``bins`` equal bins of the current keypoint's within-frame rank
+        quantile (bin 0 = lowest S / P / U / response).
+    """
+    if not policy.selects():
+        raise ValueError(f"policy {policy!r} has no keypoint-level selection to measure")
+    if not 0.0 < keep <= 1.0:
+        raise ValueError(f"keep must be in (0, 1], got {keep}")
+    if int(bins) < 1:
+        raise ValueError(f"bins must be >= 1, got {bins}")
+    matcher = cv2.BFMatcher(int(detector.defaultNorm()), crossCheck=False)
+    rng = np.random.default_rng(seed)
+    cache: "OrderedDict[int, Frame]" = OrderedDict()
+
+    def frame(i: int) -> Frame:
+        if i in cache:
+            cache.move_to_end(i)
+        else:
+            image = sequence.image(i)
+            kps, des = detector.detectAndCompute(image, None)
+            kps = list(kps) if kps is not None else []
+            pts = np.asarray([kp.pt for kp in kps], np.float64).reshape(-1, 2)
+            resp = np.asarray([kp.response for kp in kps], np.float32)
+            feat = pixer.featureness(image)
+            prob, unc, _ = feat.at(pts) if len(pts) else (np.zeros(0), np.zeros(0), None)
+            f = Frame(pts, resp, des, np.asarray(prob, np.float32), np.asarray(unc, np.float32))
+            f.selections = select_all(f, policy, keep, rng, image.shape[:2])
+            f.ranks = _rank_keys(f)
+            cache[i] = f
+            while len(cache) > max(2, 2 * max_gap_seen[0] + 2):  # pairs come in frame order
+                cache.popitem(last=False)
+        return cache[i]
+
+    max_gap_seen = [max((j - i for i, j in pairs), default=1)]
+    stats = {name: SelectionStats() for name in SELECTIONS}
+    rank_hits = {key: np.zeros((2, bins)) for key in RANK_KEYS}  # rows: matches, correct
+    for i, j in pairs:
+        ref = frame(i)
+        cur = frame(j)
+        F = gt_fundamental(sequence.poses[i], sequence.poses[j], sequence.K)
+        for name in SELECTIONS:
+            si, sj = ref.selections[name], cur.selections[name]
+            st = stats[name]
+            st.pairs += 1
+            st.keypoints += len(sj)
+            if ref.descriptors is None or cur.descriptors is None or len(si) < 2 or len(sj) < 1:
+                continue
+            q, t = match_ratio(matcher, cur.descriptors[sj], ref.descriptors[si], ratio)
+            if not len(q):
+                continue
+            p_cur, p_ref = cur.points[sj][q], ref.points[si][t]
+            ok = sampson_px(F, p_ref, p_cur) < threshold_px
+            st.matches += len(q)
+            if name == "all":
+                for key, quant in cur.ranks.items():
+                    b = np.minimum((quant[q] * bins).astype(np.int64), bins - 1)
+                    rank_hits[key][0] += np.bincount(b, minlength=bins)
+                    rank_hits[key][1] += np.bincount(b, weights=ok.astype(np.float64), minlength=bins)
+            st.correct += int(ok.sum())
+            cells = (p_cur[ok] // coverage_cell).astype(np.int64)
+            st.cells += len({(int(a), int(b)) for a, b in cells})
+        if progress is not None:
+            progress(1)
+    out: Dict[str, Any] = {name: s.as_dict() for name, s in stats.items()}
+    out["by_rank"] = {key: (h[1] / np.maximum(h[0], 1)).tolist() for key, h in rank_hits.items()}
+    return out

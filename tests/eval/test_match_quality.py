@@ -1,0 +1,106 @@
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import pytest
+
+from pixer_cv.data.sequences import load_sequence
+from pixer_cv.eval import match_quality as mq
+from pixer_cv.policies import Budget, Fixed, parse_policy
+
+K = np.array([[718.856, 0.0, 607.19], [0.0, 718.856, 185.22], [0.0, 0.0, 1.0]])
+
+
+def _pose(yaw_deg, t):
+    a = np.radians(yaw_deg)
+    T = np.eye(4)
+    T[:3, :3] = [[np.cos(a), 0, np.sin(a)], [0, 1, 0], [-np.sin(a), 0, np.cos(a)]]
+    T[:3, 3] = t
+    return T
+
+
+def _project(T_wc, X):
+    Tcw = np.linalg.inv(T_wc)
+    Xc = X @ Tcw[:3, :3].T + Tcw[:3, 3]
+    uv = Xc @ K.T
+    return uv[:, :2] / uv[:, 2:3]
+
+
+def test_gt_fundamental_true_matches_have_zero_sampson_distance():
+    rng = np.random.default_rng(0)
+    X = rng.uniform([-10, -3, 5], [10, 3, 40], size=(200, 3))
+    T_ref, T_cur = _pose(0.0, [0, 0, 0]), _pose(4.0, [0.3, 0.05, 1.0])
+    p_ref, p_cur = _project(T_ref, X), _project(T_cur, X)
+    F = mq.gt_fundamental(T_ref, T_cur, K)
+    d = mq.sampson_px(F, p_ref, p_cur)
+    assert d.max() < 1e-6
+    # swapping the roles of the frames (the wrong convention) is not consistent
+    assert mq.sampson_px(mq.gt_fundamental(T_cur, T_ref, K), p_ref, p_cur).max() > 1.0
+    # a match moved 5 px off its epipolar line in one image: Sampson shares that error between
+    # the two images (first-order), so it lies between 5/sqrt(2)-ish and 5 px
+    line = F @ np.r_[p_cur[0], 1.0]
+    normal = line[:2] / np.linalg.norm(line[:2])
+    off = mq.sampson_px(F, (p_ref[0] + 5 * normal)[None], p_cur[:1])
+    assert 2.5 < off[0] <= 5.0 + 1e-9
+    with pytest.raises(ValueError, match="same camera centre"):
+        mq.gt_fundamental(T_ref, T_ref, K)
+
+
+def test_pairs_by_baseline():
+    centres = np.c_[np.cumsum(np.full(20, 0.1)), np.zeros(20), np.zeros(20)]
+    pairs = mq.pairs_by_baseline(centres, 0.25, stride=2)
+    assert pairs[0] == (0, 3) and all(j - i == 3 for i, j in pairs)
+    assert [i for i, _ in pairs] == list(range(0, 17, 2))
+    assert mq.pairs_by_baseline(centres, 5.0, max_gap=10) == []
+    with pytest.raises(ValueError):
+        mq.pairs_by_baseline(centres, 0.0)
+
+
+def test_within_frame_quantile():
+    q = mq.within_frame_quantile(np.array([3.0, 1.0, 2.0]))
+    assert q.tolist() == [1.0, 0.0, 0.5]
+    assert mq.within_frame_quantile(np.array([7.0])).tolist() == [0.0]
+
+
+def test_select_all_equal_counts(ramp_pixer, kitti_frame):
+    det = cv2.ORB_create(2000)
+    kps = det.detect(kitti_frame, None)
+    pts = np.array([k.pt for k in kps])
+    feat = ramp_pixer.featureness(kitti_frame)
+    prob, unc, _ = feat.at(pts)
+    frame = mq.Frame(pts, np.array([k.response for k in kps], np.float32), None, prob, unc)
+    rng = np.random.default_rng(0)
+    sel = mq.select_all(frame, Budget(500), 0.7, rng, kitti_frame.shape)
+    assert set(sel) == set(mq.SELECTIONS)
+    assert len(sel["all"]) == len(pts)
+    for name in mq.SELECTIONS[1:]:
+        assert len(sel[name]) == 500, name
+        assert len(np.unique(sel[name])) == 500
+    # budget larger than the detections: the keep fraction sets the count
+    sel = mq.select_all(frame, Budget(5000), 0.7, rng, kitti_frame.shape)
+    assert all(len(sel[n]) == round(0.7 * len(pts)) for n in mq.SELECTIONS[1:])
+    # the ramp P grows to the right: the score-top selection sits right of the response one
+    sel = mq.select_all(frame, Budget(500), 0.7, rng, kitti_frame.shape)
+    assert pts[sel["score-top"], 0].mean() > pts[sel["response"], 0].mean() + 100
+
+
+def test_evaluate_selections_on_real_frames(ramp_pixer):
+    seq = load_sequence("sample", max_frames=6)
+    pairs = mq.pairs_by_baseline(seq.centres, 0.5)
+    res = mq.evaluate_selections(seq, cv2.ORB_create(1500), ramp_pixer, parse_policy("budget:700"),
+                                 pairs, threshold_px=1.0)
+    allr = res["all"]
+    assert allr["pairs"] == len(pairs) == 5
+    # KITTI frames with the true geometry: most ratio-test matches are correct
+    assert allr["precision"] > 0.6 and allr["correct_per_pair"] > 300
+    for name in mq.SELECTIONS[1:]:
+        assert res[name]["kp_per_frame"] == pytest.approx(700, abs=1)
+        assert res[name]["correct_per_pair"] < allr["correct_per_pair"]
+    # spreading over a grid covers more cells than the response top-k at the same count
+    assert res["spread"]["cells_per_pair"] > res["response"]["cells_per_pair"]
+    assert set(res["by_rank"]) == set(mq.RANK_KEYS)
+    assert all(len(v) == 5 and all(0.0 <= x <= 1.0 for x in v) for v in res["by_rank"].values())
+    with pytest.raises(ValueError, match="keypoint-level"):
+        mq.evaluate_selections(seq, cv2.ORB_create(), ramp_pixer, Fixed(), pairs)
+    with pytest.raises(ValueError, match="keep"):
+        mq.evaluate_selections(seq, cv2.ORB_create(), ramp_pixer, Budget(10), pairs, keep=0.0)
