@@ -1,0 +1,76 @@
+"""Checkerboard-desk only: match correctness and PIXER score on vs off the checkerboard.
+
+The board's outline (the 9 × 6 inner-corner grid, 0.04 m squares, plus one square of margin)
+is projected into each frame with the ground-truth pose; every ratio-test match of the
+current frame is classed on / off the board, and scored against the GT epipolar geometry
+(:mod:`pixer_cv.eval.match_quality`).
+
+    OMP_NUM_THREADS=1 python scripts/desk_board_matches.py ../shared/data/vamr_checkerboard_desk
+"""
+from __future__ import annotations
+
+import argparse
+from typing import List, Optional
+
+import cv2
+import numpy as np
+
+BOARD = np.array([[-0.04, -0.04, 0.0], [0.36, -0.04, 0.0], [0.36, 0.24, 0.0], [-0.04, 0.24, 0.0]])
+
+
+def board_outline(T_wc: np.ndarray, K: np.ndarray) -> np.ndarray:
+    """(4, 2) float32 pixel outline of the board in a frame with camera-to-world pose T_wc."""
+    T_cw = np.linalg.inv(T_wc)
+    Xc = BOARD @ T_cw[:3, :3].T + T_cw[:3, 3]
+    uv = Xc @ K.T
+    return (uv[:, :2] / uv[:, 2:3]).astype(np.float32)
+
+
+def main(argv: Optional[List[str]] = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("seq_dir")
+    ap.add_argument("--detectors", default="ORB,SIFT,BRISK,FAST,GFTT")
+    ap.add_argument("--min-baseline", type=float, default=0.02)
+    ap.add_argument("--stride", type=int, default=4)
+    args = ap.parse_args(argv)
+    from pixer_cv import Pixer, features
+    from pixer_cv.data.sequences import load_sequence
+    from pixer_cv.eval.match_quality import gt_fundamental, match_ratio, pairs_by_baseline, sampson_px
+    from pixer_cv.policies import featureness_score
+
+    seq = load_sequence(args.seq_dir)
+    pixer = Pixer.from_pretrained()
+    pairs = pairs_by_baseline(seq.centres, args.min_baseline, stride=args.stride)
+    print(f"{len(pairs)} pairs; per detector: share of matches on the board, precision "
+          "(Sampson < 1 px) and mean S = P(1-U) on / off the board\n")
+    print("| detector | matches on board | precision on / off | mean S on / off |\n|---|---|---|---|")
+    for name in [d for d in args.detectors.split(",") if d]:
+        det = features.create(name)
+        matcher = cv2.BFMatcher(int(det.defaultNorm()))
+        rows = []
+        for i, j in pairs:
+            frames = []
+            for k in (i, j):
+                image = seq.image(k)
+                kps, des = det.detectAndCompute(image, None)
+                pts = np.asarray([kp.pt for kp in kps], np.float64).reshape(-1, 2)
+                prob, unc, _ = pixer.featureness(image).at(pts)
+                frames.append((pts, des, featureness_score(prob, unc)))
+            (p_ref, d_ref, _), (p_cur, d_cur, s_cur) = frames
+            q, t = match_ratio(matcher, d_cur, d_ref)
+            if not len(q):
+                continue
+            ok = sampson_px(gt_fundamental(seq.poses[i], seq.poses[j], seq.K), p_ref[t], p_cur[q]) < 1.0
+            outline = board_outline(seq.poses[j], seq.K)
+            on = np.array([cv2.pointPolygonTest(outline, (float(x), float(y)), False) >= 0
+                           for x, y in p_cur[q]])
+            rows.append(np.c_[ok, on, s_cur[q]])
+        r = np.vstack(rows)
+        on = r[:, 1] > 0
+        print(f"| {name} | {on.mean():.2f} | {r[on, 0].mean():.3f} / {r[~on, 0].mean():.3f} | "
+              f"{r[on, 2].mean():.3f} / {r[~on, 2].mean():.3f} |")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
