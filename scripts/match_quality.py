@@ -48,6 +48,23 @@ def main(argv: Optional[List[str]] = None) -> int:
     ap.add_argument("--jobs", type=int, default=2)
     args = ap.parse_args(argv)
     dets = [d for d in args.detectors.split(",") if d]
+    from pixer_cv import features
+    from pixer_cv.policies import parse_policy
+
+    try:
+        policy = parse_policy(args.policy)
+        unknown = [d for d in dets if d.upper() not in features.available()]
+        if unknown:
+            raise ValueError(f"unknown feature type(s) {unknown}; available: {', '.join(features.available())}")
+    except (KeyError, ValueError) as exc:
+        ap.error(str(exc))
+    if not policy.selects():
+        ap.error(f"--policy {args.policy!r} works on image areas; give a keypoint-level policy "
+                 "(budget, keypoint-keep, spread-keep, auto)")
+    if not 0.0 < args.keep <= 1.0 or args.min_baseline <= 0 or args.stride < 1 or args.threshold <= 0:
+        ap.error("need 0 < --keep <= 1, --min-baseline > 0, --stride >= 1, --threshold > 0")
+    if not Path(args.seq_dir).exists():
+        ap.error(f"sequence not found: {args.seq_dir}")
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     from pixer_cv.eval.match_quality import SELECTIONS
