@@ -40,6 +40,8 @@ def register(sub) -> None:
     p.add_argument("--mc-samples", type=int, default=20, help="stage 3: Monte-Carlo passes (≥ 20)")
     p.add_argument("--kl-weight", type=float, default=1.0)
     p.add_argument("--max-images", type=int, default=None)
+    p.add_argument("--device", default="cpu",
+                   help="cpu (default), cuda, cuda:N, or auto (CUDA when available)")
     p.add_argument("--no-progress", action="store_true")
     p.set_defaults(func=run)
     register_validate(sub)
@@ -51,6 +53,9 @@ def run(args) -> int:
 
     if args.crop % 8 or args.crop < 32:
         raise ValueError(f"--crop must be a multiple of 8 and ≥ 32, got {args.crop}")
+    from ..training.trainer import resolve_device
+
+    resolve_device(args.device)  # fail before any stage starts
     stages = STAGES if args.stage == "all" else (args.stage,)
     for stage in stages:
         steps = args.steps[STAGES.index(stage)]
@@ -58,7 +63,7 @@ def run(args) -> int:
                           batch_size=args.batch_size, crop=args.crop, lr=args.lr, seed=args.seed,
                           ckpt_every=args.ckpt_every, max_minutes=args.max_minutes,
                           mc_samples=args.mc_samples, kl_weight=args.kl_weight,
-                          max_images=args.max_images)
+                          max_images=args.max_images, device=args.device)
         summary = run_stage(cfg, resume=args.resume, force=args.force, progress=not args.no_progress)
         print(json.dumps(summary))
     return 0

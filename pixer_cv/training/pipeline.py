@@ -15,7 +15,7 @@ from ..model.presets import build_model
 from ..runtime.weights import save_weights
 from .checkpoint import git_commit, load_checkpoint
 from .stages import Stage1, Stage2, Stage3, mc_variance
-from .trainer import Trainer, TrainConfig, make_batch
+from .trainer import Trainer, TrainConfig, make_batch, resolve_device
 
 STAGES = ("stage1", "stage2", "stage3")
 WEIGHTS_NAME = "pixer_weights.pt"
@@ -69,11 +69,13 @@ def build_stage(cfg: TrainConfig, data: ImageFolder):
 def calibrate_variance(bayes, data: ImageFolder, cfg: TrainConfig, batches: int = 4) -> float:
     """``cfg.v_ref_quantile`` quantile of the per-cell MC variance of P on fixed training crops."""
     calib = dataclasses.replace(cfg, stage="stage3", seed=cfg.seed + 10_000)
+    device = resolve_device(cfg.device)
+    bayes.to(device)
     torch.manual_seed(cfg.seed + 10_000)
     values = []
     for b in range(batches):
-        x = make_batch(data, bayes, calib, b).x1
-        values.append(mc_variance(bayes, x, cfg.mc_samples).flatten())
+        x = make_batch(data, bayes, calib, b).x1.to(device)
+        values.append(mc_variance(bayes, x, cfg.mc_samples).flatten().cpu())
     v = float(torch.quantile(torch.cat(values), cfg.v_ref_quantile))
     return max(v, 1e-12)
 
@@ -92,7 +94,7 @@ def run_stage(cfg: TrainConfig, *, resume: bool = False, force: bool = False,
     summary = trainer.run(progress=progress)
     if cfg.stage == "stage2":
         summary["mean_sigma_ratio"] = float(np.mean([
-            float((m.weight_sigma / m.prior_sigma).mean()) for m in net.modules()
+            float((m.weight_sigma.detach() / m.prior_sigma).mean()) for m in net.modules()
             if isinstance(m, BayesConv2d)]))
     if cfg.stage == "stage3" and trainer.rank == 0:
         summary["weights"] = str(export_weights(cfg, net, trainer.state_extra))

@@ -27,6 +27,11 @@ class Batch:
     x2: torch.Tensor
     corr: List[Correspondences]
 
+    def to(self, device: torch.device) -> "Batch":
+        """This batch with every tensor (views and correspondence indices) on ``device``."""
+        return Batch(self.x1.to(device), self.x2.to(device),
+                     [Correspondences(c.idx1.to(device), c.idx2.to(device)) for c in self.corr])
+
 
 def output_grid(net: PixerNet, size: int) -> Tuple[Tuple[int, int], int, float]:
     """((h, w), stride, offset) of the keypoint map for an S×S input; cell i centre = stride·i + offset."""

@@ -50,6 +50,7 @@ class TrainConfig:
     mc_samples: int = 20
     v_ref_quantile: float = 0.99
     max_images: Optional[int] = None
+    device: str = "cpu"            # "cpu", "cuda", "cuda:N" or "auto" (see resolve_device)
     extra: Dict[str, float] = field(default_factory=dict)
 
 
@@ -59,6 +60,33 @@ def distributed_context() -> tuple[int, int]:
     if world > 1 and not dist.is_initialized():
         dist.init_process_group(backend="nccl" if torch.cuda.is_available() else "gloo")
     return (dist.get_rank(), world) if world > 1 else (0, 1)
+
+
+def resolve_device(name: str) -> torch.device:
+    """The torch device for ``name``: "cpu", "cuda", "cuda:N", or "auto" (CUDA when available).
+
+    Under torchrun, plain "cuda" means this process's GPU (``LOCAL_RANK``). Data sampling always
+    runs on the CPU; batches are moved to the device. Results on CUDA are not bit-identical to
+    the CPU's (other kernels), but each device is deterministic for a seed up to cuDNN's choices.
+    """
+    text = str(name).strip().lower()
+    if text == "auto":
+        text = "cuda" if torch.cuda.is_available() else "cpu"
+    try:
+        device = torch.device(text)
+    except (RuntimeError, ValueError):
+        raise ValueError(f"unknown device {name!r}: use 'cpu', 'cuda', 'cuda:N' or 'auto'") from None
+    if device.type not in ("cpu", "cuda"):
+        raise ValueError(f"device {name!r} is not supported for training: use 'cpu' or 'cuda'")
+    if device.type == "cuda":
+        if not torch.cuda.is_available():
+            raise ValueError(f"device {name!r} asked for, but this torch build sees no CUDA GPU "
+                             f"(torch {torch.__version__}); use --device cpu")
+        if device.index is None:
+            device = torch.device("cuda", int(os.environ.get("LOCAL_RANK", "0")))
+        if device.index >= torch.cuda.device_count():
+            raise ValueError(f"device {name!r}: only {torch.cuda.device_count()} CUDA device(s) visible")
+    return device
 
 
 def make_batch(data: ImageFolder, net: PixerNet, cfg: TrainConfig, step: int, rank: int = 0) -> Batch:
@@ -84,6 +112,8 @@ class Trainer:
                  param_groups: Optional[List[dict]] = None, state_extra: Optional[dict] = None) -> None:
         self.cfg, self.module, self.net, self.data = cfg, module, net, data
         self.rank, self.world = distributed_context()
+        self.device = resolve_device(cfg.device)
+        module.to(self.device)  # in place: the parameters in param_groups stay the same objects
         groups = param_groups or [{"params": [p for p in module.parameters() if p.requires_grad]}]
         self.optimizer = torch.optim.Adam(groups, lr=cfg.lr)
         self.dir = Path(cfg.out) / cfg.stage
@@ -93,7 +123,8 @@ class Trainer:
         self.losses: List[float] = []
         self.model_for_step: nn.Module = module
         if self.world > 1:
-            self.model_for_step = nn.parallel.DistributedDataParallel(module)
+            ids = [self.device.index] if self.device.type == "cuda" else None
+            self.model_for_step = nn.parallel.DistributedDataParallel(module, device_ids=ids)
 
     # -------------------------------------------------------------- checkpoints
     @property
@@ -132,7 +163,7 @@ class Trainer:
     def train_step(self, step: int) -> Dict[str, float]:
         torch.manual_seed((self.cfg.seed * 1_000_003 + STAGE_INDEX[self.cfg.stage] * 7919 + step) * 31
                           + self.rank)
-        batch = make_batch(self.data, self.net, self.cfg, step, self.rank)
+        batch = make_batch(self.data, self.net, self.cfg, step, self.rank).to(self.device)
         self.module.train()
         loss, logs = self.model_for_step(batch)
         self.optimizer.zero_grad(set_to_none=True)

@@ -14,7 +14,7 @@ from pixer_cv.data.images import ImageFolder
 from pixer_cv.training.checkpoint import load_checkpoint
 from pixer_cv.training.losses import mutual_correspondences, silk_loss
 from pixer_cv.training.pipeline import build_stage, run_stage
-from pixer_cv.training.trainer import Trainer, TrainConfig, make_batch
+from pixer_cv.training.trainer import Trainer, TrainConfig, make_batch, resolve_device
 
 
 @pytest.fixture(scope="module")
@@ -135,8 +135,15 @@ def test_cli_train_all_small(image_dir, tmp_path):
     from pixer_cv.cli import main
 
     rc = main(["train", "all", "--data", str(image_dir), "--out", str(tmp_path / "r"), "--steps", "3",
-               "--crop", "64", "--batch-size", "2", "--mc-samples", "2", "--no-progress"])
+               "--crop", "64", "--batch-size", "2", "--mc-samples", "2", "--no-progress",
+               "--device", "auto"])
     assert rc == 0 and (tmp_path / "r" / "pixer_weights.pt").exists()
+    run = json.loads((tmp_path / "r" / "stage1" / "run.json").read_text())
+    assert run["config"]["device"] == "auto"
+    # a device that does not exist fails before anything is written
+    assert main(["train", "stage1", "--data", str(image_dir), "--out", str(tmp_path / "d"),
+                 "--steps", "3", "--crop", "64", "--device", "warp-drive", "--no-progress"]) == 2
+    assert not (tmp_path / "d").exists()
     assert main(["train", "stage1", "--data", str(image_dir), "--out", str(tmp_path / "r"),
                  "--steps", "3", "--crop", "64", "--no-progress"]) == 2   # exists, no --resume
     with pytest.raises(SystemExit):
@@ -178,3 +185,24 @@ def test_torchrun_ddp_gloo_two_processes(image_dir, tmp_path, world):
                          env={**__import__("os").environ, "OMP_NUM_THREADS": "1"})
     assert res.returncode == 0, res.stderr[-2000:]
     assert load_checkpoint(out / "stage1" / "final.pt")["step"] == 3
+
+
+def test_resolve_device_and_batch_to():
+    assert resolve_device("cpu") == torch.device("cpu")
+    assert resolve_device(" CPU ") == torch.device("cpu")
+    assert resolve_device("auto").type == ("cuda" if torch.cuda.is_available() else "cpu")
+    for bad in ("warp-drive", "meta", ""):
+        with pytest.raises(ValueError, match="device"):
+            resolve_device(bad)
+    if not torch.cuda.is_available():
+        with pytest.raises(ValueError, match="no CUDA"):
+            resolve_device("cuda")
+    from pixer_cv.training.losses import Correspondences
+    from pixer_cv.training.stages import Batch
+
+    b = Batch(torch.ones(2, 1, 8, 8), torch.zeros(2, 1, 8, 8),
+              [Correspondences(torch.arange(3), torch.arange(3) + 1)])
+    moved = b.to(torch.device("meta"))  # a real move, without a GPU
+    assert moved.x1.device.type == moved.x2.device.type == "meta"
+    assert moved.corr[0].idx1.device.type == moved.corr[0].idx2.device.type == "meta"
+    assert b.x1.device.type == "cpu"  # the original is untouched
