@@ -10,7 +10,7 @@
 #                        the stage logs to $OUT (they come back to this machine)
 #   3. here, after:      the returned pixer_weights.pt is an ordinary weight file:
 #                        pixer-cv export / scripts/quantize_weights.py / scripts/model_card.py
-#                        as for CPU-trained weights, and scripts/match_quality.py to compare it
+#                        as for CPU-trained weights, and `pixer-cv match-quality --weights` to compare it
 #                        with the shipped model before any VO table is run.
 #
 # The device image has torch, opencv-python-headless, numpy, scikit-image and tqdm, so the

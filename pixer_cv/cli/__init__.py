@@ -17,6 +17,7 @@ COMMAND_MODULES = (
     "pixer_cv.cli.export",
     "pixer_cv.cli.maps",
     "pixer_cv.cli.demo",
+    "pixer_cv.cli.match_quality",
 )
 
 

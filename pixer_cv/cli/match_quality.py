@@ -1,0 +1,120 @@
+"""``pixer-cv match-quality``: ground-truth match correctness of keypoint selections (no VO).
+
+For each detector and frame pair (GT baseline ≥ ``--min-baseline``), every selection of
+:data:`pixer_cv.eval.match_quality.SELECTIONS` keeps the same number of keypoints per frame;
+their ratio-test matches are scored against the ground-truth epipolar geometry (Sampson
+distance < ``--threshold`` px). Writes ``match_quality.json`` and ``match_quality.md``.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+from typing import Any, Dict, List, Optional
+
+DETECTORS = ("ORB", "SIFT", "BRISK", "FAST", "GFTT")
+
+
+def register(sub) -> None:
+    p = sub.add_parser("match-quality", help="GT epipolar correctness of equal-count keypoint selections",
+                       description=__doc__.split("\n\n", 1)[1])
+    p.add_argument("seq_dir", help="sequence with GT poses (any format `pixer-cv vo` reads, or 'sample')")
+    p.add_argument("--out", required=True, help="output folder")
+    p.add_argument("--min-baseline", type=float, required=True,
+                   help="GT camera-centre distance of a pair, in GT units (m): e.g. 0.5 on KITTI")
+    p.add_argument("--detectors", default=",".join(DETECTORS))
+    p.add_argument("--policy", default="auto", help="keypoint-level policy measured as `pixer`")
+    p.add_argument("--weights", default=None, help="weight file (.pt or .onnx; default: shipped)")
+    p.add_argument("--keep", type=float, default=0.7,
+                   help="fraction kept on frames where the policy keeps everything")
+    p.add_argument("--stride", type=int, default=1, help="take every N-th frame as a pair's first")
+    p.add_argument("--threshold", type=float, default=1.0, help="Sampson distance (px) of a correct match")
+    p.add_argument("--jobs", type=int, default=2, help="detectors in parallel processes")
+    p.set_defaults(func=run)
+
+
+def _task(seq_dir: str, det: str, policy: str, weights: Optional[str], keep: float,
+          min_baseline: float, stride: int, threshold: float) -> Dict[str, Any]:
+    from .. import features
+    from ..data.sequences import load_sequence
+    from ..eval.match_quality import evaluate_selections, pairs_by_baseline
+    from ..policies import parse_policy
+    from ..runtime.pixer import Pixer
+
+    seq = load_sequence(seq_dir)
+    pixer = Pixer.from_pretrained() if weights is None else Pixer.load(weights)
+    pairs = pairs_by_baseline(seq.centres, min_baseline, stride=stride)
+    return evaluate_selections(seq, features.create(det), pixer, parse_policy(policy), pairs,
+                               keep=keep, threshold_px=threshold)
+
+
+def _check(args: argparse.Namespace, dets: List[str]) -> None:
+    from .. import features
+    from ..policies import parse_policy
+
+    policy = parse_policy(args.policy)
+    if not policy.selects():
+        raise ValueError(f"--policy {args.policy!r} works on image areas; give a keypoint-level policy "
+                         "(budget, keypoint-keep, spread-keep, auto)")
+    unknown = [d for d in dets if d.upper() not in features.available()]
+    if unknown or not dets:
+        raise ValueError(f"unknown feature type(s) {unknown or dets}; available: {', '.join(features.available())}")
+    if not 0.0 < args.keep <= 1.0 or args.min_baseline <= 0 or args.stride < 1 or args.threshold <= 0 \
+            or args.jobs < 1:
+        raise ValueError("need 0 < --keep <= 1, --min-baseline > 0, --stride >= 1, --threshold > 0, --jobs >= 1")
+    from ..data.sequences import load_sequence
+
+    load_sequence(args.seq_dir)  # any format error now, not in a worker
+    if args.weights is not None and not Path(args.weights).is_file():
+        raise FileNotFoundError(f"weight file not found: {args.weights}")
+
+
+def markdown(res: Dict[str, Dict[str, Any]], meta: Dict[str, Any]) -> str:
+    """The Markdown report of :func:`run` (selection table, then precision by rank quintile)."""
+    from ..eval.match_quality import RANK_KEYS, SELECTIONS
+
+    dets = list(res)
+    lines = [f"Match correctness on `{meta['seq_dir']}`: policy `{meta['policy']}` (keep {meta['keep']} "
+             f"where it keeps all), pairs with GT baseline ≥ {meta['min_baseline']}, stride "
+             f"{meta['stride']}, Sampson < {meta['threshold']} px. Per pair: keypoints per frame, "
+             "ratio-test matches, correct matches, precision, 64-px cells holding a correct match.", "",
+             "| detector | selection | KP/frame | matches | correct | precision | cells |",
+             "|---|---|---|---|---|---|---|"]
+    for d in dets:
+        for name in SELECTIONS:
+            r = res[d][name]
+            lines.append(f"| {d} | {name} | {r['kp_per_frame']:.0f} | {r['matches_per_pair']:.1f} | "
+                         f"{r['correct_per_pair']:.1f} | {r['precision']:.3f} | {r['cells_per_pair']:.1f} |")
+    lines.append(f"\npairs: {res[dets[0]]['all']['pairs']}")
+    lines += ["", "Precision of all ratio-test matches by quintile of the current keypoint's "
+              "within-frame rank (Q1 = lowest S / P / U / response):", "",
+              "| detector | ranked by | Q1 | Q2 | Q3 | Q4 | Q5 |", "|---|---|---|---|---|---|---|"]
+    for d in dets:
+        for key in RANK_KEYS:
+            lines.append(f"| {d} | {key} | " + " | ".join(f"{v:.3f}" for v in res[d]["by_rank"][key]) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def run(args: argparse.Namespace) -> int:
+    from concurrent.futures import ProcessPoolExecutor
+
+    from ..eval.table import worker_init
+
+    dets = [d for d in args.detectors.split(",") if d]
+    _check(args, dets)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    task_args = (args.policy, args.weights, args.keep, args.min_baseline, args.stride, args.threshold)
+    if args.jobs == 1:
+        res = {d: _task(args.seq_dir, d, *task_args) for d in dets}
+    else:
+        with ProcessPoolExecutor(args.jobs, initializer=worker_init) as pool:
+            futures = {d: pool.submit(_task, args.seq_dir, d, *task_args) for d in dets}
+            res = {d: f.result() for d, f in futures.items()}
+    meta = {k: getattr(args, k) for k in ("seq_dir", "policy", "weights", "keep", "min_baseline",
+                                          "stride", "threshold")}
+    (out / "match_quality.json").write_text(json.dumps({"meta": meta, "results": res}, indent=1) + "\n")
+    text = markdown(res, meta)
+    (out / "match_quality.md").write_text(text)
+    print(text, end="")
+    return 0
