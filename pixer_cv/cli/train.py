@@ -40,6 +40,8 @@ def register(sub) -> None:
     p.add_argument("--mc-samples", type=int, default=20, help="stage 3: Monte-Carlo passes (≥ 20)")
     p.add_argument("--kl-weight", type=float, default=1.0)
     p.add_argument("--max-images", type=int, default=None)
+    p.add_argument("--init", default=None, metavar="WEIGHTS",
+                   help="stage 1: start from this weight file (.pt, e.g. the shipped one) to fine-tune")
     p.add_argument("--device", default="cpu",
                    help="cpu (default), cuda, cuda:N, or auto (CUDA when available)")
     p.add_argument("--no-progress", action="store_true")
@@ -56,14 +58,17 @@ def run(args) -> int:
     from ..training.trainer import resolve_device
 
     resolve_device(args.device)  # fail before any stage starts
+    if args.init is not None and args.stage not in ("stage1", "all"):
+        raise ValueError("--init applies to stage 1 (or 'all'): later stages start from the run's stage 1")
     stages = STAGES if args.stage == "all" else (args.stage,)
     for stage in stages:
         steps = args.steps[STAGES.index(stage)]
+        init = args.init if stage == "stage1" else None
         cfg = TrainConfig(stage=stage, data=args.data, out=args.out, preset=args.preset, steps=steps,
                           batch_size=args.batch_size, crop=args.crop, lr=args.lr, seed=args.seed,
                           ckpt_every=args.ckpt_every, max_minutes=args.max_minutes,
                           mc_samples=args.mc_samples, kl_weight=args.kl_weight,
-                          max_images=args.max_images, device=args.device)
+                          max_images=args.max_images, device=args.device, init=init)
         summary = run_stage(cfg, resume=args.resume, force=args.force, progress=not args.no_progress)
         print(json.dumps(summary))
     return 0

@@ -48,7 +48,10 @@ def build_stage(cfg: TrainConfig, data: ImageFolder):
     torch.manual_seed(cfg.seed)
     net = build_model(cfg.preset)
     if cfg.stage == "stage1":
-        return Stage1(net), net, None, {}
+        extra = init_from_weights(net, cfg.init, cfg.preset) if cfg.init else {}
+        return Stage1(net), net, None, extra
+    if cfg.init:
+        raise ValueError("--init applies to stage 1 only (stages 2 and 3 start from the run's stage 1)")
     s1 = _final_module_state(cfg.out, "stage1")
     net.load_state_dict(_strip(s1["module"], "net."))
     if cfg.stage == "stage2":
@@ -64,6 +67,24 @@ def build_stage(cfg: TrainConfig, data: ImageFolder):
     v_ref = calibrate_variance(bayes, data, cfg)
     module = Stage3(net, bayes, v_ref=v_ref, samples=cfg.mc_samples)
     return module, net, None, {"v_ref": v_ref}
+
+
+def init_from_weights(net, path: str, preset: str) -> dict:
+    """Load an inference weight file (e.g. the shipped ``lite_default.pt``) into ``net`` to
+    fine-tune it; returns provenance for ``run.json`` (path, sha256, the file's own meta)."""
+    import hashlib
+
+    from ..runtime.weights import read_weights
+
+    payload = read_weights(path)
+    if payload["preset"] != preset:
+        raise ValueError(f"--init {path} holds preset {payload['preset']!r}, this run trains {preset!r}")
+    try:
+        net.load_state_dict(payload["state_dict"], strict=True)
+    except RuntimeError as exc:
+        raise ValueError(f"--init {path} does not fit preset {preset!r}: {str(exc).splitlines()[0]}") from None
+    sha = hashlib.sha256(Path(path).read_bytes()).hexdigest()
+    return {"init": {"path": str(path), "sha256": sha, "meta_stages": payload.get("meta", {}).get("stages")}}
 
 
 def calibrate_variance(bayes, data: ImageFolder, cfg: TrainConfig, batches: int = 4) -> float:

@@ -51,6 +51,7 @@ class TrainConfig:
     v_ref_quantile: float = 0.99
     max_images: Optional[int] = None
     device: str = "cpu"            # "cpu", "cuda", "cuda:N" or "auto" (see resolve_device)
+    init: Optional[str] = None     # stage 1: start from an inference weight file (fine-tuning)
     extra: Dict[str, float] = field(default_factory=dict)
 
 

@@ -206,3 +206,34 @@ def test_resolve_device_and_batch_to():
     assert moved.x1.device.type == moved.x2.device.type == "meta"
     assert moved.corr[0].idx1.device.type == moved.corr[0].idx2.device.type == "meta"
     assert b.x1.device.type == "cpu"  # the original is untouched
+
+
+def test_stage1_init_fine_tunes_the_shipped_weights(image_dir, tmp_path):
+    from pixer_cv.runtime.weights import pretrained_path
+
+    shipped, _ = pretrained_path("default")
+    first = {}
+    for name, init in (("scratch", None), ("init", str(shipped))):
+        cfg = _cfg("stage1", image_dir, tmp_path / name, steps=2, crop=128, init=init)
+        module, net, groups, extra = build_stage(cfg, ImageFolder(str(image_dir), "all", min_side=64))
+        batch = make_batch(ImageFolder(str(image_dir), "all", min_side=64), net, cfg, 0)
+        with torch.no_grad():
+            first[name] = module(batch)[1]
+        if init:
+            assert extra["init"]["sha256"] and extra["init"]["path"] == init
+    # the trained network starts far better than a random one on the same batch
+    assert first["init"]["loss"] < 0.8 * first["scratch"]["loss"]
+    summary = run_stage(_cfg("stage1", image_dir, tmp_path / "run", steps=2, init=str(shipped)), progress=False)
+    assert summary["steps"] == 2
+    run = json.loads((tmp_path / "run" / "stage1" / "run.json").read_text())
+    assert run["extra"]["init"]["path"] == str(shipped)
+    with pytest.raises(ValueError, match="preset 'lite'"):
+        build_stage(_cfg("stage1", image_dir, tmp_path / "v", preset="silk-vgg4", init=str(shipped)),
+                    ImageFolder(str(image_dir), "all", min_side=64))
+    with pytest.raises(ValueError, match="stage 1 only"):
+        build_stage(_cfg("stage2", image_dir, tmp_path / "run", init=str(shipped)),
+                    ImageFolder(str(image_dir), "all", min_side=64))
+    from pixer_cv.cli import main
+
+    assert main(["train", "stage2", "--data", str(image_dir), "--out", str(tmp_path / "c"),
+                 "--init", str(shipped)]) == 2
