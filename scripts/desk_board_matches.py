@@ -35,7 +35,8 @@ def main(argv: Optional[List[str]] = None) -> int:
     args = ap.parse_args(argv)
     from pixer_cv import Pixer, features
     from pixer_cv.data.sequences import load_sequence
-    from pixer_cv.eval.match_quality import gt_fundamental, match_ratio, pairs_by_baseline, sampson_px
+    from pixer_cv.eval.match_quality import (detect_frame, gt_fundamental, match_ratio,
+                                             pairs_by_baseline, sampson_px)
     from pixer_cv.policies import featureness_score
 
     seq = load_sequence(args.seq_dir)
@@ -49,22 +50,17 @@ def main(argv: Optional[List[str]] = None) -> int:
         matcher = cv2.BFMatcher(int(det.defaultNorm()))
         rows = []
         for i, j in pairs:
-            frames = []
-            for k in (i, j):
-                image = seq.image(k)
-                kps, des = det.detectAndCompute(image, None)
-                pts = np.asarray([kp.pt for kp in kps], np.float64).reshape(-1, 2)
-                prob, unc, _ = pixer.featureness(image).at(pts)
-                frames.append((pts, des, featureness_score(prob, unc)))
-            (p_ref, d_ref, _), (p_cur, d_cur, s_cur) = frames
-            q, t = match_ratio(matcher, d_cur, d_ref)
+            ref, cur = (detect_frame(det, pixer, seq.image(k)) for k in (i, j))
+            q, t = match_ratio(matcher, cur.descriptors, ref.descriptors)
             if not len(q):
                 continue
-            ok = sampson_px(gt_fundamental(seq.poses[i], seq.poses[j], seq.K), p_ref[t], p_cur[q]) < 1.0
+            p_cur = cur.points[q]
+            F = gt_fundamental(seq.poses[i], seq.poses[j], seq.K)
+            ok = sampson_px(F, ref.points[t], p_cur) < 1.0
             outline = board_outline(seq.poses[j], seq.K)
             on = np.array([cv2.pointPolygonTest(outline, (float(x), float(y)), False) >= 0
-                           for x, y in p_cur[q]])
-            rows.append(np.c_[ok, on, s_cur[q]])
+                           for x, y in p_cur])
+            rows.append(np.c_[ok, on, featureness_score(cur.prob, cur.unc)[q]])
         r = np.vstack(rows)
         on = r[:, 1] > 0
         print(f"| {name} | {on.mean():.2f} | {r[on, 0].mean():.3f} / {r[~on, 0].mean():.3f} | "

@@ -32,6 +32,7 @@ import cv2
 import numpy as np
 
 from ..policies import Policy, featureness_score, spread_select
+from .vo import _match
 
 SELECTIONS = ("all", "pixer", "score-top", "spread", "response", "random")
 
@@ -112,16 +113,28 @@ class Frame:
     ranks: Dict[str, np.ndarray] = field(default_factory=dict)
 
 
+def detect_frame(detector: Any, pixer: Any, image: np.ndarray) -> Frame:
+    """Detect + describe ``image`` and sample PIXER's P and U at the keypoints."""
+    kps, des = detector.detectAndCompute(image, None)
+    kps = list(kps) if kps is not None else []
+    pts = np.asarray([kp.pt for kp in kps], np.float64).reshape(-1, 2)
+    resp = np.asarray([kp.response for kp in kps], np.float32)
+    prob, unc = np.zeros(0, np.float32), np.zeros(0, np.float32)
+    if len(pts):
+        prob, unc, _ = pixer.featureness(image).at(pts)
+    return Frame(pts, resp, des, np.asarray(prob, np.float32), np.asarray(unc, np.float32))
+
+
 def select_all(frame: Frame, policy: Policy, keep: float, rng: np.random.Generator,
                shape: Tuple[int, int], cell: int = 32) -> Dict[str, np.ndarray]:
     """Indices kept by every selection of :data:`SELECTIONS` (equal counts, see module doc)."""
     n = len(frame.points)
     idx_all = np.arange(n)
+    s = featureness_score(frame.prob, frame.unc)
     chosen = policy.select(frame.points, frame.prob, frame.unc, frame.responses, shape) if n else None
     k = len(chosen) if chosen is not None else int(round(keep * n))
     pixer = np.sort(np.asarray(chosen)) if chosen is not None else spread_select(
-        frame.points, featureness_score(frame.prob, frame.unc), k, cell, frame.responses)
-    s = featureness_score(frame.prob, frame.unc)
+        frame.points, s, k, cell, frame.responses)
     return {
         "all": idx_all,
         "pixer": pixer,
@@ -132,17 +145,14 @@ def select_all(frame: Frame, policy: Policy, keep: float, rng: np.random.Generat
     }
 
 
-def match_ratio(matcher: Any, des_cur: np.ndarray, des_ref: np.ndarray,
+def match_ratio(matcher: Any, des_cur: Optional[np.ndarray], des_ref: Optional[np.ndarray],
                 ratio: float = 0.8) -> Tuple[np.ndarray, np.ndarray]:
-    """kNN (k=2) + ratio test → (M,) int64 current / reference indices."""
+    """kNN (k=2) + ratio test (the VO's, :func:`pixer_cv.eval.vo._match`) → (M,) int64
+    current / reference indices; empty when either side has too few descriptors."""
     if des_cur is None or des_ref is None or len(des_cur) < 1 or len(des_ref) < 2:
         return np.zeros(0, np.int64), np.zeros(0, np.int64)
-    q, t = [], []
-    for p in matcher.knnMatch(des_cur, des_ref, k=2):
-        if len(p) == 2 and p[0].distance < ratio * p[1].distance:
-            q.append(p[0].queryIdx)
-            t.append(p[0].trainIdx)
-    return np.asarray(q, np.int64), np.asarray(t, np.int64)
+    none = np.zeros(0)
+    return _match(matcher, des_cur, des_ref, ratio, "none", none, none)
 
 
 def _rank_keys(frame: "Frame") -> Dict[str, np.ndarray]:
@@ -210,26 +220,22 @@ def evaluate_selections(
     rng = np.random.default_rng(seed)
     cache: "OrderedDict[int, Frame]" = OrderedDict()
 
+    # pairs come in frame order: keep the frames a later pair can still reference
+    cache_size = 2 * max((j - i for i, j in pairs), default=1) + 2
+
     def frame(i: int) -> Frame:
         if i in cache:
             cache.move_to_end(i)
         else:
             image = sequence.image(i)
-            kps, des = detector.detectAndCompute(image, None)
-            kps = list(kps) if kps is not None else []
-            pts = np.asarray([kp.pt for kp in kps], np.float64).reshape(-1, 2)
-            resp = np.asarray([kp.response for kp in kps], np.float32)
-            feat = pixer.featureness(image)
-            prob, unc, _ = feat.at(pts) if len(pts) else (np.zeros(0), np.zeros(0), None)
-            f = Frame(pts, resp, des, np.asarray(prob, np.float32), np.asarray(unc, np.float32))
+            f = detect_frame(detector, pixer, image)
             f.selections = select_all(f, policy, keep, rng, image.shape[:2])
             f.ranks = _rank_keys(f)
             cache[i] = f
-            while len(cache) > max(2, 2 * max_gap_seen[0] + 2):  # pairs come in frame order
+            while len(cache) > cache_size:
                 cache.popitem(last=False)
         return cache[i]
 
-    max_gap_seen = [max((j - i for i, j in pairs), default=1)]
     stats = {name: SelectionStats() for name in SELECTIONS}
     rank_hits = {key: np.zeros((2, bins)) for key in RANK_KEYS}  # rows: matches, correct
     for i, j in pairs:
