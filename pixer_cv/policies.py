@@ -9,6 +9,7 @@ Featureness score of a pixel: S = P·(1 − U) (high probability, low uncertaint
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Optional
 
@@ -118,6 +119,40 @@ class KeypointKeepRatio(Policy):
         return np.sort(order[:k])
 
 
+@dataclass(frozen=True)
+class Veto(Policy):
+    """Drop the fraction ``drop`` of detected keypoints that PIXER rates least useful — the
+    lowest S = P·(1−U) (``by="score"``) or the highest U (``by="uncertainty"``) — and keep the
+    rest **in the detector's own order**, with no absolute cap: a detector that returns N
+    keypoints returns N − ⌈drop·N⌉ (ties in S broken by detector response).
+
+    This is the paper's use of F (remove the least useful, let the detector rank the rest) as a
+    per-image keypoint quantile, so it is independent of the scale of U.
+    """
+
+    drop: float = 0.2
+    by: str = "score"
+    name = "veto"
+
+    def __post_init__(self) -> None:
+        if not 0.0 <= float(self.drop) < 1.0:
+            raise ValueError(f"drop must be in [0, 1), got {self.drop}")
+        _check_by(self.by)
+
+    def n_kept(self, n: int) -> int:
+        """How many of ``n`` keypoints survive: ``n − ⌈drop·n⌉``."""
+        return int(n) - int(math.ceil(float(self.drop) * int(n) - 1e-9))
+
+    def select(self, points, prob_at, unc_at, responses, shape):
+        n = len(points)
+        k = self.n_kept(n)
+        if k >= n:
+            return None
+        key = -featureness_score(prob_at, unc_at) if self.by == "score" else np.asarray(unc_at)
+        order = np.lexsort((-np.asarray(responses, np.float64), key))
+        return np.sort(order[:k])
+
+
 def spread_select(points: np.ndarray, score: np.ndarray, n: int, cell: int = 32,
                   tiebreak: Optional[np.ndarray] = None) -> np.ndarray:
     """Indices (sorted) of at most ``n`` points ranked by ``score`` and spread over a grid.
@@ -190,7 +225,7 @@ class SpreadKeepRatio(Policy):
 
 
 POLICIES: Registry[type] = Registry("policy")
-for _cls in (Fixed, AreaKeepRatio, KeypointKeepRatio, Budget, SpreadKeepRatio):
+for _cls in (Fixed, AreaKeepRatio, KeypointKeepRatio, Veto, Budget, SpreadKeepRatio):
     POLICIES.register(_cls.name, _cls)
 
 
@@ -210,13 +245,20 @@ def auto() -> Policy:
 
 def parse_policy(text: str) -> Policy:
     """``"auto"``, ``"fixed:0,0.1"``, ``"area-keep:0.7"``, ``"keypoint-keep:0.5"``, ``"budget:1000"``,
-    ``"spread-keep:0.5"`` (optionally ``",cell"`` for the grid policies)."""
+    ``"spread-keep:0.5"`` (optionally ``",cell"`` for the grid policies), ``"veto:0.2"`` (optionally
+    ``",uncertainty"`` to drop by U instead of S)."""
     if not isinstance(text, str):
         raise TypeError(f"policy text must be a str, got {type(text).__name__}")
     if text.strip().lower() == "auto":
         return parse_policy(AUTO)
     name, _, args = text.partition(":")
     cls = POLICIES.get(name)
+    parts = [a.strip() for a in args.split(",")] if args else []
+    if cls is Veto and len(parts) == 2 and parts[1] in ("score", "uncertainty"):
+        try:
+            return Veto(float(parts[0]), parts[1])
+        except ValueError as exc:
+            raise ValueError(f"bad arguments for policy {name!r}: {args!r} ({exc})") from None
     try:
         values = [float(v) for v in args.split(",")] if args else []
     except ValueError:
@@ -225,6 +267,7 @@ def parse_policy(text: str) -> Policy:
         values = [int(v) for v in values]
     elif cls is SpreadKeepRatio and len(values) > 1:
         values = [values[0], int(values[1])]
+
     try:
         return cls(*values)
     except TypeError:

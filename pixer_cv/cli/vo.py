@@ -27,9 +27,10 @@ def register(subparsers: Any) -> None:
     )
     p.add_argument("--p-t", type=float, default=None, help="PIXER probability threshold")
     p.add_argument("--sigma-t", type=float, default=None, help="PIXER uncertainty threshold")
-    p.add_argument("--policy", default=None, help="threshold policy, e.g. area-keep:0.7, budget:1000")
+    p.add_argument("--policy", default=None, help="threshold policy, e.g. veto:0.3, budget:1000")
     p.add_argument(
-        "--control", default=None, help="keypoint control 'random:K' or 'response:K' (K in (0, 1])"
+        "--control", default=None,
+        help="equal-count keypoint control 'random:K', 'response:K' or 'spread:K' (K in (0, 1])"
     )
     _common(p)
     p.add_argument("--json", dest="json_out", default=None, help="write results as JSON here")
@@ -40,14 +41,14 @@ def register(subparsers: Any) -> None:
 
     t = subparsers.add_parser(
         "table",
-        help="Table-I comparison: baseline / +PIXER / random / response controls",
+        help="Table-I comparison: baseline / +PIXER / random, response, spread controls",
         description="Run baseline, +PIXER and equal-count controls for every sequence x detector.",
     )
     t.add_argument("seq_dirs", nargs="+", help="sequence folders (or 'sample')")
     t.add_argument("--detectors", default="ORB", help="comma-separated feature types, default ORB")
     t.add_argument("--p-t", type=float, default=None, help="PIXER probability threshold")
     t.add_argument("--sigma-t", type=float, default=None, help="PIXER uncertainty threshold")
-    t.add_argument("--policy", default=None, help="threshold policy, e.g. area-keep:0.7, budget:1000")
+    t.add_argument("--policy", default=None, help="threshold policy, e.g. veto:0.3, budget:1000")
     _common(t)
     t.add_argument("--out", required=True, help="output folder for table.md / table.csv")
     t.add_argument("--jobs", type=int, default=1, help="worker processes (sequence × detector blocks)")
@@ -68,6 +69,35 @@ def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--order", default="none", choices=["none", "distance", "featureness"],
                    help="correspondence order given to the estimator (featureness: PIXER "
                         "min(S_cur, S_ref) best first; needs --pixer)")
+    p.add_argument("--frontend", default="matching", choices=["matching", "klt"],
+                   help="descriptor matching (default) or KLT tracking of the detector's keypoints")
+    p.add_argument("--min-tracks", type=int, default=1500,
+                   help="KLT: re-detect when fewer tracks survive (default %(default)s)")
+    p.add_argument("--fb-check", action="store_true",
+                   help="KLT: forward-backward check of every track (1 px)")
+    p.add_argument("--start-step", type=int, default=3,
+                   help="KLT: seed s starts at frame s*STEP (default %(default)s)")
+    p.add_argument("--weights", default=None,
+                   help="PIXER weight file (.pt or .onnx; default: the shipped weights)")
+    p.add_argument("--backend", default="auto",
+                   help="inference backend: auto (default), onnxruntime, onnxruntime-int8, torch, cv2.dnn")
+
+
+def _klt_options(args: argparse.Namespace):
+    from ..eval.klt import KLTOptions
+
+    if args.frontend == "klt" and args.order != "none":
+        raise ValueError("--order applies to the matching front-end only")
+    return KLTOptions(min_tracks=args.min_tracks, fb_check=args.fb_check, start_step=args.start_step)
+
+
+def _maker(args: argparse.Namespace):
+    from ..eval.table import default_make_detector, load_model
+
+    if args.weights is not None or args.backend != "auto":
+        load_model(args.weights, args.backend)  # fail fast: missing file, unknown backend
+    return functools.partial(default_make_detector, p_t=args.p_t, sigma_t=args.sigma_t,
+                             policy=args.policy, weights=args.weights, backend=args.backend)
 
 
 def _load(path: str, args: argparse.Namespace):
@@ -86,21 +116,26 @@ def _progress_bar(total: int, desc: str, quiet: bool):
 
 def cmd_vo(args: argparse.Namespace) -> int:
     """Run ``pixer-cv vo``."""
-    from ..eval.table import default_make_detector
+    from ..eval.klt import run_klt_vo
     from ..eval.vo import parse_control, run_vo
 
     if args.seeds < 1:
         raise ValueError(f"--seeds must be >= 1, got {args.seeds}")
     control = parse_control(args.control)
+    klt = _klt_options(args)
     seq = _load(args.seq_dir, args)
-    make = functools.partial(default_make_detector, p_t=args.p_t, sigma_t=args.sigma_t,
-                             policy=args.policy)
+    make = _maker(args)
     results = []
     for seed in range(args.seeds):
         detector = make(args.detector, args.pixer)
         with _progress_bar(len(seq), f"{seq.name} {args.detector} seed {seed}", args.quiet) as bar:
-            results.append(run_vo(seq, detector, seed=seed, control=control, progress=bar.update,
-                                  estimator=args.estimator, order=args.order))
+            if args.frontend == "klt":
+                results.append(run_klt_vo(seq, detector, seed=seed, control=control, options=klt,
+                                          progress=bar.update, estimator=args.estimator))
+            else:
+                results.append(run_vo(seq, detector, seed=seed, control=control,
+                                      progress=bar.update, estimator=args.estimator,
+                                      order=args.order))
 
     def med(key: str) -> float:
         return float(statistics.median(getattr(r, key) for r in results))
@@ -115,6 +150,8 @@ def cmd_vo(args: argparse.Namespace) -> int:
         "control": args.control,
         "estimator": args.estimator,
         "order": args.order,
+        "frontend": args.frontend,
+        "weights": args.weights,
         "frames": len(seq),
         "trajectory_length_m": results[0].trajectory_length_m,
         "seeds": args.seeds,
@@ -131,6 +168,7 @@ def cmd_vo(args: argparse.Namespace) -> int:
         summary["mask_area_pct"] = med("mask_area_pct")
     print(
         f"{seq.name}: {args.detector}{' +PIXER' if args.pixer else ''}"
+        f"{' (KLT)' if args.frontend == 'klt' else ''}"
         f"{' control ' + args.control if args.control else ''} | frames {len(seq)} "
         f"({summary['trajectory_length_m']:.1f} m) | ATE RMSE {summary['rmse_m']:.3f} m | "
         f"RPE rot {summary['rpe_rot_deg']:.3f} deg, dir {summary['rpe_trans_dir_deg']:.2f} deg | "
@@ -180,14 +218,14 @@ def _plot(seq: Any, results: List[Any], path: str, title: str) -> bool:
 
 def cmd_table(args: argparse.Namespace) -> int:
     """Run ``pixer-cv table``."""
-    from ..eval.table import default_make_detector, run_table
+    from ..eval.table import run_table
 
     detectors = [d.strip() for d in args.detectors.split(",") if d.strip()]
     if not detectors:
         raise ValueError("--detectors is empty")
+    klt = _klt_options(args)
     seqs = [_load(p, args) for p in args.seq_dirs]
-    make = functools.partial(default_make_detector, p_t=args.p_t, sigma_t=args.sigma_t,
-                             policy=args.policy)
+    make = _maker(args)
     variants = tuple(v.strip().lower() for v in args.variants.split(",") if v.strip())
     total = len(seqs) * len(detectors) * (len(variants) * args.seeds if args.jobs <= 1 else 1)
     from tqdm import tqdm
@@ -201,6 +239,7 @@ def cmd_table(args: argparse.Namespace) -> int:
         rows = run_table(
             seqs, detectors, args.out, make_detector=make, seeds=args.seeds, progress=_tick,
             jobs=args.jobs, estimator=args.estimator, order=args.order, variants=variants,
+            frontend=args.frontend, klt=klt,
         )
     print(Path(args.out, "table.md").read_text(encoding="utf-8"))
     print(f"wrote {Path(args.out, 'table.md')} and {Path(args.out, 'table.csv')} ({len(rows)} rows)")

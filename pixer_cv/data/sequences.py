@@ -107,6 +107,23 @@ class Sequence:
         """(N, 3) float64 ground-truth camera centres in the world frame."""
         return self.poses[:, :3, 3].copy()
 
+    def skip(self, first: int) -> "Sequence":
+        """The sequence without its first ``first`` frames (the sequence itself when 0)."""
+        first = int(first)
+        if first == 0:
+            return self
+        if not 0 < first < len(self):
+            raise ValueError(f"cannot skip {first} of {len(self)} frames")
+        return Sequence(
+            name=self.name,
+            image_paths=self.image_paths[first:],
+            K=self.K,
+            poses=self.poses[first:],
+            timestamps=self.timestamps[first:],
+            source_format=self.source_format,
+            meta=dict(self.meta),
+        )
+
     def head(self, max_frames: Optional[int]) -> "Sequence":
         """The first ``max_frames`` frames (the sequence itself when None or not shorter)."""
         if max_frames is None or max_frames >= len(self):

@@ -8,6 +8,7 @@ frame for detection + description (+ PIXER inference).
 """
 from __future__ import annotations
 
+import hashlib
 import time
 from dataclasses import dataclass
 from typing import Any, Callable, List, Optional, Sequence, Tuple
@@ -23,6 +24,7 @@ class _Call:
     ms: float
     mask_area_pct: Optional[float]
     featureness: Optional[Tuple[np.ndarray, np.ndarray]]  # per-keypoint (P, U)
+    key: Tuple[Tuple[int, ...], bytes] = ((), b"")  # image_key of the frame
 
 
 class RecordingDetector:
@@ -43,7 +45,7 @@ class RecordingDetector:
             pct = 100.0 * float(np.count_nonzero(last.mask)) / float(last.mask.size)
         if callable(getattr(self.detector, "keypoint_featureness", None)) and last is not None:
             feat = self.detector.keypoint_featureness(kps)
-        self.calls.append(_Call(tuple(image.shape), kps, des, ms, pct, feat))
+        self.calls.append(_Call(tuple(image.shape), kps, des, ms, pct, feat, image_key(image)))
         self.last_featureness = last
         return kps, des
 
@@ -75,7 +77,8 @@ def record_or_replay(make: Callable[[], Any],
 
 
 class ReplayDetector:
-    """Plays back recorded ``detectAndCompute`` results; raises if the frames differ."""
+    """Plays back recorded ``detectAndCompute`` results; raises if a frame differs from the
+    recorded one (shape or pixel content)."""
 
     def __init__(self, calls: List[_Call], norm: int, name: str) -> None:
         self._calls = calls
@@ -95,6 +98,8 @@ class ReplayDetector:
         call = self._calls[self._i]
         if tuple(image.shape) != call.shape:
             raise ValueError(f"frame {self._i}: image {image.shape} differs from the recorded {call.shape}")
+        if image_key(image) != call.key:
+            raise ValueError(f"frame {self._i}: the image is not the recorded frame (content differs)")
         self._i += 1
         self.detection_ms, self.mask_area_pct = call.ms, call.mask_area_pct
         self._feat, self._kps = call.featureness, call.keypoints
@@ -112,3 +117,49 @@ class ReplayDetector:
 
     def getDefaultName(self) -> str:
         return self._name
+
+
+def image_key(image: np.ndarray) -> Tuple[Tuple[int, ...], bytes]:
+    """(shape, 16-byte BLAKE2b digest of the pixels): identifies a frame by its content."""
+    data = np.ascontiguousarray(image)
+    return tuple(data.shape), hashlib.blake2b(data.data, digest_size=16).digest()
+
+
+class DetectionMemo:
+    """Memoises ``detect(image)`` by image content, for front-ends that detect only on some
+    frames (the KLT tracker re-detects when its tracks run low, and its seeds start at other
+    frames, so a replay in call order would not fit).
+
+    The first call on a frame runs the detector and records its time; later calls on the same
+    pixels return the same keypoints. Either way ``detection_ms`` is the recorded time, which
+    the front-end charges to the frame (as :class:`ReplayDetector` does).
+    """
+
+    def __init__(self, detector: Any) -> None:
+        self.detector = detector
+        self._memo: dict = {}
+        self.detection_ms: Optional[float] = None
+        self.mask_area_pct: Optional[float] = None
+
+    def detect(self, image: np.ndarray, mask: Any = None) -> Tuple[Any, ...]:
+        if mask is not None:
+            raise ValueError("a memoised detector cannot take a mask")
+        key = image_key(image)
+        hit = self._memo.get(key)
+        if hit is None:
+            t0 = time.perf_counter()
+            kps = tuple(self.detector.detect(image, None))
+            ms = (time.perf_counter() - t0) * 1e3
+            last = getattr(self.detector, "last_featureness", None)
+            pct = None
+            if last is not None and getattr(last, "mask", None) is not None and last.mask.size:
+                pct = 100.0 * float(np.count_nonzero(last.mask)) / float(last.mask.size)
+            hit = self._memo[key] = (kps, ms, pct)
+        self.detection_ms, self.mask_area_pct = hit[1], hit[2]
+        return hit[0]
+
+    def getDefaultName(self) -> str:
+        try:
+            return str(self.detector.getDefaultName())
+        except AttributeError:
+            return type(self.detector).__name__

@@ -27,7 +27,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Dict, List, Optional, Tuple, Union
 
-from .replay import RecordingDetector, record_or_replay
+from .replay import DetectionMemo, RecordingDetector, record_or_replay
 from .vo import MatchCache, VOResult, run_vo
 
 MakeDetector = Callable[[str, bool], Any]
@@ -59,12 +59,14 @@ def default_make_detector(
     p_t: Optional[float] = None,
     sigma_t: Optional[float] = None,
     policy: Optional[str] = None,
+    weights: Optional[str] = None,
+    backend: str = "auto",
 ) -> Any:
     """``pixer_cv.features.create(name)``, wrapped with PIXER when ``pixer`` is True.
 
-    The PIXER model is ``pixer_cv.Pixer.from_pretrained()`` (loaded once); ``p_t`` /
-    ``sigma_t`` are passed to ``pixer_cv.wrap`` when given; ``policy`` is a
-    :func:`pixer_cv.policies.parse_policy` string (e.g. ``"area-keep:0.7"``).
+    The PIXER model is :func:`load_model` ``(weights, backend)`` (the shipped weights by
+    default); ``p_t`` / ``sigma_t`` are passed to ``pixer_cv.wrap`` when given; ``policy`` is a
+    :func:`pixer_cv.policies.parse_policy` string (e.g. ``"veto:0.3"``).
     """
     from .. import features
 
@@ -82,18 +84,20 @@ def default_make_detector(
         from ..policies import parse_policy
 
         kwargs["policy"] = parse_policy(policy)
-    return pixer_cv.wrap(det, model=_pretrained(), **kwargs)
+    return pixer_cv.wrap(det, model=load_model(weights, backend), **kwargs)
 
 
-_MODEL_CACHE: Dict[str, Any] = {}
+@functools.lru_cache(maxsize=4)
+def load_model(weights: Optional[str] = None, backend: str = "auto") -> Any:
+    """The PIXER model for a table: the shipped weights (``weights=None``) or a weight file
+    (``.pt`` / ``.onnx``), on ``backend``; loaded once per (weights, backend) and process."""
+    import pixer_cv
 
-
-def _pretrained() -> Any:
-    if "default" not in _MODEL_CACHE:
-        import pixer_cv
-
-        _MODEL_CACHE["default"] = pixer_cv.Pixer.from_pretrained()
-    return _MODEL_CACHE["default"]
+    if weights is None:
+        return pixer_cv.Pixer.from_pretrained(backend=backend)
+    if not Path(weights).is_file():
+        raise FileNotFoundError(f"weight file not found: {weights}")
+    return pixer_cv.Pixer.load(weights, backend=backend)
 
 
 @dataclass
@@ -138,7 +142,12 @@ def _row(seq: str, det: str, variant: str, runs: List[VOResult], kp_base: float,
     )
 
 
-def _seed_runs(
+FRONTENDS = ("matching", "klt")
+"""VO front-ends: descriptor matching (:func:`~pixer_cv.eval.vo.run_vo`) or KLT tracking
+(:func:`~pixer_cv.eval.klt.run_klt_vo`)."""
+
+
+def seed_runs(
     seq: Any,
     name: str,
     make_detector: MakeDetector,
@@ -148,15 +157,34 @@ def _seed_runs(
     variant: str,
     pixer: bool,
     control: Optional[Any] = None,
-    recording: Optional[RecordingDetector] = None,
-) -> Tuple[List[VOResult], RecordingDetector]:
-    """``seeds`` VO runs; detection runs once (recorded on the first run, replayed after)."""
+    recording: Optional[Any] = None,
+) -> Tuple[List[VOResult], Any]:
+    """``seeds`` VO runs of one variant; detection runs once and is reused after.
+
+    ``vo_options["frontend"]`` picks the front-end (default ``matching``; ``klt`` takes its
+    :class:`~pixer_cv.eval.klt.KLTOptions` from ``vo_options["klt"]``). The returned recording
+    (a :class:`RecordingDetector` or a :class:`DetectionMemo`) can be passed back for the
+    controls, which sub-sample the same plain detections.
+    """
     options = dict(vo_options)
+    frontend = options.pop("frontend", "matching")
+    klt = options.pop("klt", None)
+    res = []
+    if frontend == "klt":
+        from .klt import KLTOptions, run_klt_vo
+
+        options.pop("order", None)
+        memo = recording if recording is not None else DetectionMemo(make_detector(name, pixer))
+        for s in range(seeds):
+            if progress is not None:
+                progress(f"{seq.name} {name} {variant} seed {s}")
+            res.append(run_klt_vo(seq, memo, seed=s, control=control,
+                                  options=klt or KLTOptions(), **options))
+        return res, memo
     if not pixer and options.get("order") == "featureness":
         options["order"] = "none"  # only the PIXER variant has per-keypoint featureness
     # the seeds see the same keypoints (except under the random control): match once
     cache: Optional[MatchCache] = {} if control is None or control[0] != "random" else None
-    res = []
     for s in range(seeds):
         if progress is not None:
             progress(f"{seq.name} {name} {variant} seed {s}")
@@ -178,6 +206,8 @@ def run_table(
     jobs: int = 1,
     estimator: str = "ransac",
     order: str = "none",
+    frontend: str = "matching",
+    klt: Optional[Any] = None,
 ) -> List[TableRow]:
     """Run the comparison and write ``table.md`` and ``table.csv`` into ``out_dir``.
 
@@ -197,6 +227,10 @@ def run_table(
             per worker). Frame times are then measured under that load.
         estimator / order: passed to :func:`~pixer_cv.eval.vo.run_vo` (``order="featureness"``
             applies to the ``pixer`` variant only; the others keep the match order).
+        frontend: one of :data:`FRONTENDS` (``klt``: the KLT tracker, its seeds also vary the
+            start frame; ``order`` must then be ``none``).
+        klt: :class:`~pixer_cv.eval.klt.KLTOptions` for the KLT front-end (default settings
+            when None).
 
     Returns:
         The rows, in output order.
@@ -214,7 +248,17 @@ def run_table(
 
     if estimator not in ESTIMATORS or order not in ORDERS:
         raise ValueError(f"estimator must be one of {ESTIMATORS} and order one of {ORDERS}")
-    vo_options = {"estimator": estimator, "order": order}
+    if frontend not in FRONTENDS:
+        raise ValueError(f"unknown frontend {frontend!r}; choose from {FRONTENDS}")
+    if frontend == "klt" and order != "none":
+        raise ValueError("the KLT front-end has no correspondence order: use order='none'")
+    vo_options: Dict[str, Any] = {"estimator": estimator, "order": order, "frontend": frontend}
+    if frontend == "klt":
+        from .klt import KLTOptions
+
+        if klt is not None and not isinstance(klt, KLTOptions):
+            raise TypeError(f"klt must be KLTOptions, got {type(klt).__name__}")
+        vo_options["klt"] = klt or KLTOptions()
     if "pixer" in variants:  # fail fast (e.g. no weights) before the baseline runs
         for name in detectors:
             make_detector(name, True)
@@ -278,9 +322,9 @@ def _run_blocks(seqs, detectors, make_detector, seeds, variants, progress,
     for seq in seqs:
         for name in detectors:
             runs: Dict[str, List[VOResult]] = {}
-            _runs = functools.partial(_seed_runs, seq, name, make_detector, seeds, progress,
+            _runs = functools.partial(seed_runs, seq, name, make_detector, seeds, progress,
                                       vo_options or {})
-            plain: Optional[RecordingDetector] = None  # the bare detector's recorded pass
+            plain: Optional[Any] = None  # the bare detector's recorded pass
             if "baseline" in variants:
                 runs["baseline"], plain = _runs("baseline", False)
             if "pixer" in variants:
