@@ -1,0 +1,56 @@
+"""Kept vs dropped keypoints over PIXER's P and U maps (``cv2.drawKeypoints``).
+
+    python examples/draw_keypoints.py [IMAGE] [--out pixer_keypoints.png]
+
+Default image: the first frame of the bundled KITTI 00 sample. Top: P (probability), bottom:
+U (uncertainty), each as a heat map behind the image; green = keypoints ORB returns with the
+one-line change, red = those PIXER dropped. Prints both counts.
+"""
+from __future__ import annotations
+
+import argparse
+from typing import Dict, Optional
+
+import cv2
+import numpy as np
+
+from _sample import grey, sequence
+
+
+def panels(image: np.ndarray, detector_factory=lambda: cv2.ORB_create(2000)) -> Dict[str, object]:
+    import pixer_cv
+
+    bare = detector_factory().detect(image, None)                # your code, as it was
+    wrapped = pixer_cv.wrap(detector_factory())                  # <-- the one line
+    kept = wrapped.detect(image, None)
+    keep_pts = {kp.pt for kp in kept}
+    dropped = [kp for kp in bare if kp.pt not in keep_pts]
+    feat = wrapped.last_featureness
+    rows = []
+    for name, m in (("P", feat.prob), ("U", feat.uncertainty)):
+        heat = cv2.applyColorMap((255 * np.clip(m, 0, 1)).astype(np.uint8), cv2.COLORMAP_VIRIDIS)
+        canvas = cv2.addWeighted(cv2.cvtColor(image, cv2.COLOR_GRAY2BGR), 0.35, heat, 0.65, 0)
+        canvas = cv2.drawKeypoints(canvas, dropped, None, (0, 0, 255))
+        canvas = cv2.drawKeypoints(canvas, kept, None, (0, 255, 0))
+        cv2.putText(canvas, f"{name}  kept {len(kept)}  dropped {len(dropped)}", (10, 28),
+                    cv2.FONT_HERSHEY_SIMPLEX, 0.8, (255, 255, 255), 2)
+        rows.append(canvas)
+    return {"picture": np.vstack(rows), "kept": len(kept), "dropped": len(dropped), "bare": len(bare)}
+
+
+def main(argv: Optional[list] = None) -> Dict[str, object]:
+    ap = argparse.ArgumentParser(description="kept vs dropped keypoints over P and U")
+    ap.add_argument("image", nargs="?", default=None)
+    ap.add_argument("--out", default="pixer_keypoints.png")
+    args = ap.parse_args(argv)
+    image = grey(sequence()[0][0]) if args.image is None else grey(args.image)
+    res = panels(image)
+    if not cv2.imwrite(args.out, res["picture"]):
+        raise OSError(f"could not write {args.out}")
+    print(f"ORB returned {res['bare']} keypoints; with PIXER {res['kept']} kept, "
+          f"{res['dropped']} dropped -> {args.out}")
+    return res
+
+
+if __name__ == "__main__":
+    main()
