@@ -109,7 +109,7 @@ class LearnedFeature2D:
         kps = tuple(keypoints)
         if not kps:
             return kps, None
-        pts = np.array([k.pt for k in kps], np.float32)
+        pts = cv2.KeyPoint_convert(list(kps)).reshape(-1, 2).astype(np.float32) if kps else np.zeros((0, 2), np.float32)
         return kps, np.ascontiguousarray(self._describe(grey, pts), dtype=np.float32)
 
     def detectAndCompute(self, image: Any, mask: Any, descriptors: Any = None,
@@ -119,7 +119,7 @@ class LearnedFeature2D:
         kps, grey = self._detect(image, mask, score_weight)
         if not kps:
             return (), None
-        pts = np.array([k.pt for k in kps], np.float32)
+        pts = cv2.KeyPoint_convert(list(kps)).reshape(-1, 2).astype(np.float32) if kps else np.zeros((0, 2), np.float32)
         return kps, np.ascontiguousarray(self._describe(grey, pts), dtype=np.float32)
 
     def descriptorSize(self) -> int:

@@ -8,6 +8,8 @@ import json
 import sys
 from collections import defaultdict
 
+from pixer_cv.features import HANDCRAFTED
+
 
 def main(path: str) -> str:
     data = json.load(open(path))
@@ -36,13 +38,16 @@ def main(path: str) -> str:
                      f"{ratio(f'test_featureness[{b}-1241x376]', 'test_detect_and_compute[ORB-bare]')} | |")
     lines.append(f"| featureness(1241×376, default, ½ scale) / ORB-2000 | "
                  f"{ratio('test_featureness_half_scale[0.5]', 'test_detect_and_compute[ORB-bare]')} | ≤ 1.0 |")
-    for d in ("ORB", "SIFT", "BRISK", "FAST", "GFTT"):
+    for d in HANDCRAFTED:
         for v in ("wrapped", "wrapped-fp32", "wrapped-sequential", "wrapped-torch"):
             lines.append(f"| {d} {v} / bare detectAndCompute | "
                          f"{ratio(f'test_detect_and_compute[{d}-{v}]', f'test_detect_and_compute[{d}-bare]')} | "
                          f"{'≤ 2.0' if d == 'ORB' and v == 'wrapped' else ''} |")
     lines.append(f"| VO frame with PIXER / without (ORB, bundled sample) | "
                  f"{ratio('test_vo_frames[pixer]', 'test_vo_frames[bare]')} | ≤ 1.0 |")
+    for d in ("FAST", "GFTT"):
+        lines.append(f"| KLT VO frame with PIXER / without ({d}, bundled sample) | "
+                     f"{ratio(f'test_klt_vo_frames[pixer-{d}]', f'test_klt_vo_frames[bare-{d}]')} | reported |")
     for a in ("SILK", "XFEAT", "SUPERPOINT", "ALIKED", "DISK"):
         lines.append(f"| {a} / ORB-2000 detectAndCompute at 640×480 | "
                      f"{ratio(f'test_adapter_640x480[{a}]', 'test_adapter_640x480[ORB]')} | |")

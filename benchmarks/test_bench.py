@@ -7,7 +7,7 @@ import pixer_cv
 from pixer_cv import Pixer, features
 
 SIZES = ["1241x376", "752x480", "640x480"]
-DETECTORS = ["ORB", "SIFT", "BRISK", "FAST", "GFTT"]
+DETECTORS = list(features.HANDCRAFTED)
 
 
 def _timed(benchmark, fn, *args):
@@ -88,6 +88,27 @@ def test_vo_frames(benchmark, pixer, variant):
         if variant == "pixer":
             det = pixer_cv.wrap(det, model=model)
         return run_vo(seq, det)
+
+    benchmark.pedantic(run, rounds=3, iterations=1)
+
+
+@pytest.mark.parametrize("name", ["FAST", "GFTT"])
+@pytest.mark.parametrize("variant", ["bare", "pixer"])
+def test_klt_vo_frames(benchmark, pixer, variant, name):
+    """KLT-tracking VO over the first 30 frames of the bundled sample (re-detect below 1500
+    tracks; per-frame = total / 30): a detector that keeps fewer keypoints re-detects more."""
+    from pixer_cv.data.sequences import load_sequence, sample_path
+    from pixer_cv.eval.klt import run_klt_vo
+
+    benchmark.group = f"klt-vo-30-frames-{name}"
+    seq = load_sequence(sample_path(), max_frames=30)
+    model = _model("default", pixer)
+
+    def run():
+        det = features.create(name)
+        if variant == "pixer":
+            det = pixer_cv.wrap(det, model=model)
+        return run_klt_vo(seq, det)
 
     benchmark.pedantic(run, rounds=3, iterations=1)
 

@@ -1,7 +1,7 @@
 """Named feature-type factories: ``pixer_cv.create("ORB")`` → a Feature2D-like object.
 
-Hand-crafted types come from OpenCV; learned types register themselves from
-``pixer_cv.adapters`` (imported lazily on first lookup). FAST and GFTT (Shi-Tomasi) only
+Hand-crafted types come from OpenCV; learned types register themselves from their module in
+``pixer_cv.adapters`` (:data:`LEARNED`, imported on first use of that name). FAST and GFTT (Shi-Tomasi) only
 detect, so — as in pySLAM's FAST_ORB / Shi-Tomasi configurations — the ``FAST`` and ``GFTT``
 entries here pair them with ORB descriptors; ``FAST_RAW`` / ``GFTT_RAW`` are the bare detectors.
 GFTT uses pySLAM's Shi-Tomasi settings (quality 0.01, min distance 3 px, block size 5): OpenCV's
@@ -9,14 +9,17 @@ default 3×3 block gives noisier corners (KITTI 00 first 200 frames, seed 0: ATE
 """
 from __future__ import annotations
 
-from typing import Any, Callable, Optional, Sequence
+from typing import Any, Callable
 
 import cv2
-import numpy as np
 
 from .registry import Registry
 
 DETECTORS: Registry[Callable[..., Any]] = Registry("feature type")
+
+HANDCRAFTED = ("ORB", "SIFT", "BRISK", "FAST", "GFTT")
+"""The five hand-crafted feature types of the evaluation tables (one list for tables, sweeps,
+match quality and benchmarks)."""
 
 
 class DetectWithDescribe:
@@ -96,43 +99,36 @@ DETECTORS.register(
     ),
 )
 
-_ADAPTERS_LOADED = False
+LEARNED = {"SILK": "silk", "XFEAT": "xfeat", "SUPERPOINT": "superpoint", "ALIKED": "aliked",
+           "DISK": "disk"}
+"""Learned feature types → their module in ``pixer_cv.adapters``, imported on first use of
+that name only (so a broken optional dependency of one adapter never hides another, and
+:func:`available` or a typo need neither torch nor the adapters)."""
 
 
-def _load_adapters() -> None:
-    global _ADAPTERS_LOADED
-    if not _ADAPTERS_LOADED:
-        _ADAPTERS_LOADED = True
+def _load_adapter(name: str) -> None:
+    module = LEARNED.get(name.upper()) if isinstance(name, str) else None
+    if module is not None and name not in DETECTORS:
         import importlib
 
-        importlib.import_module("pixer_cv.adapters")
+        importlib.import_module(f"pixer_cv.adapters.{module}")  # its ImportError surfaces as is
 
 
 def create(name: str, **kwargs: Any) -> Any:
-    """Create a feature type by name (case-insensitive), e.g. ``create("ORB", nfeatures=1000)``."""
+    """Create a feature type by name (case-insensitive), e.g. ``create("ORB", nfeatures=1000)``.
+
+    Raises:
+        ValueError: unknown name (the message lists :func:`available`).
+        ImportError: a learned type whose optional dependency is missing (the real error).
+    """
+    if not isinstance(name, str):
+        raise TypeError(f"feature type name must be a str, got {type(name).__name__}")
+    _load_adapter(name)
     if name not in DETECTORS:
-        _load_adapters()
+        raise ValueError(f"unknown feature type {name!r}; available: {', '.join(available())}")
     return DETECTORS.get(name)(**kwargs)
 
 
 def available() -> list[str]:
-    """Names accepted by :func:`create`."""
-    _load_adapters()
-    return DETECTORS.names()
-
-
-def keypoints_to_array(keypoints: Sequence[cv2.KeyPoint]) -> np.ndarray:
-    """(N, 2) float32 array of keypoint (x, y) positions (OpenCV pixel-centre convention)."""
-    if len(keypoints) == 0:
-        return np.zeros((0, 2), np.float32)
-    return np.asarray([kp.pt for kp in keypoints], dtype=np.float32)
-
-
-def describe_norm(detector: Any, default: Optional[int] = None) -> int:
-    """The matcher norm to use for ``detector``'s descriptors."""
-    try:
-        return int(detector.defaultNorm())
-    except Exception:
-        if default is None:
-            raise
-        return default
+    """Names accepted by :func:`create` (hand-crafted and learned; imports nothing)."""
+    return sorted(set(DETECTORS.names()) | set(LEARNED))

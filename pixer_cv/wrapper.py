@@ -190,7 +190,8 @@ class FeaturenessDetector:
         feat = featureness if featureness is not None else self.last_featureness
         if feat is None:
             raise ValueError("no featureness computed yet: call detect()/detectAndCompute() first")
-        pts = np.asarray([kp.pt for kp in keypoints], np.float64).reshape(-1, 2)
+        pts = (cv2.KeyPoint_convert(list(keypoints)).reshape(-1, 2).astype(np.float64)
+               if len(keypoints) else np.zeros((0, 2)))
         prob, unc, _ = feat.at(pts)
         return prob.astype(np.float32), unc.astype(np.float32)
 

@@ -12,7 +12,7 @@ import json
 from pathlib import Path
 from typing import Any, Dict, List, Optional
 
-DETECTORS = ("ORB", "SIFT", "BRISK", "FAST", "GFTT")
+from ..features import HANDCRAFTED as DETECTORS  # noqa: E402
 
 
 def register(sub) -> None:

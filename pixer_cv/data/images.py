@@ -8,7 +8,8 @@ from typing import List, Optional, Union
 import cv2
 import numpy as np
 
-IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png", ".bmp", ".pgm", ".ppm", ".tif", ".tiff")
+IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".pgm", ".ppm", ".webp")
+"""Image file suffixes pixer_cv reads (everywhere: training folders, sequences, folder inference)."""
 
 
 def list_images(root: Union[str, Path]) -> List[Path]:

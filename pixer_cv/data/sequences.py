@@ -42,7 +42,7 @@ from ..registry import Registry
 
 PathLike = Union[str, Path]
 
-IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".pgm", ".ppm", ".bmp", ".tif", ".tiff")
+from .images import IMAGE_SUFFIXES  # noqa: E402  (one definition)
 
 # Published TUM RGB-D intrinsics of the (uncalibrated, distorted) colour cameras.
 TUM_CAMERAS = {
@@ -239,18 +239,12 @@ def _read_scalar_column(path: Path) -> np.ndarray:
 
 def quaternion_to_rotation(qx: float, qy: float, qz: float, qw: float) -> np.ndarray:
     """(3, 3) float64 rotation of a (not necessarily normalised) Hamilton quaternion."""
-    q = np.array([qw, qx, qy, qz], dtype=np.float64)
-    norm = np.linalg.norm(q)
-    if norm < 1e-12:
-        raise ValueError("zero quaternion")
-    w, x, y, z = q / norm
-    return np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-        ]
-    )
+    from scipy.spatial.transform import Rotation
+
+    q = np.array([qx, qy, qz, qw], dtype=np.float64)
+    if not np.isfinite(q).all() or np.linalg.norm(q) < 1e-12:
+        raise ValueError(f"zero or non-finite quaternion {q.tolist()}")
+    return Rotation.from_quat(q).as_matrix()
 
 
 def associate_nearest(
@@ -611,18 +605,14 @@ def load_sequence(
 
 def sample_path() -> Path:
     """Path of the bundled sample sequence (first frames of KITTI odometry 00)."""
+    from importlib.resources import files
+
     try:
-        from importlib.resources import files
-    except ImportError:  # pragma: no cover - Python < 3.9
-        files = None
-    if files is not None:
-        try:
-            root = files("pixer_cv.samples")
-            candidate = Path(str(root)) / "kitti00_sample"
-            if candidate.is_dir():
-                return candidate
-        except (ModuleNotFoundError, TypeError):
-            pass
+        candidate = Path(str(files("pixer_cv.samples"))) / "kitti00_sample"
+        if candidate.is_dir():
+            return candidate
+    except (ModuleNotFoundError, TypeError):
+        pass
     candidate = Path(__file__).resolve().parent.parent / "samples" / "kitti00_sample"
     if not candidate.is_dir():
         raise FileNotFoundError(f"bundled sample not found: {candidate}")

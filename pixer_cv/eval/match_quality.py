@@ -32,7 +32,8 @@ import cv2
 import numpy as np
 
 from ..policies import Policy, featureness_score, spread_select
-from .vo import _match
+from .matching import ratio_test_match
+from .selection import select
 
 SELECTIONS = ("all", "pixer", "score-top", "spread", "response", "random")
 
@@ -117,7 +118,7 @@ def detect_frame(detector: Any, pixer: Any, image: np.ndarray) -> Frame:
     """Detect + describe ``image`` and sample PIXER's P and U at the keypoints."""
     kps, des = detector.detectAndCompute(image, None)
     kps = list(kps) if kps is not None else []
-    pts = np.asarray([kp.pt for kp in kps], np.float64).reshape(-1, 2)
+    pts = cv2.KeyPoint_convert(list(kps)).reshape(-1, 2).astype(np.float64) if len(kps) else np.zeros((0, 2))
     resp = np.asarray([kp.response for kp in kps], np.float32)
     prob, unc = np.zeros(0, np.float32), np.zeros(0, np.float32)
     if len(pts):
@@ -139,20 +140,17 @@ def select_all(frame: Frame, policy: Policy, keep: float, rng: np.random.Generat
         "all": idx_all,
         "pixer": pixer,
         "score-top": np.sort(np.lexsort((-frame.responses, -s))[:k]),
-        "spread": spread_select(frame.points, frame.responses, k, cell),
-        "response": np.sort(np.argsort(-frame.responses, kind="stable")[:k]),
-        "random": np.sort(rng.choice(n, size=k, replace=False)) if n else idx_all,
+        "spread": select("spread", frame.points, frame.responses, k, cell=cell),
+        "response": select("response", frame.points, frame.responses, k),
+        "random": select("random", frame.points, frame.responses, k, rng),
     }
 
 
 def match_ratio(matcher: Any, des_cur: Optional[np.ndarray], des_ref: Optional[np.ndarray],
                 ratio: float = 0.8) -> Tuple[np.ndarray, np.ndarray]:
-    """kNN (k=2) + ratio test (the VO's, :func:`pixer_cv.eval.vo._match`) → (M,) int64
-    current / reference indices; empty when either side has too few descriptors."""
-    if des_cur is None or des_ref is None or len(des_cur) < 1 or len(des_ref) < 2:
-        return np.zeros(0, np.int64), np.zeros(0, np.int64)
-    none = np.zeros(0)
-    return _match(matcher, des_cur, des_ref, ratio, "none", none, none)
+    """kNN (k=2) + ratio test (the VO's, :func:`pixer_cv.eval.matching.ratio_test_match`) →
+    (M,) int64 current / reference indices; empty when either side has too few descriptors."""
+    return ratio_test_match(matcher, des_cur, des_ref, ratio)
 
 
 def _rank_keys(frame: "Frame") -> Dict[str, np.ndarray]:

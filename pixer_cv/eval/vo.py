@@ -37,7 +37,9 @@ import cv2
 import numpy as np
 
 from ..runtime.preprocess import pixel_index
+from .matching import ORDERS, ratio_test_match
 from .metrics import ate_rmse, rpe, trajectory_length
+from .selection import CONTROLS, select
 
 Control = Tuple[str, float]
 """``("random", fraction)`` or ``("response", fraction)``."""
@@ -45,10 +47,6 @@ Control = Tuple[str, float]
 KeepMaskFn = Callable[[int, np.ndarray], Optional[np.ndarray]]
 """``fn(frame_index, image) -> (H, W) mask`` (non-zero = keep) or None for "keep all"."""
 
-CONTROLS = ("random", "response", "spread")
-"""Equal-count keypoint controls: a uniform random subset; the top fraction by detector
-response; the same count ranked by response and spread over a 32-px grid (the control for the
-spatially spreading policies ``budget`` / ``spread-keep``)."""
 
 ESTIMATORS = ("ransac", "usac", "prosac")
 """Essential-matrix estimators: ``ransac`` = ``cv2.RANSAC`` (the pySLAM-style default);
@@ -57,10 +55,6 @@ same USAC with PROSAC sampling, which draws early samples from the top of the co
 order (so order them best-first, e.g. ``order="featureness"``). Comparing ``prosac`` with
 ``usac`` isolates the effect of the ordering."""
 
-ORDERS = ("none", "distance", "featureness")
-"""Correspondence orders passed to the estimator: as matched, by descriptor-distance ratio
-(best first), or by PIXER featureness ``min(S_cur, S_ref)``, S = P·(1 − U) (best first; needs
-a ``pixer_cv.wrap`` detector)."""
 
 
 @dataclass
@@ -455,17 +449,9 @@ def apply_control(
     n_keep = round(frac * n)
     if n == 0 or n_keep >= n:
         return list(keypoints), descriptors
-    if kind == "random":
-        idx = np.sort(rng.choice(n, size=n_keep, replace=False))
-    elif kind == "response":
-        resp = np.asarray([kp.response for kp in keypoints], dtype=np.float64)
-        idx = np.sort(np.argsort(-resp, kind="stable")[:n_keep])
-    else:
-        from ..policies import spread_select
-
-        resp = np.asarray([kp.response for kp in keypoints], dtype=np.float64)
-        pts = np.asarray([kp.pt for kp in keypoints], dtype=np.float64)
-        idx = spread_select(pts, resp, n_keep)
+    pts = cv2.KeyPoint_convert(list(keypoints)).reshape(-1, 2).astype(np.float64)
+    resp = np.asarray([kp.response for kp in keypoints], dtype=np.float64)
+    idx = select(kind, pts, resp, n_keep, rng)
     kept = [keypoints[i] for i in idx]
     return kept, (descriptors[idx] if descriptors is not None else None)
 
@@ -498,25 +484,6 @@ def _in_mask(mask: Optional[np.ndarray], pts: np.ndarray) -> np.ndarray:
 
 MatchCache = Dict[Tuple[int, int], Tuple[np.ndarray, np.ndarray, float]]
 """(reference frame, current frame) → (query indices, train indices, matching ms)."""
-
-
-def _match(matcher: Any, des: np.ndarray, ref_des: np.ndarray, ratio: float, order: str,
-           score: np.ndarray, ref_score: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
-    """kNN (k=2) + ratio test, in ``order``; returns (M,) int64 current / reference indices."""
-    pairs = matcher.knnMatch(des, ref_des, k=2)
-    passed = [
-        (p[0].distance / max(p[1].distance, 1e-12), i, p[0])
-        for i, p in enumerate(pairs)
-        if len(p) == 2 and p[0].distance < ratio * p[1].distance
-    ]
-    if order == "distance":  # best (lowest) ratio first, ties in match order
-        passed.sort(key=lambda item: item[:2])
-    qi = np.fromiter((g[2].queryIdx for g in passed), dtype=np.int64, count=len(passed))
-    ti = np.fromiter((g[2].trainIdx for g in passed), dtype=np.int64, count=len(passed))
-    if order == "featureness" and len(qi):
-        rank = np.argsort(-np.minimum(score[qi], ref_score[ti]), kind="stable")
-        qi, ti = qi[rank], ti[rank]
-    return qi, ti
 
 
 def run_vo(
@@ -617,11 +584,7 @@ def run_vo(
         if pct is not None:
             mask_pct.append(pct)
         keep_mask = keep_mask_fn(k, image) if keep_mask_fn is not None else None
-        pts = (
-            np.asarray([kp.pt for kp in kps], dtype=np.float64).reshape(-1, 2)
-            if kps
-            else np.zeros((0, 2))
-        )
+        pts = cv2.KeyPoint_convert(kps).reshape(-1, 2).astype(np.float64) if kps else np.zeros((0, 2))
         if des is None or len(kps) == 0:
             des = None
             pts = np.zeros((0, 2))
@@ -641,7 +604,7 @@ def run_vo(
                     qi, ti, cached_ms = match_cache[key]
                 else:
                     t_m = time.perf_counter()
-                    qi, ti = _match(matcher, des, ref_des, ratio, order, score, ref_score)
+                    qi, ti = ratio_test_match(matcher, des, ref_des, ratio, order, score, ref_score)
                     if match_cache is not None:
                         match_cache[key] = (qi, ti, (time.perf_counter() - t_m) * 1e3)
                 if len(qi):

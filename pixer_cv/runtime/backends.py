@@ -127,7 +127,8 @@ class TorchBackend:
         channels_last: run in ``torch.channels_last`` memory format (measured slower than
             NCHW for the ``lite`` net on this 2-core CPU, hence off by default).
         dtype: ``"float32"`` or ``"bfloat16"`` (CPU autocast; outputs are returned as float32;
-            its error against float32 is reported by ``benchmarks/bf16_error.py``).
+            its error against float32 is measured by ``benchmarks/backend_accuracy.py``, in
+            ``benchmarks/BACKENDS.md``).
     """
 
     def __init__(self, source: ModelSource, device: str = "cpu", *, channels_last: bool = False,

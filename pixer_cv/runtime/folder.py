@@ -19,7 +19,7 @@ from typing import Any, Iterator, List, Optional, Tuple, Union
 import cv2
 import numpy as np
 
-IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".pgm", ".ppm", ".webp")
+from ..data.images import IMAGE_SUFFIXES  # noqa: E402  (one definition)
 
 
 class ImageFiles:

@@ -21,6 +21,7 @@ import torch
 import torch.nn.functional as F
 
 from ..data.homography import warp_points
+from ..runtime.preprocess import pixel_index
 
 
 @dataclass
@@ -40,8 +41,7 @@ def grid_centres(h: int, w: int, stride: int, offset: float) -> np.ndarray:
 def _cell_validity(valid: np.ndarray | None, centres: np.ndarray) -> np.ndarray:
     if valid is None:
         return np.ones(len(centres), dtype=bool)
-    r = np.clip(np.round(centres[:, 1]).astype(int), 0, valid.shape[0] - 1)
-    c = np.clip(np.round(centres[:, 0]).astype(int), 0, valid.shape[1] - 1)
+    r, c = pixel_index(centres, valid.shape)  # the package's pixel-centre rule
     return valid[r, c]
 
 
@@ -61,7 +61,7 @@ def mutual_correspondences(H_12: np.ndarray, hw: tuple, stride: int, offset: flo
     ok1, ok2 = _cell_validity(valid1, c), _cell_validity(valid2, c)
 
     def nearest(points: np.ndarray, ok_target: np.ndarray) -> np.ndarray:
-        g = np.round((points - offset) / stride).astype(np.int64)
+        g = np.floor((points - offset) / stride + 0.5).astype(np.int64)  # nearest cell, same rule
         inside = (g[:, 0] >= 0) & (g[:, 0] < w) & (g[:, 1] >= 0) & (g[:, 1] < h)
         idx = np.where(inside, g[:, 1] * w + g[:, 0], 0)
         return np.where(inside & ok_target[idx], idx, -1)

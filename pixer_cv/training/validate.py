@@ -20,17 +20,12 @@ from ..data.images import ImageFolder
 from ..runtime.pixer import Pixer
 
 
-def _rank(x: np.ndarray) -> np.ndarray:
-    order = np.argsort(x, kind="stable")
-    r = np.empty(len(x), np.float64)
-    r[order] = np.arange(len(x))
-    return r
-
-
 def spearman(a: np.ndarray, b: np.ndarray) -> float:
-    """Spearman rank correlation of two 1-D arrays (ties broken by order)."""
-    ra, rb = _rank(np.asarray(a).ravel()), _rank(np.asarray(b).ravel())
-    return float(np.corrcoef(ra, rb)[0, 1])
+    """Spearman rank correlation of two arrays (flattened; tied values get their average rank,
+    which matters when U saturates at 0 or 1): ``scipy.stats.spearmanr``."""
+    from scipy.stats import spearmanr
+
+    return float(spearmanr(np.asarray(a).ravel(), np.asarray(b).ravel()).statistic)
 
 
 def _pair_scores(det, pair, norm: int, px: float = 3.0) -> tuple[float, float, int]:
@@ -41,8 +36,8 @@ def _pair_scores(det, pair, norm: int, px: float = 3.0) -> tuple[float, float, i
     k2, d2 = det.detectAndCompute(img2, None)
     if d1 is None or d2 is None or len(k1) < 2 or len(k2) < 2:
         return 0.0, 0.0, 0
-    p1 = np.array([k.pt for k in k1])
-    p2 = np.array([k.pt for k in k2])
+    p1 = cv2.KeyPoint_convert(k1).reshape(-1, 2).astype(np.float64)
+    p2 = cv2.KeyPoint_convert(k2).reshape(-1, 2).astype(np.float64)
     matches = cv2.BFMatcher(norm, crossCheck=True).match(d1, d2)
     if matches:
         a = np.array([m.queryIdx for m in matches])
