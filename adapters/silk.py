@@ -32,12 +32,12 @@ class SilkDetector(LearnedFeature2D):
 
     def _compute_dense(self, grey: np.ndarray):
         net = self.pixer.net
-        padded = self.pixer._pad_to_network(grey)
+        padded = self.pixer.pad_to_network(grey)
         with torch.inference_mode():
             out = net(torch.from_numpy(padded)[None, None])
             desc = net.descriptors(out.features)[0].numpy()
             prob = torch.sigmoid(out.logits)[0, 0].numpy()
-        return self.pixer._to_image_size(prob, padded.shape, grey.shape), desc
+        return self.pixer.to_image_size(prob, padded.shape, grey.shape), desc
 
 
 DETECTORS.register("SILK", lambda **kw: SilkDetector(**kw))

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Optional
+from typing import Any, Optional
 
 import numpy as np
 
@@ -21,6 +21,17 @@ from .registry import Registry
 def featureness_score(prob: np.ndarray, unc: np.ndarray) -> np.ndarray:
     """S = P·(1 − U), float32, same shape as the inputs."""
     return (prob * (1.0 - unc)).astype(np.float32)
+
+
+def check_threshold(value: float, name: str) -> float:
+    """A threshold as float in [0, 1]; TypeError for non-numbers (bool included), ValueError
+    outside [0, 1] or NaN."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
+        raise TypeError(f"{name} must be a number in [0, 1], got {type(value).__name__}")
+    value = float(value)
+    if not 0.0 <= value <= 1.0:  # also rejects NaN
+        raise ValueError(f"{name} must be in [0, 1], got {value}")
+    return value
 
 
 def _check_by(by: str) -> None:
@@ -69,9 +80,7 @@ class Fixed(Policy):
 
     def __post_init__(self) -> None:
         for n in ("p_t", "sigma_t"):
-            v = getattr(self, n)
-            if not 0.0 <= float(v) <= 1.0:
-                raise ValueError(f"{n} must be in [0, 1], got {v}")
+            object.__setattr__(self, n, check_threshold(getattr(self, n), n))
 
     def mask(self, prob, unc):
         return ((prob >= self.p_t) & (unc <= self.sigma_t)).astype(np.uint8) * np.uint8(255)
@@ -241,6 +250,34 @@ lowest ATE relative to the controls), reported on the checkerboard-desk sequence
 def auto() -> Policy:
     """The evidence-chosen default policy (see :data:`AUTO`)."""
     return parse_policy(AUTO)
+
+
+def resolve_policy(p_t: Optional[float] = None, sigma_t: Optional[float] = None,
+                   policy: Any = None, *, default: Optional[Policy] = None) -> Policy:
+    """The one place where thresholds and policies become a :class:`Policy`.
+
+    Args:
+        p_t, sigma_t: the paper's thresholds; giving either selects :class:`Fixed` (the other
+            takes its default, 0 / 0.10).
+        policy: a :class:`Policy` or its text (:func:`parse_policy`).
+        default: used when neither is given (:class:`Fixed` ``()`` when None).
+
+    Raises:
+        ValueError: both thresholds and a policy, or bad values; TypeError: wrong types.
+    """
+    if isinstance(policy, str):
+        policy = parse_policy(policy)
+    if policy is not None and not isinstance(policy, Policy):
+        raise TypeError(f"policy must be a pixer_cv.policies.Policy or its text, got {type(policy).__name__}")
+    thresholds = p_t is not None or sigma_t is not None
+    if policy is not None and thresholds:
+        raise ValueError("give either p_t/sigma_t (the paper's fixed thresholds) or a policy, not both")
+    if thresholds:
+        return Fixed(0.0 if p_t is None else check_threshold(p_t, "p_t"),
+                     0.10 if sigma_t is None else check_threshold(sigma_t, "sigma_t"))
+    if policy is not None:
+        return policy
+    return default if default is not None else Fixed()
 
 
 def parse_policy(text: str) -> Policy:

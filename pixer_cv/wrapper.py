@@ -29,7 +29,7 @@ import numpy as np
 
 from .registry import Registry
 from .policies import Policy
-from .runtime.pixer import NORMALIZERS, Featureness, Pixer, _check_threshold
+from .runtime.pixer import NORMALIZERS, Featureness, Pixer
 from .runtime.preprocess import check_image, pixel_index
 
 @dataclass(frozen=True)
@@ -62,7 +62,7 @@ MODES.register("score", Mode(lambda user, feat: user,
 MODES.register("soft-score", Mode(lambda user, feat: user,
                                   lambda f: f.prob * (1.0 - f.uncertainty), enforce_f=False))
 
-_OWN = frozenset({"_detector", "_pixer", "_mode", "_spec", "_p_t", "_sigma_t", "_normalize", "_local",
+_OWN = frozenset({"_detector", "_pixer", "_mode", "_spec", "_normalize", "_local",
                   "_policy", "_concurrent"})
 
 _POOL: list = []  # [(pid, executor)]: one lazily created pool per process (fork-safe)
@@ -138,21 +138,11 @@ class FeaturenessDetector:
                 f"(pixer_cv adapters); {type(detector).__name__} does not: use 'filter' or 'mask'"
             )
         set_(self, "_spec", spec)
-        thresholds = p_t is not None or sigma_t is not None
-        set_(self, "_p_t", _check_threshold(0.0 if p_t is None else p_t, "p_t"))
-        set_(self, "_sigma_t", _check_threshold(0.10 if sigma_t is None else sigma_t, "sigma_t"))
         NORMALIZERS.get(normalize)
         set_(self, "_normalize", normalize)
-        from .policies import Fixed, auto, parse_policy
+        from .policies import auto, resolve_policy
 
-        if isinstance(policy, str):
-            policy = parse_policy(policy)
-        if policy is not None and not isinstance(policy, Policy):
-            raise TypeError(f"policy must be a pixer_cv.policies.Policy or its text, got {type(policy).__name__}")
-        if policy is not None and thresholds:
-            raise ValueError("give either p_t/sigma_t (the paper's fixed thresholds) or a policy, not both")
-        if policy is None:
-            policy = Fixed(self._p_t, self._sigma_t) if thresholds else auto()
+        policy = resolve_policy(p_t, sigma_t, policy, default=auto())
         set_(self, "_policy", policy)
         set_(self, "_local", threading.local())
         set_(self, "_concurrent", bool(concurrent) and spec.concurrent)
@@ -203,8 +193,7 @@ class FeaturenessDetector:
         return feat
 
     def _compute_featureness(self, image: np.ndarray) -> Featureness:
-        return self._pixer.featureness(image, self._p_t, self._sigma_t, normalize=self._normalize,
-                                       policy=self._policy)
+        return self._pixer.featureness(image, normalize=self._normalize, policy=self._policy)
 
     def _run_detector(self, method: str, image: np.ndarray, mask: Any,
                       *args: Any) -> Tuple[Any, Optional[np.ndarray]]:

@@ -48,15 +48,18 @@ def random_pixer() -> Pixer:
 
 
 class RampPixer(Pixer):
-    """Test double with known maps: P = x / (W − 1) (left→right ramp), U = y / (H − 1)."""
+    """Test double with known maps: P = x / (W − 1) (left→right ramp), U = y / (H − 1), given
+    at full resolution through the public map source (:meth:`Pixer.coarse_maps_batch`)."""
 
-    def maps_batch(self, images):
+    def coarse_maps_batch(self, images):
+        from pixer_cv.runtime.pixer import CoarseMaps
+
         out = []
         for img in images:
             h, w = img.shape[:2]
             xs = np.linspace(0, 1, w, dtype=np.float32)[None].repeat(h, 0)
             ys = np.linspace(0, 1, h, dtype=np.float32)[:, None].repeat(w, 1)
-            out.append((xs, ys))
+            out.append(CoarseMaps(xs, ys, (h, w), (h, w), lambda m: m, True))
         return out
 
 

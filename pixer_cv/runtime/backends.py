@@ -23,7 +23,7 @@ from .threads import num_threads
 BACKENDS: Registry[Callable[..., Any]] = Registry("backend")
 
 
-def _torch():
+def require_torch():
     try:
         import torch
     except ImportError as exc:  # torch-free install
@@ -102,7 +102,7 @@ class ModelSource:
 
 def fold_batchnorm(model: Any) -> Any:
     """Copy of ``model`` (eval mode) with every Conv2d→BatchNorm2d pair folded into one conv."""
-    torch = _torch()
+    torch = require_torch()
     from torch import nn
     from torch.nn.utils.fusion import fuse_conv_bn_eval
 
@@ -133,7 +133,7 @@ class TorchBackend:
 
     def __init__(self, source: ModelSource, device: str = "cpu", *, channels_last: bool = False,
                  dtype: str = "float32") -> None:
-        torch = _torch()
+        torch = require_torch()
         if dtype not in ("float32", "bfloat16"):
             raise ValueError(f"dtype must be 'float32' or 'bfloat16', got {dtype!r}")
         self.device = torch.device(device)

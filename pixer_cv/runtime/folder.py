@@ -82,8 +82,9 @@ def _batches(dataset: ImageFiles, batch_size: int, num_workers: int) -> Iterator
 
 
 def iter_featureness(pixer: Any, folder: Union[str, Path], *, batch_size: int = 8, num_workers: int = 0,
-                     recursive: bool = False, shard: Tuple[int, int] = (0, 1), p_t: float = 0.0,
-                     sigma_t: float = 0.10, policy: Optional[Any] = None,
+                     recursive: bool = False, shard: Tuple[int, int] = (0, 1),
+                     p_t: Optional[float] = None,
+                     sigma_t: Optional[float] = None, policy: Optional[Any] = None,
                      normalize: str = "none") -> Iterator[Tuple[str, Any]]:
     """Yield ``(path, Featureness)`` for every image of ``folder`` in sorted order.
 

@@ -43,9 +43,16 @@ def _linear_at(src: np.ndarray, rows: np.ndarray, cols: np.ndarray, dst_hw: tupl
     return (top * (1 - wy) + bottom * wy).astype(np.float32)
 
 
-class _CoarseMaps:
+class CoarseMaps:
     """Network-resolution P and U of one image and how they map to image pixels; the full-size
-    maps are made only when asked for (most keypoint-level policies never need them)."""
+    maps are made only when asked for (most keypoint-level policies never need them).
+
+    Args:
+        prob, unc: (h, w) float32 maps at network resolution.
+        net_hw: the padded network input size; hw: the image size (H, W).
+        to_image: (h, w) map → (H, W) float32 map at the image size.
+        exact_sampling: whether sampling the coarse maps at pixels reproduces ``to_image``.
+    """
 
     def __init__(self, prob: np.ndarray, unc: np.ndarray, net_hw: tuple[int, int],
                  hw: tuple[int, int], to_image: Callable[[np.ndarray], np.ndarray], exact_sampling: bool) -> None:
@@ -67,23 +74,30 @@ class Featureness:
         prob: float32 P in [0, 1] (after the optional per-image normalisation).
         uncertainty: float32 U in [0, 1], 0 = certain.
         mask: uint8 F, 255 keep / 0 drop.
-        p_t: probability threshold used.
-        sigma_t: uncertainty threshold used.
-        policy: name of the policy that made ``mask``.
+        policy: the :class:`pixer_cv.policies.Policy` that made ``mask``.
+        p_t, sigma_t: its thresholds when it is the paper's :class:`~pixer_cv.policies.Fixed`
+            rule, else None.
 
     ``prob`` and ``uncertainty`` may be computed on first access (from the network's coarse
     output); :meth:`at` then samples the coarse maps directly, with the same values (≤ 1e-5).
     """
 
-    __slots__ = ("_prob", "_unc", "mask", "p_t", "sigma_t", "policy", "_coarse")
+    __slots__ = ("_prob", "_unc", "mask", "policy", "_coarse")
 
     def __init__(self, prob: Optional[np.ndarray], uncertainty: Optional[np.ndarray], mask: np.ndarray,
-                 p_t: float, sigma_t: float, policy: str = "fixed", *,
-                 coarse: Optional[_CoarseMaps] = None) -> None:
+                 policy: Any, *, coarse: Optional[CoarseMaps] = None) -> None:
         if (prob is None or uncertainty is None) and coarse is None:
             raise ValueError("Featureness needs prob and uncertainty maps")
         self._prob, self._unc, self.mask = prob, uncertainty, mask
-        self.p_t, self.sigma_t, self.policy, self._coarse = p_t, sigma_t, policy, coarse
+        self.policy, self._coarse = policy, coarse
+
+    @property
+    def p_t(self) -> Optional[float]:
+        return getattr(self.policy, "p_t", None)
+
+    @property
+    def sigma_t(self) -> Optional[float]:
+        return getattr(self.policy, "sigma_t", None)
 
     def _materialise(self) -> None:
         if self._prob is None or self._unc is None:
@@ -131,15 +145,6 @@ def _minmax(p: np.ndarray) -> np.ndarray:
     return ((p - lo) / (hi - lo)).astype(np.float32)
 
 
-def _check_threshold(value: float, name: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
-        raise TypeError(f"{name} must be a number in [0, 1], got {type(value).__name__}")
-    value = float(value)
-    if not 0.0 <= value <= 1.0:  # also rejects NaN
-        raise ValueError(f"{name} must be in [0, 1], got {value}")
-    return value
-
-
 class Pixer:
     """PIXER featureness estimator.
 
@@ -163,9 +168,9 @@ class Pixer:
                  *, device: str = "cpu", backend: str = "auto", inference_scale: float = 1.0) -> None:
         config = PRESETS.get(preset)
         meta: Dict[str, Any] = {}
-        from .backends import _torch
+        from .backends import require_torch
 
-        _torch()  # a clear error on a torch-free install
+        require_torch()  # a clear error on a torch-free install
         from ..model.network import PixerNet
 
         net = PixerNet(config)
@@ -292,11 +297,13 @@ class Pixer:
         return self._source.network()
 
     # ------------------------------------------------------------------ inference
-    def _pad_to_network(self, grey: np.ndarray) -> np.ndarray:
+    def pad_to_network(self, grey: np.ndarray) -> np.ndarray:
+        """(H, W) float32 grey image → replicate-padded to this network's input multiple."""
         return pad_for_network(grey, self.config)
 
-    def _to_image_size(self, out: np.ndarray, net_hw: tuple[int, int], hw: tuple[int, int]) -> np.ndarray:
-        """Network output map → H×W float32 at the original image size."""
+    def to_image_size(self, out: np.ndarray, net_hw: tuple[int, int], hw: tuple[int, int]) -> np.ndarray:
+        """A network output map of a padded (``net_hw``) input → (H, W) = ``hw`` float32 at the
+        original image size (valid-border re-pad, stride upsampling, crop)."""
         b = self.config.border
         if b:  # valid padding: re-pad with the edge values
             out = cv2.copyMakeBorder(out, b, b, b, b, cv2.BORDER_REPLICATE)
@@ -316,7 +323,7 @@ class Pixer:
         if self.inference_scale != 1.0:
             h, w = grey.shape
             grey = cv2.resize(grey, (self._scaled(w), self._scaled(h)), interpolation=cv2.INTER_AREA)
-        return self._pad_to_network(grey)
+        return self.pad_to_network(grey)
 
     def maps(self, image: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Raw (P, U), each float32 H×W in [0, 1], at the image's size."""
@@ -324,13 +331,16 @@ class Pixer:
 
     def maps_batch(self, images: Sequence[np.ndarray]) -> List[tuple[np.ndarray, np.ndarray]]:
         """:meth:`maps` for a list; same-size images run as one batch."""
-        return [c.full() for c in self._coarse_batch(images)]
+        return [c.full() for c in self.coarse_maps_batch(images)]
 
-    def _coarse_batch(self, images: Sequence[np.ndarray]) -> List[_CoarseMaps]:
+    def coarse_maps_batch(self, images: Sequence[np.ndarray]) -> List[CoarseMaps]:
+        """Network-resolution (P, U) of each image with their mapping to image pixels: the one
+        source of every map this class returns. Override it to supply maps from elsewhere
+        (precomputed maps, test doubles with known maps)."""
         if not isinstance(images, (list, tuple)):
             raise TypeError("images must be a list or tuple of numpy arrays")
         prepared = [self._prepare(img, f"images[{i}]") for i, img in enumerate(images)]
-        results: List[Optional[_CoarseMaps]] = [None] * len(images)
+        results: List[Optional[CoarseMaps]] = [None] * len(images)
         groups: Dict[tuple[int, int], List[int]] = {}
         for i, p in enumerate(prepared):
             groups.setdefault(p.shape, []).append(i)
@@ -343,54 +353,42 @@ class Pixer:
             probs, uncs = self._run(batch)
             for j, i in enumerate(idx):
                 hw = images[i].shape[:2]
-                results[i] = _CoarseMaps(probs[j], uncs[j], shape, hw,
-                                         functools.partial(self._to_image_size, net_hw=shape, hw=hw), exact)
+                results[i] = CoarseMaps(probs[j], uncs[j], shape, hw,
+                                         functools.partial(self.to_image_size, net_hw=shape, hw=hw), exact)
         return results  # type: ignore[return-value]
 
-    def featureness(self, image: np.ndarray, p_t: float = 0.0, sigma_t: float = 0.10,
-                    *, normalize: str = "none", policy: Any = None) -> Featureness:
-        """P, U and F = (P ≥ p_t) ∧ (U ≤ σ_t) for one image (see the module docstring).
+    def featureness(self, image: np.ndarray, p_t: Optional[float] = None,
+                    sigma_t: Optional[float] = None, *, normalize: str = "none",
+                    policy: Any = None) -> Featureness:
+        """P, U and the keep-mask F for one image (see the module docstring).
 
         Args:
             image: H×W[×C] uint8/uint16/float image (see ``pixer_cv.runtime.preprocess``).
-            p_t: probability threshold in [0, 1].
-            sigma_t: uncertainty threshold in [0, 1].
+            p_t, sigma_t: the paper's thresholds, F = (P ≥ p_t) ∧ (U ≤ σ_t), each in [0, 1]
+                (either given → :class:`~pixer_cv.policies.Fixed`; defaults 0 / 0.10).
             normalize: per-image normalisation of P before thresholding ("none" or "minmax").
-            policy: a :class:`pixer_cv.policies.Policy` whose ``mask`` replaces Eq. 1
-                (e.g. ``AreaKeepRatio(0.7)``); p_t / sigma_t are then ignored.
+            policy: instead of thresholds, a :class:`pixer_cv.policies.Policy` or its text
+                (e.g. ``"area-keep:0.7"``); giving both is an error. Neither: ``Fixed()``.
         """
         return self.featureness_batch([image], p_t, sigma_t, normalize=normalize, policy=policy)[0]
 
-    def featureness_batch(self, images: Sequence[np.ndarray], p_t: float = 0.0,
-                          sigma_t: float = 0.10, *, normalize: str = "none",
+    def featureness_batch(self, images: Sequence[np.ndarray], p_t: Optional[float] = None,
+                          sigma_t: Optional[float] = None, *, normalize: str = "none",
                           policy: Any = None) -> List[Featureness]:
         """:meth:`featureness` for a list of images."""
-        from ..policies import Fixed
+        from ..policies import resolve_policy
 
-        p_t = _check_threshold(p_t, "p_t")
-        sigma_t = _check_threshold(sigma_t, "sigma_t")
+        policy = resolve_policy(p_t, sigma_t, policy)
         norm = NORMALIZERS.get(normalize)
-        policy = policy if policy is not None else Fixed(p_t, sigma_t)
-        if not callable(getattr(policy, "mask", None)):
-            raise TypeError(f"policy must be a pixer_cv.policies.Policy, got {type(policy).__name__}")
-        from ..policies import Policy
-
-        needs_maps = normalize != "none" or not isinstance(policy, Policy) or policy.makes_mask()
-        if type(self).maps_batch is not Pixer.maps_batch:  # a subclass supplies full-size maps
-            sources = [_CoarseMaps(p, u, p.shape, p.shape, lambda m: m, True) for p, u in self.maps_batch(images)]
-        else:
-            sources = self._coarse_batch(images)
+        needs_maps = normalize != "none" or policy.makes_mask()
         out = []
-        for coarse in sources:
+        for coarse in self.coarse_maps_batch(images):
             if needs_maps:
                 prob, unc = coarse.full()
                 prob = norm(prob)
-                mask = policy.mask(prob, unc)
-                feat = Featureness(prob, unc, mask, p_t, sigma_t, getattr(policy, "name", "custom"))
+                feat = Featureness(prob, unc, policy.mask(prob, unc), policy)
             else:  # keypoint-level policy: F keeps the whole image, maps made on demand
-                mask = np.full(coarse.hw, 255, np.uint8)
-                feat = Featureness(None, None, mask, p_t, sigma_t, getattr(policy, "name", "custom"),
-                                   coarse=coarse)
+                feat = Featureness(None, None, np.full(coarse.hw, 255, np.uint8), policy, coarse=coarse)
             out.append(feat)
         return out
 

@@ -29,9 +29,9 @@ def sha256_of(path: PathLike) -> str:
 
 def safe_torch_load(path: PathLike, what: str = "weights") -> Any:
     """``torch.load`` with ``weights_only=True`` and errors that name the file."""
-    from .backends import _torch
+    from .backends import require_torch
 
-    torch = _torch()
+    torch = require_torch()
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"{what} file not found: {path}")
