@@ -21,6 +21,15 @@ def _steps(text: str) -> tuple:
     return parts * 3 if len(parts) == 1 else parts
 
 
+def _default(name: str):
+    """The :class:`~pixer_cv.training.trainer.TrainConfig` default of ``name`` (one source)."""
+    import dataclasses
+
+    from ..training.config import TrainConfig
+
+    return {f.name: f.default for f in dataclasses.fields(TrainConfig)}[name]
+
+
 def register(sub) -> None:
     p = sub.add_parser("train", help="train PIXER (SiLK → Bayesian SiLK → uncertainty head)")
     p.add_argument("stage", choices=["stage1", "stage2", "stage3", "all"])
@@ -31,15 +40,23 @@ def register(sub) -> None:
                    help="N, N1,N2,N3 or a preset: small (30,20,20) / default (4000,1500,1000)")
     p.add_argument("--resume", action="store_true", help="continue from <out>/<stage>/latest.pt")
     p.add_argument("--force", action="store_true", help="discard an existing run in --out")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--batch-size", type=int, default=8)
-    p.add_argument("--crop", type=int, default=128)
-    p.add_argument("--lr", type=float, default=1e-4)
-    p.add_argument("--ckpt-every", type=int, default=100)
+    p.add_argument("--seed", type=int, default=_default("seed"))
+    p.add_argument("--batch-size", type=int, default=_default("batch_size"))
+    p.add_argument("--crop", type=int, default=_default("crop"))
+    p.add_argument("--lr", type=float, default=_default("lr"))
+    p.add_argument("--ckpt-every", type=int, default=_default("ckpt_every"))
     p.add_argument("--max-minutes", type=float, default=None, help="wall-time limit per stage")
-    p.add_argument("--mc-samples", type=int, default=20, help="stage 3: Monte-Carlo passes (≥ 20)")
-    p.add_argument("--kl-weight", type=float, default=1.0)
+    p.add_argument("--mc-samples", type=int, default=_default("mc_samples"), help="stage 3: Monte-Carlo passes (≥ 20)")
+    p.add_argument("--kl-weight", type=float, default=_default("kl_weight"))
     p.add_argument("--max-images", type=int, default=None)
+    p.add_argument("--prior-scale", type=float, default=_default("prior_scale"),
+                   help="stages 2-3: σ of the Gaussian weight prior (default %(default)s)")
+    p.add_argument("--init-scale", type=float, default=_default("init_scale"),
+                   help="stages 2-3: initial posterior σ (default %(default)s)")
+    p.add_argument("--rho-lr", type=float, default=_default("rho_lr"),
+                   help="stage 2: learning rate of the variational log-σ parameters (default %(default)s)")
+    p.add_argument("--v-ref-quantile", type=float, default=_default("v_ref_quantile"),
+                   help="stage 3: MC-variance quantile that maps to U = 1 (default %(default)s)")
     p.add_argument("--init", default=None, metavar="WEIGHTS",
                    help="stage 1: start from this weight file (.pt, e.g. the shipped one) to fine-tune")
     p.add_argument("--device", default="cpu",
@@ -68,6 +85,8 @@ def run(args) -> int:
                           batch_size=args.batch_size, crop=args.crop, lr=args.lr, seed=args.seed,
                           ckpt_every=args.ckpt_every, max_minutes=args.max_minutes,
                           mc_samples=args.mc_samples, kl_weight=args.kl_weight,
+                          prior_scale=args.prior_scale, init_scale=args.init_scale,
+                          rho_lr=args.rho_lr, v_ref_quantile=args.v_ref_quantile,
                           max_images=args.max_images, device=args.device, init=init)
         summary = run_stage(cfg, resume=args.resume, force=args.force, progress=not args.no_progress)
         print(json.dumps(summary))

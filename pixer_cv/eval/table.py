@@ -27,7 +27,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Dict, List, Optional, Tuple, Union
 
-from .replay import DetectionMemo, RecordingDetector, record_or_replay
+from .replay import DetectionMemo, record_or_replay
 from .vo import MatchCache, VOResult, run_vo
 
 MakeDetector = Callable[[str, bool], Any]

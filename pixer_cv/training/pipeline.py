@@ -3,8 +3,9 @@ from __future__ import annotations
 
 import dataclasses
 import json
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Dict, Optional
+from typing import Any, Callable, Dict, Optional, Tuple
 
 import numpy as np
 import torch
@@ -12,6 +13,7 @@ import torch
 from ..data.images import ImageFolder
 from ..model.bayesian import BayesConv2d, to_bayesian
 from ..model.presets import build_model
+from ..registry import Registry
 from ..runtime.weights import save_weights
 from .checkpoint import git_commit, load_checkpoint
 from .stages import Stage1, Stage2, Stage3, mc_variance
@@ -43,30 +45,79 @@ def _strip(state: Dict[str, torch.Tensor], prefix: str) -> Dict[str, torch.Tenso
     return {k[len(prefix):]: v for k, v in state.items() if k.startswith(prefix)}
 
 
-def build_stage(cfg: TrainConfig, data: ImageFolder):
-    """(module, net, param_groups, extra) for ``cfg.stage``; initialisation seeded by ``cfg.seed``."""
-    torch.manual_seed(cfg.seed)
-    net = build_model(cfg.preset)
-    if cfg.stage == "stage1":
-        extra = init_from_weights(net, cfg.init, cfg.preset) if cfg.init else {}
-        return Stage1(net), net, None, extra
+@dataclass(frozen=True)
+class Stage:
+    """One training stage: how it is built from its predecessors and what its summary adds.
+
+    Attributes:
+        name: ``stage1`` … ``stage3`` (the run sub-folder).
+        build: ``(cfg, data, net) -> (module, trained net, param groups or None, state extra)``;
+            ``net`` is the freshly built (seeded) preset network.
+        summarize: ``(cfg, net, trainer, summary) -> None`` adds stage-specific numbers.
+        fields: the :class:`TrainConfig` fields this stage reads beyond the common ones
+            (documentation and CLI help).
+    """
+
+    name: str
+    build: Callable[..., Tuple[Any, Any, Optional[list], dict]]
+    summarize: Callable[..., None] = lambda cfg, net, trainer, summary: None
+    fields: Tuple[str, ...] = ()
+
+
+def _build_stage1(cfg: TrainConfig, data: ImageFolder, net):
+    extra = init_from_weights(net, cfg.init, cfg.preset) if cfg.init else {}
+    return Stage1(net), net, None, extra
+
+
+def _from_stage1(cfg: TrainConfig, net):
     if cfg.init:
         raise ValueError("--init applies to stage 1 only (stages 2 and 3 start from the run's stage 1)")
-    s1 = _final_module_state(cfg.out, "stage1")
-    net.load_state_dict(_strip(s1["module"], "net."))
-    if cfg.stage == "stage2":
-        bayes = to_bayesian(net, prior_scale=cfg.prior_scale, init_scale=cfg.init_scale)
-        module = Stage2(bayes, n_data=len(data), kl_weight=cfg.kl_weight)
-        rho = [p for n, p in module.named_parameters() if n.endswith("weight_rho")]
-        rest = [p for n, p in module.named_parameters() if p.requires_grad and not n.endswith("weight_rho")]
-        groups = [{"params": rest, "lr": cfg.lr}, {"params": rho, "lr": cfg.rho_lr}]
-        return module, bayes, groups, {}
-    s2 = _final_module_state(cfg.out, "stage2")
-    bayes = to_bayesian(net, prior_scale=cfg.prior_scale, init_scale=cfg.init_scale)
-    bayes.load_state_dict(_strip(s2["module"], "net."))
+    net.load_state_dict(_strip(_final_module_state(cfg.out, "stage1")["module"], "net."))
+    return to_bayesian(net, prior_scale=cfg.prior_scale, init_scale=cfg.init_scale)
+
+
+def _build_stage2(cfg: TrainConfig, data: ImageFolder, net):
+    bayes = _from_stage1(cfg, net)
+    module = Stage2(bayes, n_data=len(data), kl_weight=cfg.kl_weight)
+    rho = [p for n, p in module.named_parameters() if n.endswith("weight_rho")]
+    rest = [p for n, p in module.named_parameters() if p.requires_grad and not n.endswith("weight_rho")]
+    return module, bayes, [{"params": rest, "lr": cfg.lr}, {"params": rho, "lr": cfg.rho_lr}], {}
+
+
+def _summarize_stage2(cfg, net, trainer, summary) -> None:
+    summary["mean_sigma_ratio"] = float(np.mean([
+        float((m.weight_sigma.detach() / m.prior_sigma).mean()) for m in net.modules()
+        if isinstance(m, BayesConv2d)]))
+
+
+def _build_stage3(cfg: TrainConfig, data: ImageFolder, net):
+    bayes = _from_stage1(cfg, net)
+    bayes.load_state_dict(_strip(_final_module_state(cfg.out, "stage2")["module"], "net."))
     v_ref = calibrate_variance(bayes, data, cfg)
-    module = Stage3(net, bayes, v_ref=v_ref, samples=cfg.mc_samples)
-    return module, net, None, {"v_ref": v_ref}
+    return Stage3(net, bayes, v_ref=v_ref, samples=cfg.mc_samples), net, None, {"v_ref": v_ref}
+
+
+def _summarize_stage3(cfg, net, trainer, summary) -> None:
+    if trainer.rank == 0:
+        summary["weights"] = str(export_weights(cfg, net, trainer.state_extra))
+
+
+STAGE_REGISTRY: Registry[Stage] = Registry("training stage")
+for _stage in (
+    Stage("stage1", _build_stage1, fields=("init",)),
+    Stage("stage2", _build_stage2, _summarize_stage2,
+          fields=("kl_weight", "prior_scale", "init_scale", "rho_lr")),
+    Stage("stage3", _build_stage3, _summarize_stage3,
+          fields=("prior_scale", "init_scale", "mc_samples", "v_ref_quantile")),
+):
+    STAGE_REGISTRY.register(_stage.name, _stage)
+
+
+def build_stage(cfg: TrainConfig, data: ImageFolder):
+    """(module, net, param_groups, extra) for ``cfg.stage``; initialisation seeded by ``cfg.seed``."""
+    stage = STAGE_REGISTRY.get(cfg.stage)
+    torch.manual_seed(cfg.seed)
+    return stage.build(cfg, data, build_model(cfg.preset))
 
 
 def init_from_weights(net, path: str, preset: str) -> dict:
@@ -104,7 +155,7 @@ def calibrate_variance(bayes, data: ImageFolder, cfg: TrainConfig, batches: int 
 def run_stage(cfg: TrainConfig, *, resume: bool = False, force: bool = False,
               progress: bool = True, data: Optional[ImageFolder] = None) -> dict:
     """Train one stage; returns a summary dict. Stage 3 also exports the inference weights."""
-    if cfg.stage not in STAGES:
+    if cfg.stage not in STAGE_REGISTRY:
         raise ValueError(f"stage must be one of {STAGES}, got {cfg.stage!r}")
     _check_out_dir(cfg, resume, force)
     data = data or ImageFolder(cfg.data, "train", min_side=cfg.crop, max_images=cfg.max_images)
@@ -113,12 +164,7 @@ def run_stage(cfg: TrainConfig, *, resume: bool = False, force: bool = False,
     if resume and trainer.latest.exists():
         trainer.resume()
     summary = trainer.run(progress=progress)
-    if cfg.stage == "stage2":
-        summary["mean_sigma_ratio"] = float(np.mean([
-            float((m.weight_sigma.detach() / m.prior_sigma).mean()) for m in net.modules()
-            if isinstance(m, BayesConv2d)]))
-    if cfg.stage == "stage3" and trainer.rank == 0:
-        summary["weights"] = str(export_weights(cfg, net, trainer.state_extra))
+    STAGE_REGISTRY.get(cfg.stage).summarize(cfg, net, trainer, summary)
     return summary
 
 

@@ -9,7 +9,7 @@ from __future__ import annotations
 import json
 import os
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict
 from pathlib import Path
 from typing import Callable, Dict, List, Optional
 
@@ -22,37 +22,15 @@ from ..data.homography import sample_pair
 from ..data.images import ImageFolder
 from ..model.network import PixerNet
 from .checkpoint import git_commit, load_checkpoint, save_checkpoint, write_json
+from .config import TrainConfig  # noqa: F401  (re-exported)
 from .losses import mutual_correspondences
 from .stages import Batch, output_grid
 
 STAGE_INDEX = {"stage1": 1, "stage2": 2, "stage3": 3}
-
-
-@dataclass(frozen=True)
-class TrainConfig:
-    """Hyper-parameters of one stage (saved beside every checkpoint)."""
-
-    stage: str
-    data: str
-    out: str
-    preset: str = "lite"
-    steps: int = 1000
-    batch_size: int = 8
-    crop: int = 128
-    lr: float = 1e-4
-    rho_lr: float = 1e-2          # stage 2: lr of the variational log-σ parameters
-    seed: int = 0
-    ckpt_every: int = 100
-    max_minutes: Optional[float] = None
-    kl_weight: float = 1.0
-    prior_scale: float = 0.1
-    init_scale: float = 0.01
-    mc_samples: int = 20
-    v_ref_quantile: float = 0.99
-    max_images: Optional[int] = None
-    device: str = "cpu"            # "cpu", "cuda", "cuda:N" or "auto" (see resolve_device)
-    init: Optional[str] = None     # stage 1: start from an inference weight file (fine-tuning)
-    extra: Dict[str, float] = field(default_factory=dict)
+"""Stage → the number mixed into its data and RNG seeds."""
+MATCHED_STAGES = frozenset({"stage1", "stage2"})
+"""Stages trained with the SiLK loss, whose batches need the pairs' cell correspondences
+(stage 3 regresses U on single views)."""
 
 
 def distributed_context() -> tuple[int, int]:
@@ -100,7 +78,7 @@ def make_batch(data: ImageFolder, net: PixerNet, cfg: TrainConfig, step: int, ra
         pair = sample_pair(img, cfg.crop, rng)
         v1.append(pair.view1)
         v2.append(pair.view2)
-        if cfg.stage != "stage3":
+        if cfg.stage in MATCHED_STAGES:
             corr.append(mutual_correspondences(pair.H_12, hw, stride, offset, pair.valid1, pair.valid2))
     to_t = lambda vs: torch.from_numpy(np.stack(vs)[:, None])
     return Batch(x1=to_t(v1), x2=to_t(v2), corr=corr)

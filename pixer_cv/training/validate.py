@@ -119,14 +119,24 @@ def heatmaps(pixer: Pixer, image: np.ndarray, path_prefix: str, sigma_t: float =
     return out
 
 
-def load_bayes(run_dir: str, preset: str = "lite", prior_scale: float = 0.1, init_scale: float = 0.01):
-    """The stage-2 Bayesian net of a run directory (for MC comparisons)."""
+def load_bayes(run_dir: str, preset: str = "lite", prior_scale: Optional[float] = None,
+               init_scale: Optional[float] = None):
+    """The stage-2 Bayesian net of a run directory (for MC comparisons); ``prior_scale`` and
+    ``init_scale`` default to the values the run was trained with (its ``stage2/run.json``)."""
+    import json
     from pathlib import Path
 
     from ..model.bayesian import to_bayesian
     from ..model.presets import build_model
     from .checkpoint import load_checkpoint
+    from .trainer import TrainConfig
 
+    run_json = Path(run_dir) / "stage2" / "run.json"
+    config = json.loads(run_json.read_text()).get("config", {}) if run_json.is_file() else {}
+    if prior_scale is None:
+        prior_scale = float(config.get("prior_scale", TrainConfig.prior_scale))
+    if init_scale is None:
+        init_scale = float(config.get("init_scale", TrainConfig.init_scale))
     state = load_checkpoint(Path(run_dir) / "stage2" / "final.pt")
     bayes = to_bayesian(build_model(preset), prior_scale=prior_scale, init_scale=init_scale)
     bayes.load_state_dict({k[4:]: v for k, v in state["module"].items() if k.startswith("net.")})
