@@ -52,9 +52,10 @@ def _block(seq_dir: str, frontend: str, det: str, seeds: int, estimator: str) ->
     from pixer_cv.data.sequences import load_sequence
     from pixer_cv.eval.klt import KLTOptions
     from pixer_cv.eval.table import default_make_detector, seed_runs
+    from pixer_cv.eval.vo import VOConfig
 
     seq = load_sequence(seq_dir)
-    opts: Dict[str, Any] = {"estimator": estimator, "frontend": frontend}
+    opts: Dict[str, Any] = {"config": VOConfig(estimator=estimator), "frontend": frontend}
     if frontend == "klt":
         opts["klt"] = KLTOptions()
     t0 = time.perf_counter()

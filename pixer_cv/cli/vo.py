@@ -63,13 +63,18 @@ def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--sequence", default=None, help="KITTI sequence id when SEQ_DIR is the root")
     p.add_argument("--camera", default=None, help="TUM camera fr1/fr2/fr3 without calib.txt")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
-    p.add_argument("--estimator", default="ransac", choices=["ransac", "usac", "prosac"],
+    from ..eval.matching import ORDERS
+    from ..eval.vo import ESTIMATORS
+
+    p.add_argument("--estimator", default="ransac", choices=ESTIMATORS,
                    help="essential-matrix estimator: cv2.RANSAC (default), USAC, or USAC with "
                         "PROSAC sampling over the --order")
-    p.add_argument("--order", default="none", choices=["none", "distance", "featureness"],
+    p.add_argument("--order", default="none", choices=ORDERS,
                    help="correspondence order given to the estimator (featureness: PIXER "
                         "min(S_cur, S_ref) best first; needs --pixer)")
-    p.add_argument("--frontend", default="matching", choices=["matching", "klt"],
+    from ..eval.table import FRONTENDS
+
+    p.add_argument("--frontend", default="matching", choices=FRONTENDS,
                    help="descriptor matching (default) or KLT tracking of the detector's keypoints")
     p.add_argument("--min-tracks", type=int, default=1500,
                    help="KLT: re-detect when fewer tracks survive (default %(default)s)")

@@ -32,8 +32,8 @@ from typing import Any, Callable, List, Optional, Tuple
 import cv2
 import numpy as np
 
-from .vo import ESTIMATORS, Control, VOResult, _check_control, _detector_name, _finish, _mask_pct
-from .vo import _Tracker
+from .vo import ESTIMATORS, Control, VOConfig, VOResult, _check_control, _detector_name, _finish
+from .vo import _mask_pct, _Tracker
 from .vo import apply_control
 
 
@@ -153,15 +153,16 @@ def run_klt_vo(
     if control is not None:
         control = _check_control(control)
     rng = np.random.default_rng(np.random.SeedSequence([int(seed) & 0xFFFFFFFF, 0x5EED]))
-    tr = _Tracker(sequence.K, sequence.poses, seed, min_shift_px, min_inliers, prob, threshold_px,
-                  estimator)
+    tr = _Tracker(sequence.K, sequence.poses, seed,
+                  VOConfig(min_shift_px=min_shift_px, min_inliers=min_inliers, prob=prob,
+                           threshold_px=threshold_px, estimator=estimator))
     detections: List[int] = []
 
     def detect(image: np.ndarray) -> Tuple[np.ndarray, float]:
         t0 = time.perf_counter()
         kps = list(detector.detect(image, None) or ())
-        ms = getattr(detector, "detection_ms", None)
-        ms = (time.perf_counter() - t0) * 1e3 if ms is None else float(ms)
+        reported = getattr(detector, "reported_cost_ms", None)  # a memo charges its recorded time
+        ms = float(reported()) if callable(reported) else (time.perf_counter() - t0) * 1e3
         if control is not None:
             kps, _ = apply_control(kps, None, control, rng)
         pts = cv2.KeyPoint_convert(kps).reshape(-1, 2).astype(np.float32) if kps else np.zeros((0, 2), np.float32)
@@ -188,9 +189,10 @@ def run_klt_vo(
         charged = 0.0
         lost = not ok and len(p_cur) < 5
         if ok:
+            tr.set_reference(k)
             ref_img, ref_pts = image, p_cur
         elif lost:  # nothing left to track from the reference: restart from this frame
-            tr.ref = k
+            tr.set_reference(k)
             ref_img, ref_pts = image, np.zeros((0, 2), np.float32)
         if (ok or lost) and len(ref_pts) < options.min_tracks:
             t_d = time.perf_counter()

@@ -105,6 +105,10 @@ class ReplayDetector:
         self._feat, self._kps = call.featureness, call.keypoints
         return call.keypoints, call.descriptors
 
+    def reported_cost_ms(self) -> Optional[float]:
+        """The recorded time of the last replayed call (charged instead of the replay's)."""
+        return self.detection_ms
+
     def keypoint_featureness(self, keypoints: Sequence[Any]):
         if self._feat is None:
             raise ValueError("the recorded detector exposed no per-keypoint featureness")
@@ -157,6 +161,10 @@ class DetectionMemo:
             hit = self._memo[key] = (kps, ms, pct)
         self.detection_ms, self.mask_area_pct = hit[1], hit[2]
         return hit[0]
+
+    def reported_cost_ms(self) -> Optional[float]:
+        """The recorded time of the last call's frame (charged for memoised calls too)."""
+        return self.detection_ms
 
     def getDefaultName(self) -> str:
         try:

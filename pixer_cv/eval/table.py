@@ -28,7 +28,7 @@ from pathlib import Path
 from typing import Any, Callable, Dict, List, Optional, Tuple, Union
 
 from .replay import DetectionMemo, record_or_replay
-from .vo import MatchCache, VOResult, run_vo
+from .vo import MatchCache, VOConfig, VOResult, run_vo
 
 MakeDetector = Callable[[str, bool], Any]
 
@@ -161,35 +161,37 @@ def seed_runs(
 ) -> Tuple[List[VOResult], Any]:
     """``seeds`` VO runs of one variant; detection runs once and is reused after.
 
-    ``vo_options["frontend"]`` picks the front-end (default ``matching``; ``klt`` takes its
-    :class:`~pixer_cv.eval.klt.KLTOptions` from ``vo_options["klt"]``). The returned recording
+    ``vo_options``: ``"config"`` (a :class:`~pixer_cv.eval.vo.VOConfig`), ``"frontend"``
+    (default ``matching``) and, for ``klt``, ``"klt"`` (:class:`~pixer_cv.eval.klt.KLTOptions`).
+    The returned recording
     (a :class:`RecordingDetector` or a :class:`DetectionMemo`) can be passed back for the
     controls, which sub-sample the same plain detections.
     """
-    options = dict(vo_options)
-    frontend = options.pop("frontend", "matching")
-    klt = options.pop("klt", None)
+    frontend = vo_options.get("frontend", "matching")
+    config: VOConfig = vo_options.get("config") or VOConfig()
     res = []
     if frontend == "klt":
         from .klt import KLTOptions, run_klt_vo
 
-        options.pop("order", None)
         memo = recording if recording is not None else DetectionMemo(make_detector(name, pixer))
         for s in range(seeds):
             if progress is not None:
                 progress(f"{seq.name} {name} {variant} seed {s}")
             res.append(run_klt_vo(seq, memo, seed=s, control=control,
-                                  options=klt or KLTOptions(), **options))
+                                  options=vo_options.get("klt") or KLTOptions(),
+                                  min_shift_px=config.min_shift_px, min_inliers=config.min_inliers,
+                                  prob=config.prob, threshold_px=config.threshold_px,
+                                  estimator=config.estimator))
         return res, memo
-    if not pixer and options.get("order") == "featureness":
-        options["order"] = "none"  # only the PIXER variant has per-keypoint featureness
+    if not pixer and config.order == "featureness":
+        config = config.with_options(order="none")  # only PIXER has per-keypoint featureness
     # the seeds see the same keypoints (except under the random control): match once
     cache: Optional[MatchCache] = {} if control is None or control[0] != "random" else None
     for s in range(seeds):
         if progress is not None:
             progress(f"{seq.name} {name} {variant} seed {s}")
         detector, recording = record_or_replay(lambda: make_detector(name, pixer), recording)
-        res.append(run_vo(seq, detector, seed=s, control=control, match_cache=cache, **options))
+        res.append(run_vo(seq, detector, config, seed=s, control=control, match_cache=cache))
     return res, recording
 
 
@@ -244,15 +246,12 @@ def run_table(
         raise ValueError("the random/response controls need the baseline and pixer variants")
     if seeds < 1:
         raise ValueError(f"seeds must be >= 1, got {seeds}")
-    from .vo import ESTIMATORS, ORDERS
-
-    if estimator not in ESTIMATORS or order not in ORDERS:
-        raise ValueError(f"estimator must be one of {ESTIMATORS} and order one of {ORDERS}")
+    config = VOConfig(estimator=estimator, order=order)  # validates both
     if frontend not in FRONTENDS:
         raise ValueError(f"unknown frontend {frontend!r}; choose from {FRONTENDS}")
     if frontend == "klt" and order != "none":
         raise ValueError("the KLT front-end has no correspondence order: use order='none'")
-    vo_options: Dict[str, Any] = {"estimator": estimator, "order": order, "frontend": frontend}
+    vo_options: Dict[str, Any] = {"config": config, "frontend": frontend}
     if frontend == "klt":
         from .klt import KLTOptions
 

@@ -30,7 +30,7 @@ medians over seeds, and prefer RPE for small differences.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, Callable, Dict, List, Optional, Tuple
 
 import cv2
@@ -80,6 +80,42 @@ class RelativePose:
         T[:3, :3] = self.R
         T[:3, 3] = self.t
         return T
+
+
+@dataclass(frozen=True)
+class VOConfig:
+    """Settings of the pose core and the matching front-end (validated once, here).
+
+    Attributes:
+        ratio: Lowe ratio-test threshold of the matcher.
+        min_shift_px / min_inliers: skip rule (median match shift below it, or fewer RANSAC
+            inliers → the frame keeps the reference pose).
+        prob / threshold_px: RANSAC confidence and pixel threshold.
+        estimator: one of :data:`ESTIMATORS`.
+        order: correspondence order handed to the estimator, one of :data:`ORDERS`.
+    """
+
+    ratio: float = 0.8
+    min_shift_px: float = 1.5
+    min_inliers: int = 5
+    prob: float = 0.999
+    threshold_px: float = 1.0
+    estimator: str = "ransac"
+    order: str = "none"
+
+    def __post_init__(self) -> None:
+        if self.estimator not in ESTIMATORS:
+            raise ValueError(f"unknown estimator {self.estimator!r}; choose from {ESTIMATORS}")
+        if self.order not in ORDERS:
+            raise ValueError(f"unknown order {self.order!r}; choose from {ORDERS}")
+        if not 0.0 < float(self.ratio) <= 1.0 or not 0.0 < float(self.prob) < 1.0:
+            raise ValueError(f"ratio must be in (0, 1] and prob in (0, 1), got {self.ratio}, {self.prob}")
+        if float(self.threshold_px) <= 0 or int(self.min_inliers) < 5 or float(self.min_shift_px) < 0:
+            raise ValueError("threshold_px must be > 0, min_inliers ≥ 5, min_shift_px ≥ 0")
+
+    def with_options(self, **options: Any) -> "VOConfig":
+        """A copy with some fields replaced (unknown names raise TypeError)."""
+        return replace(self, **options) if options else self
 
 
 def frame_seed(seed: int, frame: int) -> int:
@@ -250,58 +286,55 @@ class VOResult:
 
 # --------------------------------------------------------------------------- core tracker
 class _Tracker:
-    """Reference-frame bookkeeping and pose composition shared by all entry points."""
+    """Reference-frame bookkeeping and pose composition shared by all front-ends.
 
-    def __init__(
-        self,
-        K: np.ndarray,
-        gt_poses: np.ndarray,
-        seed: int,
-        min_shift_px: float,
-        min_inliers: int,
-        prob: float,
-        threshold_px: float,
-        estimator: str = "ransac",
-    ) -> None:
+    ``ref`` is the index of the reference frame; ``ref_frame`` the front-end's record of it
+    (e.g. :class:`FrameFeatures`), kept here so there is one reference, not two.
+    """
+
+    def __init__(self, K: np.ndarray, gt_poses: np.ndarray, seed: int,
+                 config: "VOConfig" = None) -> None:
+        self.config = config if config is not None else VOConfig()
         self.K = np.asarray(K, dtype=np.float64)
-        self.estimator = estimator
         self.gt = np.asarray(gt_poses, dtype=np.float64)
         self.centres = self.gt[:, :3, 3]
         self.seed = seed
-        self.min_shift_px = min_shift_px
-        self.min_inliers = min_inliers
-        self.prob = prob
-        self.threshold_px = threshold_px
         self.poses = np.zeros_like(self.gt)
         self.poses[0] = self.gt[0]
         self.ref = 0
+        self.ref_frame: Any = None
+
+    def set_reference(self, k: int, frame: Any = None) -> None:
+        """Make frame ``k`` (and its record) the reference of the next frames."""
+        self.ref, self.ref_frame = k, frame
 
     def step(self, k: int, pts_ref: np.ndarray, pts_cur: np.ndarray) -> Tuple[int, bool]:
         """Try to estimate frame ``k`` from correspondences with the reference frame.
 
         Returns:
-            (number of RANSAC inliers, whether the pose was updated).
+            (number of RANSAC inliers, whether the pose was updated). The caller moves the
+            reference (:meth:`set_reference`); the pose of a skipped frame is the reference's.
         """
+        cfg = self.config
         n_inl = 0
         updated = False
         if len(pts_cur) >= 5:
             shift = float(np.median(np.linalg.norm(pts_cur - pts_ref, axis=1)))
-            if shift >= self.min_shift_px:
+            if shift >= cfg.min_shift_px:
                 rel = estimate_relative_pose(
                     pts_ref,
                     pts_cur,
                     self.K,
                     seed=frame_seed(self.seed, k) if self.seed != 0 else None,
-                    prob=self.prob,
-                    threshold_px=self.threshold_px,
-                    estimator=self.estimator,
+                    prob=cfg.prob,
+                    threshold_px=cfg.threshold_px,
+                    estimator=cfg.estimator,
                 )
                 if rel is not None:
                     n_inl = rel.n_inliers
-                    if n_inl >= self.min_inliers:
+                    if n_inl >= cfg.min_inliers:
                         scale = float(np.linalg.norm(self.centres[k] - self.centres[self.ref]))
                         self.poses[k] = compose_pose(self.poses[self.ref], rel, scale)
-                        self.ref = k
                         updated = True
         if not updated:
             self.poses[k] = self.poses[self.ref]
@@ -382,7 +415,8 @@ def run_vo_on_tracks(
         raise ValueError(
             f"tracks must be (N, M, 2) with N = len(gt_poses) = {len(gt_poses)}, got {tracks.shape}"
         )
-    tr = _Tracker(K, gt_poses, seed, min_shift_px, min_inliers, prob, threshold_px)
+    tr = _Tracker(K, gt_poses, seed, VOConfig(min_shift_px=min_shift_px, min_inliers=min_inliers,
+                                              prob=prob, threshold_px=threshold_px))
     visible = np.isfinite(tracks).all(axis=2)
     n_kp = [int(visible[0].sum())]
     n_match, n_inl, times, upd = [0], [0], [0.0], [True]
@@ -390,6 +424,8 @@ def run_vo_on_tracks(
         t0 = time.perf_counter()
         both = visible[k] & visible[tr.ref]
         inl, ok = tr.step(k, tracks[tr.ref][both], tracks[k][both])
+        if ok:
+            tr.set_reference(k)
         times.append((time.perf_counter() - t0) * 1e3)
         n_kp.append(int(visible[k].sum()))
         n_match.append(int(both.sum()))
@@ -486,23 +522,78 @@ MatchCache = Dict[Tuple[int, int], Tuple[np.ndarray, np.ndarray, float]]
 """(reference frame, current frame) → (query indices, train indices, matching ms)."""
 
 
+@dataclass
+class FrameFeatures:
+    """One frame's detections as the matching front-end uses them.
+
+    Attributes:
+        index: frame index.
+        points: (N, 2) float64 keypoint positions.
+        descriptors: (N, D) descriptors, or None when the frame has no keypoint.
+        keep_mask: the ``keep_mask_fn`` mask of the frame (or None).
+        score: (N,) float64 S = P·(1 − U) for ``order="featureness"`` (else empty).
+    """
+
+    index: int
+    points: np.ndarray
+    descriptors: Optional[np.ndarray]
+    keep_mask: Optional[np.ndarray] = None
+    score: np.ndarray = field(default_factory=lambda: np.zeros(0))
+
+
+def detect_frame(detector: Any, image: np.ndarray) -> Tuple[List[cv2.KeyPoint], Optional[np.ndarray], float]:
+    """``detector.detectAndCompute(image, None)`` → (keypoints, descriptors, cost in ms).
+
+    The cost is the measured time, or — for a detector that reports its own (a replay of a
+    recording, :class:`pixer_cv.eval.replay.ReplayDetector`) — the recorded one.
+    """
+    t0 = time.perf_counter()
+    kps, des = detector.detectAndCompute(image, None)
+    ms = (time.perf_counter() - t0) * 1e3
+    reported = getattr(detector, "reported_cost_ms", None)
+    if callable(reported):
+        ms = float(reported())
+    return (list(kps) if kps is not None else []), des, ms
+
+
+def correspondences(cur: FrameFeatures, ref: FrameFeatures, matcher: Any, config: VOConfig,
+                    match_cache: Optional["MatchCache"]) -> Tuple[np.ndarray, np.ndarray, float]:
+    """Matched (reference points, current points), each (M, 2) float64, and the matching cost
+    in ms charged for a cached pair (0 when matched now: the caller's clock measures it)."""
+    empty = np.zeros((0, 2))
+    if cur.descriptors is None or ref.descriptors is None or len(ref.descriptors) < 2:
+        return empty, empty, 0.0
+    key = (ref.index, cur.index)
+    cached_ms = 0.0
+    if match_cache is not None and key in match_cache:
+        qi, ti, cached_ms = match_cache[key]
+    else:
+        t_m = time.perf_counter()
+        qi, ti = ratio_test_match(matcher, cur.descriptors, ref.descriptors, config.ratio,
+                                  config.order, cur.score, ref.score)
+        if match_cache is not None:
+            match_cache[key] = (qi, ti, (time.perf_counter() - t_m) * 1e3)
+    if not len(qi):
+        return empty, empty, cached_ms
+    p_cur, p_ref = cur.points[qi], ref.points[ti]
+    if cur.keep_mask is not None or ref.keep_mask is not None:
+        sel = _in_mask(cur.keep_mask, p_cur) & _in_mask(ref.keep_mask, p_ref)
+        p_cur, p_ref = p_cur[sel], p_ref[sel]
+    return p_ref, p_cur, cached_ms
+
+
 def run_vo(
     sequence: Any,
     detector: Any,
+    config: Optional[VOConfig] = None,
     *,
     seed: int = 0,
     control: Optional[Control] = None,
     keep_mask_fn: Optional[KeepMaskFn] = None,
-    ratio: float = 0.8,
-    min_shift_px: float = 1.5,
-    min_inliers: int = 5,
-    prob: float = 0.999,
-    threshold_px: float = 1.0,
     max_frames: Optional[int] = None,
     progress: Optional[Callable[[int], Any]] = None,
-    estimator: str = "ransac",
-    order: str = "none",
     match_cache: Optional[MatchCache] = None,
+    **options: Any,
 ) -> VOResult:
     """Frame-to-frame monocular VO of ``sequence`` with ``detector``.
 
@@ -510,21 +601,17 @@ def run_vo(
         sequence: a :class:`pixer_cv.data.sequences.Sequence` (or a path for
             :func:`~pixer_cv.data.sequences.load_sequence`).
         detector: object with ``detectAndCompute(image, mask)`` and ``defaultNorm()``.
+        config: :class:`VOConfig` (matcher ratio, skip rule, RANSAC settings, estimator,
+            order); ``**options`` replace single fields of it (``estimator="usac"``).
         seed: seeds RANSAC (see module docstring) and the random control.
-        control: optional ``("random"|"response", fraction)`` keypoint sub-sampling,
+        control: optional equal-count control (``("random"|"response"|"spread", fraction)``),
             applied after ``detectAndCompute``.
         keep_mask_fn: optional ``fn(frame_index, image) -> (H, W) mask`` (non-zero keeps);
             matches are kept only where the current point lies in the current frame's mask
             and the reference point in the reference frame's mask (the paper's variant of
             filtering correspondences, not keypoints, before RANSAC). Its time is counted.
-        ratio: Lowe ratio-test threshold.
-        min_shift_px / min_inliers: skip rule (median match shift, RANSAC inliers).
-        prob / threshold_px: RANSAC confidence and pixel threshold.
         max_frames: use only the first frames.
         progress: called with 1 after every frame (e.g. ``tqdm.update``).
-        estimator: essential-matrix estimator, one of :data:`ESTIMATORS`.
-        order: correspondence order handed to the estimator, one of :data:`ORDERS`
-            (``featureness`` uses ``detector.keypoint_featureness``; its time is counted).
         match_cache: a dict shared by runs that see the same keypoints and descriptors per
             frame (e.g. the seeds of one replayed detector; not the random control, which
             sub-samples per seed): the correspondences of (reference, current) frame pairs
@@ -534,11 +621,8 @@ def run_vo(
     Returns:
         :class:`VOResult`.
     """
-    if estimator not in ESTIMATORS:
-        raise ValueError(f"unknown estimator {estimator!r}; choose from {ESTIMATORS}")
-    if order not in ORDERS:
-        raise ValueError(f"unknown order {order!r}; choose from {ORDERS}")
-    if order == "featureness" and not callable(getattr(detector, "keypoint_featureness", None)):
+    config = (config or VOConfig()).with_options(**options)
+    if config.order == "featureness" and not callable(getattr(detector, "keypoint_featureness", None)):
         raise ValueError("order='featureness' needs a pixer_cv.wrap(...) detector "
                          "(it reads per-keypoint P and U from it)")
     if not hasattr(sequence, "image"):
@@ -552,11 +636,9 @@ def run_vo(
     n = len(sequence)
     if n < 1:
         raise ValueError("empty sequence")
-    norm = int(detector.defaultNorm())
-    matcher = cv2.BFMatcher(norm, crossCheck=False)
+    matcher = cv2.BFMatcher(int(detector.defaultNorm()), crossCheck=False)
     rng = np.random.default_rng(np.random.SeedSequence([int(seed) & 0xFFFFFFFF, 0x5EED]))
-    tr = _Tracker(sequence.K, sequence.poses, seed, min_shift_px, min_inliers, prob, threshold_px,
-                  estimator)
+    tr = _Tracker(sequence.K, sequence.poses, seed, config)
 
     n_kp: List[int] = []
     n_match: List[int] = []
@@ -564,70 +646,36 @@ def run_vo(
     times: List[float] = []
     upd: List[bool] = []
     mask_pct: List[float] = []
-    ref_pts = np.zeros((0, 2))
-    ref_des: Optional[np.ndarray] = None
-    ref_mask: Optional[np.ndarray] = None
-    ref_score = np.zeros(0)
-    ref_index = 0
-    score = np.zeros(0)
 
     for k in range(n):
         image = sequence.image(k)
         t0 = time.perf_counter()
-        kps, des = detector.detectAndCompute(image, None)
+        kps, des, det_ms = detect_frame(detector, image)
         t_det = time.perf_counter()
-        replayed_ms = getattr(detector, "detection_ms", None)  # a replay: charge the recorded time
-        kps = list(kps) if kps is not None else []
         if control is not None:
             kps, des = apply_control(kps, des, control, rng)
         pct = _mask_pct(detector)
         if pct is not None:
             mask_pct.append(pct)
-        keep_mask = keep_mask_fn(k, image) if keep_mask_fn is not None else None
-        pts = cv2.KeyPoint_convert(kps).reshape(-1, 2).astype(np.float64) if kps else np.zeros((0, 2))
-        if des is None or len(kps) == 0:
-            des = None
-            pts = np.zeros((0, 2))
-        if order == "featureness":
-            if len(pts):
-                p_at, u_at = detector.keypoint_featureness(kps)
-                score = (p_at * (1.0 - u_at)).astype(np.float64)
-            else:
-                score = np.zeros(0)
-        m_count, inl, ok = 0, 0, k == 0
-        cached_ms: Optional[float] = None
+        frame = FrameFeatures(k, np.zeros((0, 2)), None,
+                              keep_mask_fn(k, image) if keep_mask_fn is not None else None)
+        if des is not None and kps:
+            frame.points = cv2.KeyPoint_convert(kps).reshape(-1, 2).astype(np.float64)
+            frame.descriptors = des
+        if config.order == "featureness" and len(frame.points):
+            p_at, u_at = detector.keypoint_featureness(kps)
+            frame.score = (p_at * (1.0 - u_at)).astype(np.float64)
+        m_count, inl, ok, cached_ms = 0, 0, k == 0, 0.0
         if k > 0:
-            p_ref = p_cur = np.zeros((0, 2))
-            if des is not None and ref_des is not None and len(ref_des) >= 2:
-                key = (ref_index, k)
-                if match_cache is not None and key in match_cache:
-                    qi, ti, cached_ms = match_cache[key]
-                else:
-                    t_m = time.perf_counter()
-                    qi, ti = ratio_test_match(matcher, des, ref_des, ratio, order, score, ref_score)
-                    if match_cache is not None:
-                        match_cache[key] = (qi, ti, (time.perf_counter() - t_m) * 1e3)
-                if len(qi):
-                    p_cur = pts[qi]
-                    p_ref = ref_pts[ti]
-                    if keep_mask_fn is not None:
-                        sel = _in_mask(keep_mask, p_cur) & _in_mask(ref_mask, p_ref)
-                        p_cur, p_ref = p_cur[sel], p_ref[sel]
+            p_ref, p_cur, cached_ms = correspondences(frame, tr.ref_frame, matcher, config, match_cache)
             m_count = len(p_cur)
             inl, ok = tr.step(k, p_ref, p_cur)
-        # a frame becomes the reference when its pose was estimated, or when the
-        # reference has nothing to match against
-        if k == 0 or ok or ref_des is None:
-            ref_pts, ref_des, ref_mask, ref_score = pts, des, keep_mask, score
-            ref_index = k
-            if not ok and k > 0:
-                tr.ref = k
-        elapsed = time.perf_counter() - t0
-        if replayed_ms is not None:
-            elapsed = elapsed - (t_det - t0) + replayed_ms / 1e3
-        if cached_ms is not None:
-            elapsed += cached_ms / 1e3
-        times.append(elapsed * 1e3)
+        # a frame becomes the reference when its pose was estimated, or when the reference
+        # has nothing to match against
+        if k == 0 or ok or tr.ref_frame.descriptors is None:
+            tr.set_reference(k, frame)
+        elapsed_ms = (time.perf_counter() - t0) * 1e3 - (t_det - t0) * 1e3 + det_ms + cached_ms
+        times.append(elapsed_ms)
         n_kp.append(len(kps))
         n_match.append(m_count)
         n_inl.append(inl)

@@ -216,11 +216,12 @@ def test_small_baseline_has_no_decomposition_flips():
 def test_usac_estimators_recover_trajectory(estimator):
     gt = _camera_path(12)
     res = vo.run_vo_on_tracks(_project_tracks(gt), K, gt, seed=0)
-    tr = vo._Tracker(K, gt, 1, 1.5, 5, 0.999, 1.0, estimator)
+    tr = vo._Tracker(K, gt, 1, vo.VOConfig(estimator=estimator))
     tracks = _project_tracks(gt)
     for k in range(1, len(gt)):
         both = np.isfinite(tracks[k]).all(1) & np.isfinite(tracks[tr.ref]).all(1)
-        tr.step(k, tracks[tr.ref][both], tracks[k][both])
+        if tr.step(k, tracks[tr.ref][both], tracks[k][both])[1]:
+            tr.set_reference(k)
     np.testing.assert_allclose(tr.poses[:, :3, 3], gt[:, :3, 3], atol=0.05)
     np.testing.assert_allclose(tr.poses[:, :3, 3], res.poses[:, :3, 3], atol=0.05)
     with pytest.raises(ValueError, match="unknown estimator"):
