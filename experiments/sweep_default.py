@@ -3,7 +3,7 @@
 Question: which policy removes what PIXER rates least useful without hurting VO code that was
 tuned to its detector — with the descriptor-matching *and* the KLT-tracking front-end?
 
-Candidates (fixed before the run): today's ``budget:1000`` (the old ``auto``: a cap, listed
+Candidates (``ROUNDS``, each fixed before its run). Round 1: today's ``budget:1000`` (the old ``auto``: a cap, listed
 for comparison; it cannot be the default, which must impose no cap), and pure vetoes that drop
 the lowest-S fraction of each frame's keypoints and keep the detector's order:
 ``veto:0.2``, ``veto:0.3``, ``veto:0.5``, and ``veto:0.3,uncertainty`` (drop the highest U).
@@ -40,13 +40,21 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any, Dict, List, Tuple
 
-CANDIDATES = ("budget:1000", "veto:0.2", "veto:0.3", "veto:0.5", "veto:0.3,uncertainty")
+ROUNDS = {
+    1: ("budget:1000", "veto:0.2", "veto:0.3", "veto:0.5", "veto:0.3,uncertainty"),
+    # round 2, declared after round 1 showed that the global vetoes hurt the clustered
+    # detectors (FAST, GFTT, BRISK) and the only candidate without a violation was the capped
+    # grid: the same rule over vetoes that keep (or even out) the spatial distribution
+    2: ("spread-keep:0.8", "spread-keep:0.7", "spread-keep:0.5", "cell-veto:0.3", "cell-veto:0.5"),
+}
+CANDIDATES = ROUNDS[1]
 CAPPED = {"budget:1000"}
 ROWS = (("matching", "ORB"), ("matching", "SIFT"), ("matching", "BRISK"), ("matching", "FAST"),
         ("matching", "GFTT"), ("klt", "FAST"), ("klt", "GFTT"))
 
 
-def _block(seq_dir: str, frontend: str, det: str, seeds: int, estimator: str) -> Dict[str, Any]:
+def _block(seq_dir: str, frontend: str, det: str, seeds: int, estimator: str,
+           candidates: Tuple[str, ...]) -> Dict[str, Any]:
     import functools
 
     from pixer_cv.data.sequences import load_sequence
@@ -61,7 +69,7 @@ def _block(seq_dir: str, frontend: str, det: str, seeds: int, estimator: str) ->
     t0 = time.perf_counter()
     base, _ = seed_runs(seq, det, default_make_detector, seeds, None, opts, "baseline", False)
     out = {"baseline": [r.summary() for r in base], "pixer": {}}
-    for pol in CANDIDATES:
+    for pol in candidates:
         make = functools.partial(default_make_detector, policy=pol)
         runs, _ = seed_runs(seq, det, make, seeds, None, opts, pol, True)
         out["pixer"][pol] = [r.summary() for r in runs]
@@ -73,10 +81,11 @@ def _med(runs: List[Dict[str, Any]], key: str) -> float:
     return float(statistics.median(r[key] for r in runs))
 
 
-def evaluate(blocks: Dict[Tuple[str, str], Dict[str, Any]]) -> Tuple[List[Dict[str, Any]], str]:
+def evaluate(blocks: Dict[Tuple[str, str], Dict[str, Any]],
+             candidates: Tuple[str, ...] = CANDIDATES) -> Tuple[List[Dict[str, Any]], str]:
     """Per-candidate verdicts under the module's rule; returns (rows, chosen policy)."""
     verdicts = []
-    for pol in CANDIDATES:
+    for pol in candidates:
         violations, below, ratios, drops, breaks = [], 0, [], [], 0
         for (fe, det), b in blocks.items():
             base, pix = b["baseline"], b["pixer"][pol]
@@ -102,7 +111,8 @@ def evaluate(blocks: Dict[Tuple[str, str], Dict[str, Any]]) -> Tuple[List[Dict[s
     return verdicts, min(pool, key=key)["policy"]
 
 
-def write_md(blocks, verdicts, chosen, path: Path, meta: Dict[str, Any]) -> None:
+def write_md(blocks, verdicts, chosen, path: Path, meta: Dict[str, Any],
+             candidates: Tuple[str, ...] = CANDIDATES) -> None:
     lines = [f"# Default-policy sweep on {meta['sequence']} (tuned here)", "",
              f"Command: `{meta['command']}` — {meta['wall_s']:.0f} s, {meta['seeds']} seeds, "
              f"estimator {meta['estimator']}. Rule: experiments/sweep_default.py docstring.", "",
@@ -120,7 +130,7 @@ def write_md(blocks, verdicts, chosen, path: Path, meta: Dict[str, Any]) -> None
         base = b["baseline"]
         lines.append(f"| {fe} | {det} | bare | {_med(base, 'rmse_m'):.3f} | 1 | "
                      f"{_med(base, 'rpe_rot_deg'):.4f} | 1 | {_med(base, 'kp_mean'):.0f} | 0 |")
-        for pol in CANDIDATES:
+        for pol in candidates:
             pix = b["pixer"][pol]
             lines.append(
                 f"| {fe} | {det} | `{pol}` | {_med(pix, 'rmse_m'):.3f} | "
@@ -137,6 +147,8 @@ def main() -> int:
     ap.add_argument("--seeds", type=int, default=5)
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--estimator", default="usac", choices=["ransac", "usac"])
+    ap.add_argument("--round", type=int, default=1, choices=sorted(ROUNDS),
+                    help="candidate set (see ROUNDS)")
     args = ap.parse_args()
     if "kitti_00" not in args.seq_dir and "vamr" in args.seq_dir:
         raise SystemExit("the default is chosen on KITTI and reported on the desk sequence")
@@ -146,18 +158,20 @@ def main() -> int:
 
     t0 = time.perf_counter()
     with ProcessPoolExecutor(args.jobs, mp_context=mp.get_context("spawn"), initializer=worker_init) as pool:
-        futs = {row: pool.submit(_block, args.seq_dir, row[0], row[1], args.seeds, args.estimator)
+        cands = ROUNDS[args.round]
+        futs = {row: pool.submit(_block, args.seq_dir, row[0], row[1], args.seeds, args.estimator, cands)
                 for row in sorted(ROWS, key=lambda r: r[1] not in ("BRISK", "SIFT"))}
         blocks = {row: futs[row].result() for row in ROWS}
     wall = time.perf_counter() - t0
-    verdicts, chosen = evaluate(blocks)
+    verdicts, chosen = evaluate(blocks, cands)
     meta = {"sequence": Path(args.seq_dir).name, "seeds": args.seeds, "estimator": args.estimator,
             "wall_s": wall, "command": "python experiments/sweep_default.py " + args.seq_dir
-            + f" --out {args.out} --seeds {args.seeds} --jobs {args.jobs} --estimator {args.estimator}"}
+            + f" --out {args.out} --seeds {args.seeds} --jobs {args.jobs} --estimator {args.estimator}"
+            + f" --round {args.round}", "round": args.round, "candidates": list(cands)}
     (out / "sweep.json").write_text(json.dumps(
         {"meta": meta, "verdicts": verdicts, "chosen": chosen,
          "blocks": {f"{fe}/{det}": b for (fe, det), b in blocks.items()}}, indent=1) + "\n")
-    write_md(blocks, verdicts, chosen, out / "sweep.md", meta)
+    write_md(blocks, verdicts, chosen, out / "sweep.md", meta, cands)
     print((out / "sweep.md").read_text())
     return 0
 

@@ -162,6 +162,43 @@ class Veto(Policy):
         return np.sort(order[:k])
 
 
+@dataclass(frozen=True)
+class CellVeto(Policy):
+    """A local veto: in every ``cell`` × ``cell`` px cell, drop the fraction ``drop`` of that
+    cell's keypoints with the lowest S = P·(1−U) (``round(drop · n_cell)``, halves up), keep
+    the rest in the detector's order. The spatial distribution is kept (each cell thins by the
+    same fraction), a lone keypoint in a cell is never dropped, and there is no count cap.
+    """
+
+    drop: float = 0.3
+    cell: int = 32
+    name = "cell-veto"
+
+    def __post_init__(self) -> None:
+        if not 0.0 <= float(self.drop) < 1.0:
+            raise ValueError(f"drop must be in [0, 1), got {self.drop}")
+        if int(self.cell) <= 0:
+            raise ValueError(f"cell must be positive, got {self.cell}")
+
+    def select(self, points, prob_at, unc_at, responses, shape):
+        n = len(points)
+        if n == 0 or self.drop == 0:
+            return None
+        pts = np.asarray(points, np.float64).reshape(-1, 2)
+        s = featureness_score(prob_at, unc_at).astype(np.float64)
+        cells = (pts[:, 1] // self.cell).astype(np.int64) * 1_000_003 + (pts[:, 0] // self.cell).astype(np.int64)
+        # within each cell: rank by S (ties: higher response first), 0 = best
+        order = np.lexsort((-np.asarray(responses, np.float64), -s, cells))
+        sorted_cells = cells[order]
+        starts = np.flatnonzero(np.r_[True, sorted_cells[1:] != sorted_cells[:-1]])
+        counts = np.diff(np.r_[starts, n])
+        rank = np.arange(n) - np.repeat(starts, counts)
+        size = np.repeat(counts, counts)
+        n_drop = np.floor(float(self.drop) * size + 0.5).astype(np.int64)
+        keep = rank < size - n_drop
+        return np.sort(order[keep])
+
+
 def spread_select(points: np.ndarray, score: np.ndarray, n: int, cell: int = 32,
                   tiebreak: Optional[np.ndarray] = None) -> np.ndarray:
     """Indices (sorted) of at most ``n`` points ranked by ``score`` and spread over a grid.
@@ -234,7 +271,7 @@ class SpreadKeepRatio(Policy):
 
 
 POLICIES: Registry[type] = Registry("policy")
-for _cls in (Fixed, AreaKeepRatio, KeypointKeepRatio, Veto, Budget, SpreadKeepRatio):
+for _cls in (Fixed, AreaKeepRatio, KeypointKeepRatio, Veto, CellVeto, Budget, SpreadKeepRatio):
     POLICIES.register(_cls.name, _cls)
 
 
@@ -302,7 +339,7 @@ def parse_policy(text: str) -> Policy:
         raise ValueError(f"bad arguments for policy {name!r}: {args!r} (numbers expected)") from None
     if cls is Budget:
         values = [int(v) for v in values]
-    elif cls is SpreadKeepRatio and len(values) > 1:
+    elif cls in (SpreadKeepRatio, CellVeto) and len(values) > 1:
         values = [values[0], int(values[1])]
 
     try:
