@@ -20,7 +20,11 @@ def test_vo_sample_json(tmp_path, capsys):
         assert key in data
     assert data["pixer"] is False and data["frames"] == 10 and data["seeds"] == 2
     assert len(data["per_seed"]) == 2
-    assert 0 <= data["rmse_m"] < 2.0
+    # measured (OpenCV 4.14, 2026-12-15): 0.090 m over 9.6 m, RPE rot 0.287 deg; the tolerance
+    # covers other OpenCV builds, not a broken pose chain (inverted composition: > 1 m)
+    assert data["rmse_m"] == pytest.approx(0.090, abs=0.05)
+    assert data["rpe_rot_deg"] == pytest.approx(0.287, abs=0.15)
+    assert data["kp_mean"] == 2000
     assert "ATE RMSE" in capsys.readouterr().out
 
 
@@ -28,9 +32,11 @@ def test_vo_control_and_plot_message(tmp_path, capsys):
     pytest.importorskip("tqdm")
     rc = main(
         ["vo", "sample", "--detector", "ORB", "--no-pixer", "--max-frames", "4", "--seeds", "1",
-         "--control", "response:0.5", "--plot", str(tmp_path / "p.png"), "--quiet"]
+         "--control", "response:0.5", "--plot", str(tmp_path / "p.png"), "--quiet",
+         "--json", str(tmp_path / "c.json")]
     )
     assert rc == 0
+    assert json.loads((tmp_path / "c.json").read_text())["kp_mean"] == 1000   # half of 2000
     captured = capsys.readouterr()
     try:
         import matplotlib  # noqa: F401
@@ -59,3 +65,29 @@ def test_table_cli(tmp_path, monkeypatch):
                "--out", str(tmp_path / "t"), "--quiet"])
     assert rc == 0
     assert (tmp_path / "t" / "table.md").is_file() and (tmp_path / "t" / "table.csv").is_file()
+    text = (tmp_path / "t" / "table.md").read_text()
+    rows = [line for line in text.splitlines() if line.startswith("| sample") or "kitti00" in line]
+    assert len(rows) == 4  # baseline, pixer, random, response
+    # the controls keep PIXER's count (300 of 600)
+    import csv
+
+    with open(tmp_path / "t" / "table.csv") as fh:
+        kp = {r["variant"]: float(r["kp_mean"]) for r in csv.DictReader(fh)}
+    assert kp["baseline"] == 600 and kp["pixer"] == kp["random"] == kp["response"] == 300
+
+
+def test_vo_klt_frontend(tmp_path):
+    out = tmp_path / "k.json"
+    assert main(["vo", "sample", "--detector", "FAST", "--frontend", "klt", "--no-pixer",
+                 "--max-frames", "12", "--seeds", "2", "--json", str(out), "--quiet"]) == 0
+    data = json.loads(out.read_text())
+    assert data["frontend"] == "klt"
+    # measured: 0.028 m, FAST threshold 20 finds ~4800 keypoints per detection on the sample
+    assert data["rmse_m"] == pytest.approx(0.028, abs=0.03)
+    assert data["kp_mean"] > 3000
+    assert main(["vo", "sample", "--frontend", "klt", "--order", "distance", "--quiet"]) == 2
+
+
+def test_vo_weights_option(tmp_path, capsys):
+    assert main(["vo", "sample", "--weights", str(tmp_path / "none.pt"), "--quiet"]) == 2
+    assert "not found" in capsys.readouterr().err

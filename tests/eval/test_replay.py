@@ -44,3 +44,20 @@ def test_replay_refuses_other_frames(seq):
         rep.detectAndCompute(seq.image(2))
     with pytest.raises(ValueError, match="no per-keypoint"):
         rep.keypoint_featureness([])
+
+
+def test_replay_checks_frame_content_not_just_shape(seq):
+    """Planted bug: a replay that checks only the shape accepts another frame of the same size."""
+    import cv2
+
+    from pixer_cv.eval.replay import RecordingDetector
+
+    rec = RecordingDetector(cv2.ORB_create(200))
+    first = seq.image(0)
+    rec.detectAndCompute(first, None)
+    other = seq.image(1)
+    assert other.shape == first.shape
+    with pytest.raises(ValueError, match="content differs"):
+        rec.replay().detectAndCompute(other, None)
+    kps, _ = rec.replay().detectAndCompute(first.copy(), None)   # same pixels: accepted
+    assert len(kps) == len(rec.calls[0].keypoints)

@@ -244,7 +244,7 @@ def test_seed_zero_is_the_plain_opencv_run(monkeypatch):
     assert seen[:3] == [None] * 3 and all(isinstance(s, int) for s in seen[3:])
 
 
-def test_orders_and_prosac_on_real_frames(sample15, random_pixer):
+def test_orders_and_prosac_on_real_frames(sample15, ramp_pixer, monkeypatch):
     import pixer_cv
     from pixer_cv import policies
 
@@ -253,12 +253,22 @@ def test_orders_and_prosac_on_real_frames(sample15, random_pixer):
         vo.run_vo(seq, cv2.ORB_create(500), order="featureness")
     with pytest.raises(ValueError, match="unknown order"):
         vo.run_vo(seq, cv2.ORB_create(500), order="best")
-    det = pixer_cv.wrap(cv2.ORB_create(1000), model=random_pixer, policy=policies.KeypointKeepRatio(0.7))
+    det = pixer_cv.wrap(cv2.ORB_create(1000), model=ramp_pixer, policy=policies.KeypointKeepRatio(0.7))
     length = trajectory_length(seq.poses)
+    seen = []
+    real = vo.estimate_relative_pose
+    monkeypatch.setattr(vo, "estimate_relative_pose",
+                        lambda ref, cur, *a, **k: seen.append((ref, cur)) or real(ref, cur, *a, **k))
     for order in ("featureness", "distance"):
+        seen.clear()
         res = vo.run_vo(seq, det, estimator="prosac", order=order)
         assert res.updated[1:].all() and res.ate_rmse_m < 0.05 * length, (order, res.summary())
         assert res.kp_mean == pytest.approx(700, abs=2)
+        if order == "featureness":  # ramp model: S = x/(W−1)·(1 − y/(H−1)), best first
+            w, h = 1241 - 1, 376 - 1
+            for ref, cur in seen:
+                s = np.minimum(ref[:, 0] / w * (1 - ref[:, 1] / h), cur[:, 0] / w * (1 - cur[:, 1] / h))
+                assert (np.diff(s) <= 0.02).all() and s[0] > s[-1]
 
 
 @pytest.mark.parametrize("order", ["none", "distance"])
@@ -278,3 +288,16 @@ def test_match_cache_is_exact(sample15, order):
         np.testing.assert_array_equal(cached.n_inliers, plain.n_inliers)
         matching_ms = sum(ms for (ref, k), (_, _, ms) in cache.items() if ref == k - 1)
         assert cached.frame_ms[1:].sum() >= 0.5 * matching_ms  # replayed matching is charged
+
+
+def test_scale_after_a_skipped_frame_comes_from_the_reference():
+    """Bug: the scale of frame k taken from frame k−1 instead of the reference frame (the
+    skipped frame here moves, so the two differ)."""
+    gt = _camera_path(8)
+    tracks = _project_tracks(gt)
+    tracks[3] = np.nan                             # frame 3 sees nothing: skipped, but it moved
+    res = vo.run_vo_on_tracks(tracks, K, gt, seed=0)
+    assert not res.updated[3] and res.updated[4]
+    step = np.linalg.norm(gt[4, :3, 3] - gt[2, :3, 3])
+    assert np.linalg.norm(res.poses[4, :3, 3] - res.poses[2, :3, 3]) == pytest.approx(step, rel=1e-6)
+    np.testing.assert_allclose(res.poses[4, :3, 3], gt[4, :3, 3], atol=0.02)

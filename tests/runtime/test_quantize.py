@@ -36,32 +36,37 @@ def test_int8_maps_close_to_float(pair, kitti_frame, camera):
 
 
 def test_int8_keeps_almost_the_same_keypoints(pair, kitti_frame):
-    """The default policy (a 1000-keypoint budget ranked by P·(1−U)) on a real KITTI frame."""
+    """A 1000-keypoint budget ranked by P·(1−U) on a real KITTI frame (S decides every pick)."""
     int8, fp32 = pair
-    k8, d8 = pixer_cv.wrap(cv2.ORB_create(2000), model=int8).detectAndCompute(kitti_frame, None)
-    k32, _ = pixer_cv.wrap(cv2.ORB_create(2000), model=fp32).detectAndCompute(kitti_frame, None)
+    k8, d8 = pixer_cv.wrap(cv2.ORB_create(2000), model=int8, policy="budget:1000").detectAndCompute(kitti_frame, None)
+    k32, _ = pixer_cv.wrap(cv2.ORB_create(2000), model=fp32, policy="budget:1000").detectAndCompute(kitti_frame, None)
     assert len(k8) == len(k32) == 1000 and d8.shape == (1000, 32)
     same = {k.pt for k in k8} & {k.pt for k in k32}
     assert len(same) >= 0.95 * len(k32)
 
 
-def test_quantize_another_model(tmp_path, random_pixer, camera, kitti_frame):
+def test_quantize_another_model(tmp_path, camera, kitti_frame):
+    """Quantise the float32 net of the shipped weights anew (spatially varying maps, so the
+    bound below measures quantisation, not a constant output)."""
     pytest.importorskip("onnx")
     import onnx
 
     from pixer_cv.runtime.onnx import export_onnx
     from pixer_cv.runtime.quantize import is_quantized, quantize_onnx
 
-    fp32 = export_onnx(random_pixer.net)
+    trained = Pixer.from_pretrained(backend="torch")
+    fp32 = export_onnx(trained.net)
     data = quantize_onnx(fp32, [camera, kitti_frame], out=tmp_path / "m.int8.onnx")
     assert is_quantized(data) and not is_quantized(fp32)
     meta = {p.key: p.value for p in onnx.load_from_string(data).metadata_props}
     assert meta["pixer_cv.preset"] == "lite" and meta["pixer_cv.quantized"] == "int8"
     q = Pixer.from_onnx(tmp_path / "m.int8.onnx")
     assert q.backend_name == "onnxruntime-int8"
-    p0, _ = random_pixer.maps(camera)
-    p1, _ = q.maps(camera)
-    assert np.abs(p1 - p0).max() <= 0.01  # random weights: P ≈ 0.5 everywhere, int8 stays there
+    for img in (camera, kitti_frame):
+        p0, _ = trained.maps(img)
+        p1, _ = q.maps(img)
+        assert p0.std() > 0.05                      # a real map, not a constant
+        assert np.abs(p1 - p0).mean() <= 0.01 and np.abs(p1 - p0).max() <= 0.15
 
 
 def test_quantize_errors(tmp_path, random_pixer):

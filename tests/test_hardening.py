@@ -1,0 +1,118 @@
+"""Tests written against planted bugs (each fails on the bug named in its docstring).
+
+Reference rules are computed here, not with the library's helpers: pixel (row, col) of a
+keypoint (x, y) is (floor(y + 0.5), floor(x + 0.5)).
+"""
+from __future__ import annotations
+
+import math
+
+import cv2
+import numpy as np
+import pytest
+
+import pixer_cv
+from pixer_cv.policies import CellVeto, Fixed, Veto, spread_select
+
+
+def _pixels(kps, shape):
+    rows = [min(max(math.floor(k.pt[1] + 0.5), 0), shape[0] - 1) for k in kps]
+    cols = [min(max(math.floor(k.pt[0] + 0.5), 0), shape[1] - 1) for k in kps]
+    return np.asarray(rows, int), np.asarray(cols, int)
+
+
+# --------------------------------------------------------------------------- mask vs filter
+@pytest.mark.parametrize("make", [lambda: cv2.ORB_create(500),
+                                  lambda: cv2.GFTTDetector_create(maxCorners=500)])
+def test_mask_mode_refills_a_capped_detector_inside_f(make, kitti_frame, ramp_pixer):
+    """Bug: mask mode passes only the user mask to the detector (behaves like filter).
+    (OpenCV's SIFT applies its ``nfeatures`` cap before the mask, so it does not refill.)"""
+    policy = Fixed(p_t=0.5, sigma_t=1.0)          # ramp model: F = right half (x ≥ W/2)
+    masked = pixer_cv.wrap(make(), model=ramp_pixer, mode="mask", policy=policy).detect(kitti_frame)
+    filtered = pixer_cv.wrap(make(), model=ramp_pixer, mode="filter", policy=policy).detect(kitti_frame)
+    w = kitti_frame.shape[1]
+    assert len(masked) == 500                     # the cap, refilled inside F
+    assert len(filtered) < 0.8 * 500              # the bare detector's keypoints inside F only
+    for kps in (masked, filtered):
+        _, cols = _pixels(kps, kitti_frame.shape)
+        assert (cols / (w - 1) >= 0.5).all()
+
+
+def test_mask_mode_refills_a_learned_adapter(kitti_frame, ramp_pixer, random_pixer):
+    """Same planted bug, for a dense learned adapter (SiLK head of the random network)."""
+    from pixer_cv.adapters.silk import SilkDetector
+
+    policy = Fixed(p_t=0.5, sigma_t=1.0)
+    make = lambda: SilkDetector(random_pixer, max_keypoints=300)  # noqa: E731
+    masked = pixer_cv.wrap(make(), model=ramp_pixer, mode="mask", policy=policy).detect(kitti_frame)
+    filtered = pixer_cv.wrap(make(), model=ramp_pixer, mode="filter", policy=policy).detect(kitti_frame)
+    assert len(masked) == 300 and len(filtered) < 0.8 * 300
+
+
+# --------------------------------------------------------------------------- no escape
+@pytest.mark.parametrize("mode", ["filter", "mask"])
+@pytest.mark.parametrize("name", ["ORB", "SIFT", "FAST_RAW", "GFTT_RAW"])
+def test_explicit_examples_never_escape_f(mode, name, camera, kitti_frame, ramp_pixer):
+    """Bug: filter mode ignores F (the fuzz caught it only in some runs): fixed valid inputs,
+    both modes, a user mask; every keypoint inside F ∧ user mask by the rule computed here."""
+    for image in (camera, kitti_frame, cv2.resize(kitti_frame, (320, 97))):
+        h, w = image.shape
+        user = np.zeros((h, w), np.uint8)
+        user[: h * 3 // 4, w // 5:] = 255
+        for p_t, sigma_t in ((0.3, 0.8), (0.6, 0.5)):
+            det = pixer_cv.wrap(pixer_cv.create(name), model=ramp_pixer, mode=mode, p_t=p_t,
+                                sigma_t=sigma_t)
+            kps = det.detect(image, user)
+            rows, cols = _pixels(kps, image.shape)
+            P, U = cols / (w - 1), rows / (h - 1)   # the ramp model's maps
+            assert len(kps) > 0
+            assert ((P >= p_t - 1e-6) & (U <= sigma_t + 1e-6)).all()
+            assert (user[rows, cols] > 0).all()
+
+
+# --------------------------------------------------------------------------- spread_select
+def test_spread_select_exact_picks():
+    """Bugs: cells keyed by x only; round order by cell id instead of score; inverted tie-break."""
+    # four cells of 10 px: A=(0,0) B=(1,0) C=(0,1) D=(1,1) (cell x, cell y)
+    pts = np.array([[1, 1], [2, 2], [3, 3],        # A: scores 0.9, 0.8, 0.1
+                    [12, 1], [13, 2],              # B: 0.5, 0.4
+                    [1, 12],                       # C: 0.95 (same x-cell as A)
+                    [12, 12], [13, 13]], float)    # D: 0.2, 0.2 (tie: responses 1, 5)
+    score = np.array([0.9, 0.8, 0.1, 0.5, 0.4, 0.95, 0.2, 0.2])
+    tie = np.array([0, 0, 0, 0, 0, 0, 1.0, 5.0])
+    # round 0 takes each cell's best: C(0.95) A(0.9) B(0.5) D(the tie → response 5: index 7)
+    assert spread_select(pts, score, 4, cell=10, tiebreak=tie).tolist() == [0, 3, 5, 7]
+    # budget 3: round 0 in score order C, A, B → D's best is left out
+    assert spread_select(pts, score, 3, cell=10, tiebreak=tie).tolist() == [0, 3, 5]
+    # budget 6: all round-0 picks, then round 1 in score order: A's 0.8, B's 0.4
+    assert spread_select(pts, score, 6, cell=10, tiebreak=tie).tolist() == [0, 1, 3, 4, 5, 7]
+    # budget 1 is the global best, 2 adds A's best (not A's second)
+    assert spread_select(pts, score, 2, cell=10, tiebreak=tie).tolist() == [0, 5]
+
+
+def test_veto_and_cell_veto_exact():
+    pts = np.array([[1, 1], [2, 2], [3, 3], [40, 40], [70, 5], [71, 6]], float)
+    s = np.array([0.9, 0.1, 0.5, 0.2, 0.3, 0.8])
+    zeros = np.zeros(6)
+    # global veto of ⌈0.3·6⌉ = 2: the two lowest S (indices 1, 3)
+    assert Veto(0.3).select(pts, s, zeros, zeros, (100, 100)).tolist() == [0, 2, 4, 5]
+    # by uncertainty: drop the two highest U
+    u = np.array([0.1, 0.2, 0.9, 0.0, 0.8, 0.3])
+    assert Veto(0.3, by="uncertainty").select(pts, np.ones(6), u, zeros, (100, 100)).tolist() == [0, 1, 3, 5]
+    # cell veto: 3 in cell (0,0) lose round(0.9) = 1 (the lowest S), the lone one stays,
+    # 2 in cell (2,0) lose round(0.6) = 1
+    assert CellVeto(0.3).select(pts, s, zeros, zeros, (100, 100)).tolist() == [0, 2, 3, 5]
+    assert Veto(0.0).select(pts, s, zeros, zeros, (100, 100)) is None
+    with pytest.raises(ValueError):
+        Veto(1.0)
+
+
+def test_default_keeps_the_detector_order(kitti_frame, ramp_pixer):
+    """wrap()'s default returns a subsequence of the bare detector's output, in its order."""
+    bare = cv2.ORB_create(2000).detect(kitti_frame)
+    kept = pixer_cv.wrap(cv2.ORB_create(2000), model=ramp_pixer).detect(kitti_frame)
+    key = lambda k: (k.pt, k.octave, k.size, k.angle, k.response)  # noqa: E731
+    pos = {key(k): i for i, k in enumerate(bare)}
+    assert len(pos) == len(bare)
+    idx = [pos[key(k)] for k in kept]
+    assert idx == sorted(idx) and len(set(idx)) == len(idx)
