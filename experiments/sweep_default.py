@@ -78,7 +78,9 @@ def _block(seq_dir: str, frontend: str, det: str, seeds: int, estimator: str,
 
 
 def _med(runs: List[Dict[str, Any]], key: str) -> float:
-    return float(statistics.median(r[key] for r in runs))
+    from pixer_cv.eval.report import median_of
+
+    return median_of(runs, key)
 
 
 def evaluate(blocks: Dict[Tuple[str, str], Dict[str, Any]],

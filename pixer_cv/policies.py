@@ -277,7 +277,7 @@ for _cls in (Fixed, AreaKeepRatio, KeypointKeepRatio, Veto, CellVeto, Budget, Sp
 
 AUTO = "budget:1000"
 """The ``auto`` policy (the default of :func:`pixer_cv.wrap`): at most 1000 keypoints, ranked by
-S = P·(1−U) and spread over a 32-px grid. Chosen by ``scripts/sweep_policies.py`` on KITTI 00
+S = P·(1−U) and spread over a 32-px grid. Chosen by ``experiments/sweep_policies.py`` on KITTI 00
 frames 0–199 among 7 candidates (``results/sweep_kitti*/sweep.md``: most detectors where PIXER's
 median ATE is below the baseline and the random / response-top-k controls, 3 of 5; then the
 lowest ATE relative to the controls), reported on the checkerboard-desk sequence (README,

@@ -4,7 +4,6 @@ from __future__ import annotations
 import argparse
 import functools
 import json
-import statistics
 import sys
 from pathlib import Path
 from typing import Any, List
@@ -142,8 +141,10 @@ def cmd_vo(args: argparse.Namespace) -> int:
                                       progress=bar.update, estimator=args.estimator,
                                       order=args.order))
 
+    from ..eval.report import median_of
+
     def med(key: str) -> float:
-        return float(statistics.median(getattr(r, key) for r in results))
+        return median_of(results, key)
 
     summary = {
         "sequence": seq.name,

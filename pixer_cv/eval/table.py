@@ -20,14 +20,13 @@ from __future__ import annotations
 
 import csv
 import functools
-import statistics
-from collections.abc import Iterable
 from collections.abc import Sequence as Seq
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Dict, List, Optional, Tuple, Union
 
 from .replay import DetectionMemo, record_or_replay
+from .report import md_table, median
 from .vo import MatchCache, VOConfig, VOResult, run_vo
 
 MakeDetector = Callable[[str, bool], Any]
@@ -120,21 +119,16 @@ class TableRow:
         return {key: getattr(self, key) for key, _ in COLUMNS}
 
 
-def _median(values: Iterable[float]) -> float:
-    vals = [float(v) for v in values]
-    return float(statistics.median(vals)) if vals else float("nan")
-
-
 def _row(seq: str, det: str, variant: str, runs: List[VOResult], kp_base: float, keep: float) -> TableRow:
-    kp = _median(r.kp_mean for r in runs)
+    kp = median(r.kp_mean for r in runs)
     return TableRow(
         sequence=seq,
         detector=det,
         variant=variant,
-        rmse_m=_median(r.ate_rmse_m for r in runs),
-        rpe_rot_deg=_median(r.rpe_rot_deg for r in runs),
-        rpe_dir_deg=_median(r.rpe_trans_dir_deg for r in runs),
-        frame_ms_median=_median(r.frame_ms_median for r in runs),
+        rmse_m=median(r.ate_rmse_m for r in runs),
+        rpe_rot_deg=median(r.rpe_rot_deg for r in runs),
+        rpe_dir_deg=median(r.rpe_trans_dir_deg for r in runs),
+        frame_ms_median=median(r.frame_ms_median for r in runs),
         kp_mean=kp,
         kp_reduction_pct=100.0 * (1.0 - kp / kp_base) if kp_base > 0 else 0.0,
         keep_ratio=keep,
@@ -328,10 +322,10 @@ def _run_blocks(seqs, detectors, make_detector, seeds, variants, progress,
                 runs["baseline"], plain = _runs("baseline", False)
             if "pixer" in variants:
                 runs["pixer"], _ = _runs("pixer", True)
-            kp_base = _median(r.kp_mean for r in runs["baseline"]) if "baseline" in runs else 0.0
+            kp_base = median(r.kp_mean for r in runs["baseline"]) if "baseline" in runs else 0.0
             keep = 1.0
             if "pixer" in runs and kp_base > 0:
-                keep = min(1.0, _median(r.kp_mean for r in runs["pixer"]) / kp_base)
+                keep = min(1.0, median(r.kp_mean for r in runs["pixer"]) / kp_base)
             for ctrl in ("random", "response", "spread"):
                 if ctrl in variants:
                     if keep >= 1.0 and "baseline" in runs:  # keeping everything is the baseline
@@ -358,21 +352,9 @@ def write_csv(rows: Seq[TableRow], path: Union[str, Path]) -> None:
             w.writerow(d)
 
 
-def _fmt(value: Any) -> str:
-    if isinstance(value, float):
-        return f"{value:.3f}" if abs(value) < 100 else f"{value:.1f}"
-    return str(value)
-
-
 def write_markdown(rows: Seq[TableRow], path: Union[str, Path]) -> None:
     """Write a Markdown table with the :data:`COLUMNS` headers."""
-    lines = [
-        "| " + " | ".join(h for _, h in COLUMNS) + " |",
-        "|" + "|".join("---" for _ in COLUMNS) + "|",
-    ]
-    for r in rows:
-        d = r.as_dict()
-        lines.append("| " + " | ".join(_fmt(d[k]) for k, _ in COLUMNS) + " |")
+    lines = md_table([h for _, h in COLUMNS], ([r.as_dict()[k] for k, _ in COLUMNS] for r in rows))
     n_seeds = max((len(r.seeds) for r in rows), default=0)
     lines.append("")
     lines.append(

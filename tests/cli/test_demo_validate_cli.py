@@ -4,7 +4,6 @@ from __future__ import annotations
 import json
 
 import cv2
-import pytest
 
 from pixer_cv.cli import main
 

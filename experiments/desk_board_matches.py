@@ -5,7 +5,7 @@ is projected into each frame with the ground-truth pose; every ratio-test match 
 current frame is classed on / off the board, and scored against the GT epipolar geometry
 (:mod:`pixer_cv.eval.match_quality`).
 
-    OMP_NUM_THREADS=1 python scripts/desk_board_matches.py ../shared/data/vamr_checkerboard_desk
+    OMP_NUM_THREADS=1 python experiments/desk_board_matches.py ../shared/data/vamr_checkerboard_desk
 """
 from __future__ import annotations
 

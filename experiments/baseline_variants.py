@@ -1,6 +1,6 @@
 """One VO baseline variant on KITTI 00 (frames 0-199), to explain gaps to reference numbers.
 
-    OMP_NUM_THREADS=1 python scripts/baseline_variants.py DETECTOR VARIANT   # prints one JSON line
+    OMP_NUM_THREADS=1 python experiments/baseline_variants.py DETECTOR VARIANT   # prints one JSON line
 
 DETECTOR: a pixer_cv feature type, or GFTT_pyslam (block size 5) / GFTT_default (OpenCV defaults).
 VARIANT: base (seeds 0-2 shuffled, as before this change), noshuffle (OpenCV order, one run),

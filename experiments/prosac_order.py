@@ -1,6 +1,6 @@
 """Does ordering correspondences by PIXER featureness help the pose estimator (PROSAC)?
 
-    OMP_NUM_THREADS=1 python scripts/prosac_order.py ../shared/data/kitti_00_first200 --out results/prosac_kitti
+    OMP_NUM_THREADS=1 python experiments/prosac_order.py ../shared/data/kitti_00_first200 --out results/prosac_kitti
 
 For each detector, wrapped with PIXER's ``auto`` policy (detection recorded once, replayed), VO is
 run with: cv2.RANSAC (the table's estimator); USAC with uniform sampling; USAC-PROSAC with the
@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import statistics
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
@@ -52,7 +51,7 @@ def main() -> int:
     with ProcessPoolExecutor(args.jobs, initializer=worker_init) as pool:
         res = dict(f.result() for f in [pool.submit(_task, args.seq_dir, d, args.seeds, args.max_frames)
                                         for d in dets])
-    med = lambda runs, k: statistics.median(r[k] for r in runs)  # noqa: E731
+    from pixer_cv.eval.report import median_of as med
     lines = [f"`{args.seq_dir}`, PIXER auto policy, median over {args.seeds} seeds: ATE m / RPE rot deg", "",
              "| detector | " + " | ".join(f"{e} / {o}" for e, o in CONFIGS) + " |",
              "|---|" + "---|" * len(CONFIGS)]

@@ -7,7 +7,7 @@ baseline, random and response. The policy with the most wins is chosen (ties: th
 geometric-mean ATE ratio to the best control). Writes ``sweep.json`` (every run's summary)
 and ``sweep.md`` into ``--out``.
 
-    OMP_NUM_THREADS=1 python scripts/sweep_policies.py ../shared/data/kitti_00_first200 \
+    OMP_NUM_THREADS=1 python experiments/sweep_policies.py ../shared/data/kitti_00_first200 \
         --out results/sweep_kitti --jobs 2
 
 The sweep sequence must not be the one the chosen default is reported on.
@@ -25,7 +25,7 @@ from typing import Any, Dict, List, Optional
 CANDIDATES = ("keypoint-keep:0.5", "keypoint-keep:0.7", "area-keep:0.7", "budget:1000",
               "fixed:0,0.4559")
 """``fixed:0,0.4559``: the paper's rule with σ_t calibrated on held-out training images to keep
-85 % of their area (``scripts/calibrate_sigma.py``); on KITTI it keeps ~60 % of ORB keypoints."""
+85 % of their area (``experiments/calibrate_sigma.py``); on KITTI it keeps ~60 % of ORB keypoints."""
 DETECTORS = ("ORB", "SIFT", "BRISK", "FAST", "GFTT")
 
 
@@ -34,18 +34,14 @@ def _detector_task(seq_dir: str, det: str, policies: List[str], seeds: int,
     """Baseline, every policy and its two controls for one detector (detection recorded once
     per variant and replayed for the other seeds and the controls)."""
     from pixer_cv.data.sequences import load_sequence
-    from pixer_cv.eval.replay import record_or_replay
-    from pixer_cv.eval.table import default_make_detector
-    from pixer_cv.eval.vo import run_vo
+    from pixer_cv.eval.table import default_make_detector, seed_runs
 
     seq = load_sequence(seq_dir, max_frames=max_frames)
 
-    def runs(make, control=None, recording=None):
-        out = []
-        for s in range(seeds):
-            d, recording = record_or_replay(make, recording)
-            out.append(run_vo(seq, d, seed=s, control=control).summary())
-        return out, recording
+    def runs(make, control=None, recording=None):  # the table's runner (detection replayed)
+        res, recording = seed_runs(seq, det, lambda name, pixer: make(), seeds, None, {}, "sweep",
+                                   False, control, recording)
+        return [r.summary() for r in res], recording
 
     base, plain = runs(lambda: default_make_detector(det, False))
     result: Dict[str, Any] = {"baseline": base, "pixer": {}, "controls": {}, "keep": {}}
@@ -60,7 +56,9 @@ def _detector_task(seq_dir: str, det: str, policies: List[str], seeds: int,
 
 
 def _median(runs: List[Dict[str, Any]], key: str) -> float:
-    return float(statistics.median(r[key] for r in runs))
+    from pixer_cv.eval.report import median_of
+
+    return median_of(runs, key)
 
 
 def main(argv: Optional[List[str]] = None) -> int:

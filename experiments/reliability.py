@@ -2,7 +2,7 @@
 detector in a child process; a crash (signal / non-Python error) or a keypoint escaping F ∧ mask
 ("silent-wrong") is counted. Clear errors are ValueError/TypeError naming the argument.
 
-    python scripts/reliability.py [--n 1200] > docs/reliability.md
+    python experiments/reliability.py [--n 1200] > docs/reliability.md
 """
 from __future__ import annotations
 
@@ -69,7 +69,7 @@ def main() -> None:
     res = subprocess.run([sys.executable, "-c", CHILD, str(args.n)], capture_output=True, text=True)
     crashed = res.returncode != 0
     stats = json.loads(res.stdout) if not crashed else {}
-    print(f"`python scripts/reliability.py --n {args.n}` (wrapped ORB/SIFT/FAST/GFTT/BRISK, both modes, "
+    print(f"`python experiments/reliability.py --n {args.n}` (wrapped ORB/SIFT/FAST/GFTT/BRISK, both modes, "
           f"random thresholds and masks incl. bool, 0/1, float and wrong-size; child process "
           f"{'CRASHED: ' + res.stderr[-300:] if crashed else 'exited 0'})\n")
     print("| input kind | tried | correct result | clear error | crash | silent-wrong | other exception |")

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Reproduces the README's VO tables (2 CPU cores). Usage:
-#   bash scripts/run_tables.sh [TABLE ...]     (default: all, in this order)
+#   bash experiments/run_tables.sh [TABLE ...]     (default: all, in this order)
 # Tables (folders under results/):
 #   table1              Table I, both shared sequences in ONE run (the two workers share all
 #                       sequence x detector blocks, longest first): baseline, +PIXER (default

@@ -1,6 +1,6 @@
 """U calibration on held-out training images: the global σ_t that keeps a given image-area fraction.
 
-    OMP_NUM_THREADS=1 python scripts/calibrate_sigma.py ../shared/data/train_images [--keep 0.5,0.7]
+    OMP_NUM_THREADS=1 python experiments/calibrate_sigma.py ../shared/data/train_images [--keep 0.5,0.7]
 
 For the paper's fixed rule F = (P ≥ 0) ∧ (U ≤ σ_t) to keep a fraction ``keep`` of the pixels of
 images like the training photos, σ_t must be the ``keep``-quantile of U over held-out images (the

@@ -1,7 +1,7 @@
 """Accuracy cost of the inference-resolution knob: agreement of F (and of the keypoints the
 keep-ratio policy keeps) at inference_scale s vs full scale, on real frames.
 
-    python scripts/scale_agreement.py [SEQ_DIR] [--frames 20]
+    python experiments/scale_agreement.py [SEQ_DIR] [--frames 20]
 """
 from __future__ import annotations
 
