@@ -2,6 +2,9 @@
 # Reproduces the README's VO tables (2 CPU cores). Usage:
 #   bash experiments/run_tables.sh [TABLE ...]     (default: all, in this order)
 # Tables (folders under results/):
+#   default_matching    wrap()'s default on both sequences, descriptor-matching front-end,
+#                       ORB/SIFT/BRISK/FAST/GFTT, all controls, 5 seeds, USAC
+#   default_klt         the same with the KLT-tracking front-end, FAST and GFTT
 #   table1              Table I, both shared sequences in ONE run (the two workers share all
 #                       sequence x detector blocks, longest first): baseline, +PIXER (default
 #                       `auto` policy), random / response equal-count controls; 5 hand-crafted
@@ -27,7 +30,7 @@ run() {
   local out=results/$1; shift
   [ -f "$out/table.csv" ] && return 0
   local t0=$SECONDS
-  $PY -m pixer_cv table "$@" --seeds 3 --jobs 2 --quiet --out "$out"
+  $PY -m pixer_cv table "$@" --seeds "${SEEDS:-3}" --jobs 2 --quiet --out "$out"
   echo "$out: $((SECONDS - t0)) s" | tee -a results/timings.txt
 }
 mq() {
@@ -39,6 +42,11 @@ mq() {
 }
 table() {
   case $1 in
+    # drop-in-safety tables of the current default (5 seeds, USAC, every control)
+    default_matching) SEEDS=5 run default_matching "$KITTI" "$VAMR" --detectors ORB,SIFT,BRISK,FAST,GFTT \
+                        --estimator usac --variants baseline,pixer,random,response,spread ;;
+    default_klt) SEEDS=5 run default_klt "$KITTI" "$VAMR" --detectors FAST,GFTT --frontend klt \
+                   --estimator usac --variants baseline,pixer,random,response,spread ;;
     table1) run table1 "$KITTI" "$VAMR" --detectors $DETS ;;
     table1_usac) run table1_usac "$KITTI" "$VAMR" --detectors $DETS --estimator usac ;;
     spread_usac) run spread_usac "$KITTI" "$VAMR" --detectors $DETS --estimator usac \
@@ -53,6 +61,6 @@ table() {
     *) echo "unknown table $1" >&2; exit 2 ;;
   esac
 }
-for t in "${@:-table1 table1_usac spread_usac kitti_paper_sigma0.10 kitti_aliked match_quality_kitti match_quality_desk}"; do
+for t in "${@:-default_matching default_klt table1 table1_usac spread_usac kitti_paper_sigma0.10 kitti_aliked match_quality_kitti match_quality_desk}"; do
   for name in $t; do table "$name"; done
 done

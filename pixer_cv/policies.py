@@ -275,13 +275,18 @@ for _cls in (Fixed, AreaKeepRatio, KeypointKeepRatio, Veto, CellVeto, Budget, Sp
     POLICIES.register(_cls.name, _cls)
 
 
-AUTO = "budget:1000"
-"""The ``auto`` policy (the default of :func:`pixer_cv.wrap`): at most 1000 keypoints, ranked by
-S = P·(1−U) and spread over a 32-px grid. Chosen by ``experiments/sweep_policies.py`` on KITTI 00
-frames 0–199 among 7 candidates (``results/sweep_kitti*/sweep.md``: most detectors where PIXER's
-median ATE is below the baseline and the random / response-top-k controls, 3 of 5; then the
-lowest ATE relative to the controls), reported on the checkerboard-desk sequence (README,
-"Choosing the default policy"). Detectors returning ≤ 1000 keypoints are left unchanged."""
+AUTO = "spread-keep:0.5"
+"""The ``auto`` policy (the default of :func:`pixer_cv.wrap`): keep half of each frame's
+keypoints, choosing them by S = P·(1−U) round-robin over 32-px cells — PIXER drops what it rates
+least useful where keypoints crowd, and the detector's own order of what is kept is unchanged.
+No absolute cap: a detector returning N keypoints returns round(N/2), whatever N is.
+
+Chosen by ``experiments/sweep_default.py`` on KITTI 00 frames 0–199 (tuned there) with the
+descriptor-matching and KLT-tracking front-ends, by a rule declared before each round
+(``results/sweep_default_kitti*/sweep.md``): round 1 (the old ``budget:1000`` cap and global
+vetoes of the lowest S) had no eligible candidate; in round 2 ``spread-keep:0.5`` and
+``spread-keep:0.7`` passed every row and ``0.5`` had the lower RPE. Reported on the held-out
+checkerboard-desk sequence in ``docs/results.md``. Caps stay available: ``budget:N``."""
 
 
 def auto() -> Policy:
