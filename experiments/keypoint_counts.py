@@ -18,7 +18,7 @@ def main() -> int:
     import pixer_cv
     from pixer_cv import features
     from pixer_cv.data.sequences import load_sequence
-    from pixer_cv.policies import auto
+    from pixer_cv.policies import AUTO
 
     seq = load_sequence("sample")
     frames = [seq.image(i) for i in range(len(seq))]
@@ -41,7 +41,7 @@ def main() -> int:
         label = name if not kwargs else f"{name} ({', '.join(f'{k}={v}' for k, v in kwargs.items())})"
         rows.append((label, b, f, 100 * (f / b - 1), m, 100 * (m / b - 1)))
     print(f"Keypoints per frame, mean over the {len(frames)} frames of the bundled sample; default "
-          f"policy `{auto()}` (pixer_cv {pixer_cv.__version__}). Command: "
+          f"policy `{AUTO}` (pixer_cv {pixer_cv.__version__}). Command: "
           "`python experiments/keypoint_counts.py`.\n")
     print("| detector (pixer_cv.create) | bare | wrap(det) | change | wrap(det, mode=\"mask\") | change |")
     print("|---|---|---|---|---|---|")

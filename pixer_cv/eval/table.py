@@ -265,6 +265,7 @@ def run_table(
         rows = _run_blocks(seqs, detectors, make_detector, seeds, variants, progress, vo_options)
     write_csv(rows, out / "table.csv")
     write_markdown(rows, out / "table.md")
+    write_seeds(rows, out / "seeds.json")
     return rows
 
 
@@ -337,6 +338,16 @@ def _run_blocks(seqs, detectors, make_detector, seeds, variants, progress,
                 if variant in runs:
                     rows.append(_row(seq.name, name, variant, runs[variant], kp_base, keep))
     return rows
+
+
+def write_seeds(rows: Seq[TableRow], path: Union[str, Path]) -> None:
+    """Every run's scalar summary (per row, per seed) as JSON: the medians of ``table.csv``
+    come from these, and per-seed checks (e.g. "no seed breaks") need them."""
+    import json
+
+    data = [{"sequence": r.sequence, "detector": r.detector, "variant": r.variant,
+             "keep_ratio": r.keep_ratio, "seeds": [run.summary() for run in r.seeds]} for r in rows]
+    Path(path).write_text(json.dumps(data, indent=1) + "\n", encoding="utf-8")
 
 
 def write_csv(rows: Seq[TableRow], path: Union[str, Path]) -> None:
