@@ -1,5 +1,6 @@
 """Does wrap()'s default hurt VO code tuned to its detector? The drop-in-safety verdict from
-the two default tables, written into docs/results.md (between the CURRENT-DEFAULT markers).
+the two default tables, written to results/drop_in_report.md (included in docs/results.md by
+``python scripts/build_docs.py``).
 
     bash experiments/run_tables.sh default_matching default_klt     # the tables (~30 min)
     python experiments/drop_in_report.py                             # this report
@@ -18,7 +19,6 @@ from typing import Dict, List, Tuple
 
 ROOT = Path(__file__).resolve().parents[1]
 TABLES = (("matching", ROOT / "results" / "default_matching"), ("KLT", ROOT / "results" / "default_klt"))
-MARK_A, MARK_B = "<!-- CURRENT-DEFAULT -->", "<!-- /CURRENT-DEFAULT -->"
 
 
 def _load(folder: Path) -> Dict[Tuple[str, str, str], List[dict]]:
@@ -93,13 +93,6 @@ def report() -> Tuple[str, Dict[str, int]]:
 
 def main() -> int:
     text, counts = report()
-    docs = ROOT / "docs" / "results.md"
-    body = docs.read_text(encoding="utf-8")
-    if MARK_A not in body:
-        raise SystemExit(f"{docs} has no {MARK_A} marker")
-    head, _, rest = body.partition(MARK_A)
-    _, _, tail = rest.partition(MARK_B) if MARK_B in rest else ("", "", rest)
-    docs.write_text(head + MARK_A + "\n" + text + MARK_B + tail, encoding="utf-8")
     (ROOT / "results" / "drop_in_report.md").write_text(text, encoding="utf-8")
     print(text)
     print(json.dumps(counts), file=sys.stderr)
