@@ -46,6 +46,8 @@ def report() -> Tuple[str, Dict[str, int]]:
              "| sequence | front-end | detector | ATE bare m | ATE default m | ratio | RPE rot bare ° | RPE rot default ° | ratio | broken seeds | KP dropped % | verdict |",
              "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     counts = {"rows": 0, "pass": 0, "kitti_matching_rpe_lower": 0, "kitti_min_drop": 100}
+    summary = ["| sequence | front-end | detector | ATE m: bare / default / `spread` | RPE rot °: bare / default / `spread` | keypoints kept |",
+               "|---|---|---|---|---|---|"]
     ctrl_lines = ["", "Equal-count controls at the default's keypoint count (medians over seeds; "
                   "`spread` = the same grid ranked by detector response, no network):", "",
                   "| sequence | front-end | detector | ATE default / random / response / spread m | RPE rot default / random / response / spread ° |",
@@ -78,6 +80,10 @@ def report() -> Tuple[str, Dict[str, int]]:
             lines.append(f"| {seq} | {fe} | {det} | {ate_b:.3f} | {ate_p:.3f} | {ate_p / ate_b:.2f} | "
                          f"{rot_b:.3f} | {rot_p:.3f} | {rot_p / rot_b:.2f} | {broken} | {drop:.0f} | "
                          f"{'ok' if not bad else ', '.join(bad)} |")
+            spread = runs.get((seq, det, "spread"), pix)
+            short = "KITTI 00" if seq.startswith("kitti") else "desk"
+            summary.append(f"| {short} | {fe} | {det} | {ate_b:.3f} / {ate_p:.3f} / {_med(spread, 'rmse_m'):.3f} | "
+                           f"{rot_b:.3f} / {rot_p:.3f} / {_med(spread, 'rpe_rot_deg'):.3f} | {100 - drop:.0f} % |")
             ctrl = [runs.get((seq, det, v)) for v in ("pixer", "random", "response", "spread")]
             if all(ctrl):
                 ctrl_lines.append(
@@ -88,12 +94,14 @@ def report() -> Tuple[str, Dict[str, int]]:
                  f"≤ +5 %, no broken seed). On KITTI the default lowers RPE rotation for "
                  f"{counts['kitti_matching_rpe_lower']} of 5 matching rows and drops at least "
                  f"{counts['kitti_min_drop']:.0f} % of every detector's keypoints.")
+    counts["summary"] = "\n".join(summary) + "\n"
     return "\n".join(lines + ctrl_lines) + "\n", counts
 
 
 def main() -> int:
     text, counts = report()
     (ROOT / "results" / "drop_in_report.md").write_text(text, encoding="utf-8")
+    (ROOT / "results" / "drop_in_summary.md").write_text(counts.pop("summary"), encoding="utf-8")
     print(text)
     print(json.dumps(counts), file=sys.stderr)
     return 0

@@ -8,6 +8,7 @@ Nothing heavy happens at import: names below are resolved on first use.
 """
 from __future__ import annotations
 
+import os
 from importlib import import_module
 from typing import Any
 
@@ -23,6 +24,17 @@ _EXPORTS = {
 }
 
 __all__ = sorted(_EXPORTS) + ["__version__"]
+
+# A source checkout (``python -m pytest`` from the repo root imports this folder, not the
+# installed package): ``pixer_cv.adapters`` is the top-level ``adapters/`` folder, mapped there
+# at install time; map it the same way here so both runs import the same modules.
+_here = os.path.dirname(os.path.abspath(__file__))
+_root = os.path.dirname(_here)
+if (not os.path.isdir(os.path.join(_here, "adapters"))
+        and os.path.isfile(os.path.join(_root, "adapters", "__init__.py"))
+        and os.path.isfile(os.path.join(_root, "pyproject.toml"))):
+    __path__.append(_root)
+del _here, _root
 
 
 def __getattr__(name: str) -> Any:

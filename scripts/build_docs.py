@@ -1,4 +1,4 @@
-"""Refresh the generated tables in docs/*.md: every ``<!-- include: PATH -->`` … ``<!-- /include -->``
+"""Refresh the generated tables in README.md and docs/*.md: every ``<!-- include: PATH -->`` … ``<!-- /include -->``
 block is replaced by the current content of PATH (relative to the repo root; a result file
 written by the command that the surrounding text names).
 
@@ -28,7 +28,7 @@ def refresh(text: str) -> str:
 
 def main(argv: list) -> int:
     stale = []
-    for page in sorted((ROOT / "docs").glob("*.md")):
+    for page in [ROOT / "README.md"] + sorted((ROOT / "docs").glob("*.md")):
         old = page.read_text(encoding="utf-8")
         new = refresh(old)
         if new != old:
