@@ -116,3 +116,25 @@ def test_default_keeps_the_detector_order(kitti_frame, ramp_pixer):
     assert len(pos) == len(bare)
     idx = [pos[key(k)] for k in kept]
     assert idx == sorted(idx) and len(set(idx)) == len(idx)
+
+
+def test_pixel_rule_values():
+    """Planted bug: another pixel rule (floor(x), round-half-even). Expected values by hand."""
+    from pixer_cv.runtime.preprocess import pixel_index
+
+    pts = np.array([[2.4, 0.0], [2.5, 1.5], [2.6, 2.49], [-0.7, 9.9], [99.5, -0.5], [3.5, 4.5]])
+    rows, cols = pixel_index(pts, (10, 100))
+    assert cols.tolist() == [2, 3, 3, 0, 99, 4]
+    assert rows.tolist() == [0, 2, 2, 9, 0, 5]
+
+
+def test_filter_keeps_exactly_the_keypoints_inside_f_by_the_rule(kitti_frame, ramp_pixer):
+    """Kept = the bare keypoints whose pixel (by the rule computed here) is in F, both ways."""
+    bare = cv2.ORB_create(3000).detect(kitti_frame)
+    w = kitti_frame.shape[1]
+    for p_t in (0.2, 0.35, 0.5, 0.65, 0.8):
+        kept = pixer_cv.wrap(cv2.ORB_create(3000), model=ramp_pixer,
+                             policy=Fixed(p_t=p_t, sigma_t=1.0)).detect(kitti_frame)
+        _, cols = _pixels(bare, kitti_frame.shape)
+        expect = {(k.pt, k.octave) for k, c in zip(bare, cols) if np.float32(c) / np.float32(w - 1) >= p_t}
+        assert {(k.pt, k.octave) for k in kept} == expect
