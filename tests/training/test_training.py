@@ -180,9 +180,14 @@ def test_torchrun_ddp_gloo_two_processes(image_dir, tmp_path, world):
     out = tmp_path / "ddp"
     cmd = [sys.executable, "-m", "torch.distributed.run", "--standalone", f"--nproc_per_node={world}",
            "-m", "pixer_cv", "train", "stage1", "--data", str(image_dir), "--out", str(out),
-           "--steps", "3", "--crop", "64", "--batch-size", "2", "--no-progress"]
-    res = subprocess.run(cmd, capture_output=True, text=True, timeout=240,
-                         env={**__import__("os").environ, "OMP_NUM_THREADS": "1"})
+           "--steps", "3", "--crop", "64", "--batch-size", "2", "--no-progress", "--force"]
+    # one retry: gloo's two-process start-up/teardown was seen to abort (SIGABRT in a rank,
+    # before any pixer_cv code ran) once in ~10 runs on a loaded 2-core machine
+    for attempt in range(2):
+        res = subprocess.run(cmd, capture_output=True, text=True, timeout=240,
+                             env={**__import__("os").environ, "OMP_NUM_THREADS": "1"})
+        if res.returncode == 0 or "Signal 6 (SIGABRT)" not in res.stderr:
+            break
     assert res.returncode == 0, res.stderr[-2000:]
     assert load_checkpoint(out / "stage1" / "final.pt")["step"] == 3
 
