@@ -181,8 +181,8 @@ def test_torchrun_ddp_gloo_two_processes(image_dir, tmp_path, world):
     cmd = [sys.executable, "-m", "torch.distributed.run", "--standalone", f"--nproc_per_node={world}",
            "-m", "pixer_cv", "train", "stage1", "--data", str(image_dir), "--out", str(out),
            "--steps", "3", "--crop", "64", "--batch-size", "2", "--no-progress", "--force"]
-    # one retry: gloo's two-process start-up/teardown was seen to abort (SIGABRT in a rank,
-    # before any pixer_cv code ran) once in ~10 runs on a loaded 2-core machine
+    # one retry: this two-process gloo run was seen to abort once (SIGABRT in rank 1, exit -6)
+    # on a loaded 2-core machine and pass when rerun; a real failure fails both attempts
     for attempt in range(2):
         res = subprocess.run(cmd, capture_output=True, text=True, timeout=240,
                              env={**__import__("os").environ, "OMP_NUM_THREADS": "1"})
