@@ -86,6 +86,12 @@ def report() -> Tuple[str, Dict[str, int]]:
                            f"{rot_b:.3f} / {rot_p:.3f} / {_med(spread, 'rpe_rot_deg'):.3f} | {100 - drop:.0f} % |")
             ctrl = [runs.get((seq, det, v)) for v in ("pixer", "random", "response", "spread")]
             if all(ctrl):
+                rp, rr, rs, rsp = (_med(c, "rpe_rot_deg") for c in ctrl)
+                ap, asp = _med(ctrl[0], "rmse_m"), _med(ctrl[3], "rmse_m")
+                counts["rpe_beats_random_and_response"] = counts.get("rpe_beats_random_and_response", 0) + (rp < rr and rp < rs)
+                counts["ate_beats_spread"] = counts.get("ate_beats_spread", 0) + (ap < asp)
+                counts["rpe_beats_spread"] = counts.get("rpe_beats_spread", 0) + (rp < rsp)
+                counts["max_rpe_gap_to_spread"] = max(counts.get("max_rpe_gap_to_spread", 0.0), abs(rp - rsp))
                 ctrl_lines.append(
                     f"| {seq} | {fe} | {det} | " + " / ".join(f"{_med(c, 'rmse_m'):.3f}" for c in ctrl)
                     + " | " + " / ".join(f"{_med(c, 'rpe_rot_deg'):.3f}" for c in ctrl) + " |")
@@ -94,6 +100,12 @@ def report() -> Tuple[str, Dict[str, int]]:
                  f"≤ +5 %, no broken seed). On KITTI the default lowers RPE rotation for "
                  f"{counts['kitti_matching_rpe_lower']} of 5 matching rows and drops at least "
                  f"{counts['kitti_min_drop']:.0f} % of every detector's keypoints.")
+    ctrl_lines.append("")
+    ctrl_lines.append(
+        f"Default vs the controls over the {counts['rows']} rows: RPE rotation below both `random` and "
+        f"`response` in {counts.get('rpe_beats_random_and_response', 0)}; below `spread` in "
+        f"{counts.get('rpe_beats_spread', 0)} (largest gap to `spread` {counts.get('max_rpe_gap_to_spread', 0):.3f}°); "
+        f"ATE below `spread` in {counts.get('ate_beats_spread', 0)}.")
     counts["summary"] = "\n".join(summary) + "\n"
     return "\n".join(lines + ctrl_lines) + "\n", counts
 
