@@ -36,7 +36,7 @@ def main() -> None:
     frames = [cv2.imread(str(p), cv2.IMREAD_GRAYSCALE) for p in sorted(kitti.glob("*.png"))[::20]] if kitti.exists() else []
     maps = [pixer.maps(f)[1] for f in frames]
     orb = cv2.ORB_create(2000)
-    kps = [np.array([k.pt for k in orb.detect(f)]) for f in frames]
+    kps = [cv2.KeyPoint_convert(orb.detect(f)).reshape(-1, 2) for f in frames]
     print(f"{min(len(held), args.max_images)} held-out images, {u.size} sampled pixels\n")
     print("| keep (held-out area) | σ_t | KITTI area kept | KITTI ORB keypoints kept |")
     print("|---|---|---|---|")

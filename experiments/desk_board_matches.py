@@ -29,7 +29,9 @@ def board_outline(T_wc: np.ndarray, K: np.ndarray) -> np.ndarray:
 def main(argv: Optional[List[str]] = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("seq_dir")
-    ap.add_argument("--detectors", default="ORB,SIFT,BRISK,FAST,GFTT")
+    from pixer_cv.features import HANDCRAFTED
+
+    ap.add_argument("--detectors", default=",".join(HANDCRAFTED))
     ap.add_argument("--min-baseline", type=float, default=0.02)
     ap.add_argument("--stride", type=int, default=4)
     args = ap.parse_args(argv)

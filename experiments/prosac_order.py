@@ -40,7 +40,9 @@ def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("seq_dir")
     ap.add_argument("--out", required=True)
-    ap.add_argument("--detectors", default="ORB,SIFT,BRISK,FAST,GFTT")
+    from pixer_cv.features import HANDCRAFTED
+
+    ap.add_argument("--detectors", default=",".join(HANDCRAFTED))
     ap.add_argument("--seeds", type=int, default=3)
     ap.add_argument("--max-frames", type=int, default=None)
     ap.add_argument("--jobs", type=int, default=2)

@@ -51,7 +51,7 @@ for i in range(n):
             allowed = det.last_featureness.mask.copy()
             if mask is not None:
                 allowed[np.asarray(mask) == 0] = 0
-            r, c = pixel_index(np.array([k.pt for k in kps]), allowed.shape)
+            r, c = pixel_index(cv2.KeyPoint_convert(list(kps)).reshape(-1, 2), allowed.shape)
             st["silent_wrong"] += int((allowed[r, c] == 0).any())
     except (ValueError, TypeError) as e:
         named = any(w in str(e) for w in ("image", "mask", "p_t", "sigma_t"))
