@@ -55,6 +55,9 @@ def register(sub) -> None:
                    help="stages 2-3: initial posterior σ (default %(default)s)")
     p.add_argument("--rho-lr", type=float, default=_default("rho_lr"),
                    help="stage 2: learning rate of the variational log-σ parameters (default %(default)s)")
+    p.add_argument("--u-target", default=_default("u_target"),
+                   choices=["variance", "relative-variance", "logit-variance"],
+                   help="stage 3: what U imitates (default %(default)s; see the model card)")
     p.add_argument("--v-ref-quantile", type=float, default=_default("v_ref_quantile"),
                    help="stage 3: MC-variance quantile that maps to U = 1 (default %(default)s)")
     p.add_argument("--init", default=None, metavar="WEIGHTS",
@@ -87,6 +90,7 @@ def run(args) -> int:
                           mc_samples=args.mc_samples, kl_weight=args.kl_weight,
                           prior_scale=args.prior_scale, init_scale=args.init_scale,
                           rho_lr=args.rho_lr, v_ref_quantile=args.v_ref_quantile,
+                          u_target=args.u_target,
                           max_images=args.max_images, device=args.device, init=init)
         summary = run_stage(cfg, resume=args.resume, force=args.force, progress=not args.no_progress)
         print(json.dumps(summary))

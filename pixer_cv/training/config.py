@@ -26,6 +26,7 @@ class TrainConfig:
     init_scale: float = 0.01
     mc_samples: int = 20
     v_ref_quantile: float = 0.99
+    u_target: str = "variance"     # stage 3: what U imitates (pixer_cv.training.stages.U_TARGETS)
     max_images: Optional[int] = None
     device: str = "cpu"            # "cpu", "cuda", "cuda:N" or "auto" (see resolve_device)
     init: Optional[str] = None     # stage 1: start from an inference weight file (fine-tuning)

@@ -16,7 +16,7 @@ from ..model.presets import build_model
 from ..registry import Registry
 from ..runtime.weights import save_weights
 from .checkpoint import git_commit, load_checkpoint
-from .stages import Stage1, Stage2, Stage3, mc_variance
+from .stages import U_TARGETS, Stage1, Stage2, Stage3, mc_raw
 from .trainer import Trainer, TrainConfig, make_batch, resolve_device
 
 STAGES = ("stage1", "stage2", "stage3")
@@ -93,8 +93,9 @@ def _summarize_stage2(cfg, net, trainer, summary) -> None:
 def _build_stage3(cfg: TrainConfig, data: ImageFolder, net):
     bayes = _from_stage1(cfg, net)
     bayes.load_state_dict(_strip(_final_module_state(cfg.out, "stage2")["module"], "net."))
-    v_ref = calibrate_variance(bayes, data, cfg)
-    return Stage3(net, bayes, v_ref=v_ref, samples=cfg.mc_samples), net, None, {"v_ref": v_ref}
+    v_ref = 1.0 if cfg.u_target == "relative-variance" else calibrate_variance(bayes, data, cfg)
+    return (Stage3(net, bayes, v_ref=v_ref, samples=cfg.mc_samples, u_target=cfg.u_target), net, None,
+            {"v_ref": v_ref})
 
 
 def _summarize_stage3(cfg, net, trainer, summary) -> None:
@@ -108,7 +109,7 @@ for _stage in (
     Stage("stage2", _build_stage2, _summarize_stage2,
           fields=("kl_weight", "prior_scale", "init_scale", "rho_lr")),
     Stage("stage3", _build_stage3, _summarize_stage3,
-          fields=("prior_scale", "init_scale", "mc_samples", "v_ref_quantile")),
+          fields=("prior_scale", "init_scale", "mc_samples", "v_ref_quantile", "u_target")),
 ):
     STAGE_REGISTRY.register(_stage.name, _stage)
 
@@ -139,7 +140,8 @@ def init_from_weights(net, path: str, preset: str) -> dict:
 
 
 def calibrate_variance(bayes, data: ImageFolder, cfg: TrainConfig, batches: int = 4) -> float:
-    """``cfg.v_ref_quantile`` quantile of the per-cell MC variance of P on fixed training crops."""
+    """``cfg.v_ref_quantile`` quantile of the per-cell MC quantity of ``cfg.u_target`` (variance
+    of P, or of its logit) on fixed training crops."""
     calib = dataclasses.replace(cfg, stage="stage3", seed=cfg.seed + 10_000)
     device = resolve_device(cfg.device)
     bayes.to(device)
@@ -147,7 +149,7 @@ def calibrate_variance(bayes, data: ImageFolder, cfg: TrainConfig, batches: int 
     values = []
     for b in range(batches):
         x = make_batch(data, bayes, calib, b).x1.to(device)
-        values.append(mc_variance(bayes, x, cfg.mc_samples).flatten().cpu())
+        values.append(mc_raw(bayes, x, cfg.mc_samples, cfg.u_target).flatten().cpu())
     v = float(torch.quantile(torch.cat(values), cfg.v_ref_quantile))
     return max(v, 1e-12)
 
@@ -176,8 +178,9 @@ def export_weights(cfg: TrainConfig, net, extra: dict) -> Path:
         if run.exists():
             runs[stage] = json.loads(run.read_text())
     meta = {"preset": cfg.preset, "git_commit": git_commit(), "v_ref": extra.get("v_ref"),
-            "u_definition": "U = clip(Var_MC[P] / v_ref, 0, 1), v_ref = q%.2f of MC variance on "
-                            "training crops" % cfg.v_ref_quantile,
+            "u_target": cfg.u_target,
+            "u_definition": U_TARGETS[cfg.u_target] + (
+                "" if cfg.u_target == "relative-variance" else " (v_ref_quantile %.2f)" % cfg.v_ref_quantile),
             "stages": {s: {"steps": r.get("step"), "wall_s": r.get("wall_s"),
                            "last_loss": r.get("last_loss")} for s, r in runs.items()}}
     return save_weights(Path(cfg.out) / WEIGHTS_NAME, cfg.preset, net.state_dict(), meta)

@@ -86,10 +86,34 @@ class Stage2(nn.Module):
 @torch.no_grad()
 def mc_variance(bayes_net: PixerNet, x: torch.Tensor, samples: int) -> torch.Tensor:
     """Per-cell variance of P over ``samples`` stochastic passes: (B, 1, h, w)."""
+    return mc_raw(bayes_net, x, samples, "variance")
+
+
+def mc_raw(bayes_net: PixerNet, x: torch.Tensor, samples: int, target: str = "variance") -> torch.Tensor:
+    """The un-normalised Monte-Carlo quantity behind U (see :data:`U_TARGETS`): (B, 1, h, w)."""
     bayes_net.eval()
     set_stochastic(bayes_net, True)
-    probs = torch.stack([torch.sigmoid(bayes_net(x).logits) for _ in range(samples)])
-    return probs.var(dim=0, unbiased=True)
+    logits = torch.stack([bayes_net(x).logits for _ in range(samples)])
+    if target == "logit-variance":
+        return logits.var(dim=0, unbiased=True)
+    probs = torch.sigmoid(logits)
+    var = probs.var(dim=0, unbiased=True)
+    if target == "relative-variance":
+        mean = probs.mean(dim=0)
+        return var / (mean * (1 - mean)).clamp_min(1e-6)
+    if target != "variance":
+        raise ValueError(f"unknown U target {target!r}; choose from {sorted(U_TARGETS)}")
+    return var
+
+
+U_TARGETS = {
+    "variance": "U = clip(Var_MC[P] / v_ref, 0, 1), v_ref = the v_ref_quantile of Var_MC[P] on training crops",
+    "relative-variance": "U = clip(Var_MC[P] / (m (1 - m)), 0, 1), m = Mean_MC[P] (the variance of a [0, 1] "
+                         "variable with mean m is at most m (1 - m); no v_ref)",
+    "logit-variance": "U = clip(Var_MC[logit P] / v_ref, 0, 1), v_ref = the v_ref_quantile of Var_MC[logit] "
+                      "on training crops",
+}
+"""Definitions of the uncertainty target (``TrainConfig.u_target``): what the stage-3 head learns."""
 
 
 class Stage3(nn.Module):
@@ -99,12 +123,15 @@ class Stage3(nn.Module):
     ``v_ref`` (a high quantile of the MC variance on training crops) maps variance to [0, 1].
     """
 
-    def __init__(self, det_net: PixerNet, bayes_net: PixerNet, v_ref: float, samples: int = 20) -> None:
+    def __init__(self, det_net: PixerNet, bayes_net: PixerNet, v_ref: float, samples: int = 20,
+                 u_target: str = "variance") -> None:
         super().__init__()
         if samples < 2:
             raise ValueError("stage 3 needs at least 2 Monte-Carlo samples")
+        if u_target not in U_TARGETS:
+            raise ValueError(f"unknown U target {u_target!r}; choose from {sorted(U_TARGETS)}")
         self.net, self.bayes = det_net, bayes_net
-        self.v_ref, self.samples = float(v_ref), int(samples)
+        self.v_ref, self.samples, self.u_target = float(v_ref), int(samples), u_target
         self.net.requires_grad_(False)
         self.net.uncertainty_head.requires_grad_(True)
         self.bayes.requires_grad_(False)
@@ -118,7 +145,7 @@ class Stage3(nn.Module):
 
     def forward(self, batch: Batch) -> Tuple[torch.Tensor, Dict[str, float]]:
         x = batch.x1
-        target = (mc_variance(self.bayes, x, self.samples) / self.v_ref).clamp(0, 1)
+        target = (mc_raw(self.bayes, x, self.samples, self.u_target) / self.v_ref).clamp(0, 1)
         with torch.no_grad():
             out = self.net(x)
             prob = torch.sigmoid(out.logits)
