@@ -242,3 +242,21 @@ def test_stage1_init_fine_tunes_the_shipped_weights(image_dir, tmp_path):
 
     assert main(["train", "stage2", "--data", str(image_dir), "--out", str(tmp_path / "c"),
                  "--init", str(shipped)]) == 2
+
+
+def test_u_targets_are_bounded_and_distinct(camera):
+    """The stage-3 targets: variance of P, relative variance (≤ 1 by construction), logit variance."""
+    from pixer_cv.model.bayesian import to_bayesian
+    from pixer_cv.model.presets import build_model
+    from pixer_cv.training.stages import U_TARGETS, mc_raw
+
+    torch.manual_seed(0)
+    bayes = to_bayesian(build_model("lite"), prior_scale=0.1, init_scale=0.05)
+    x = torch.from_numpy(camera[:128, :128].astype(np.float32) / 255.0)[None, None]
+    out = {t: mc_raw(bayes, x, 8, t) for t in U_TARGETS}
+    for t, v in out.items():
+        assert v.shape == (1, 1, 32, 32) and torch.isfinite(v).all() and (v >= 0).all(), t
+    assert float(out["relative-variance"].max()) <= 1.0 + 1e-4   # Var ≤ m (1 − m) for [0, 1] values
+    assert not torch.allclose(out["variance"], out["logit-variance"])
+    with pytest.raises(ValueError, match="U target"):
+        mc_raw(bayes, x, 4, "entropy")
