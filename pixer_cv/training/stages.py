@@ -89,8 +89,10 @@ def mc_variance(bayes_net: PixerNet, x: torch.Tensor, samples: int) -> torch.Ten
     return mc_raw(bayes_net, x, samples, "variance")
 
 
+@torch.no_grad()
 def mc_raw(bayes_net: PixerNet, x: torch.Tensor, samples: int, target: str = "variance") -> torch.Tensor:
-    """The un-normalised Monte-Carlo quantity behind U (see :data:`U_TARGETS`): (B, 1, h, w)."""
+    """The un-normalised Monte-Carlo quantity behind U (see :data:`U_TARGETS`): (B, 1, h, w);
+    a target, so no gradient flows through it."""
     bayes_net.eval()
     set_stochastic(bayes_net, True)
     logits = torch.stack([bayes_net(x).logits for _ in range(samples)])
