@@ -342,12 +342,13 @@ def wrap(detector: Any, *, mode: str = "filter", p_t: Optional[float] = None,
         p_t: probability threshold in [0, 1] (paper: 0). Giving p_t or sigma_t selects the
             paper's fixed rule F = (P ≥ p_t) ∧ (U ≤ σ_t) (the other defaults to 0 / 0.10).
         sigma_t: uncertainty threshold in [0, 1] (paper, KITTI: 0.10; with the shipped U
-            scale it keeps only ~1 % of keypoints, see the README).
+            scale it keeps only ~1 % of keypoints, see docs/policies.md).
         model: a :class:`~pixer_cv.Pixer`; default: the shipped pretrained weights.
         normalize: per-image normalisation of P ("none" or "minmax").
         policy: a :mod:`pixer_cv.policies` policy or its text (``"keypoint-keep:0.7"``,
             ``"budget:500"``, ``"auto"``). Default (no thresholds, no policy): ``auto``, the
-            policy chosen by the sweep in the README (:data:`pixer_cv.policies.AUTO`).
+            policy chosen by the sweep in docs/policies.md (:data:`pixer_cv.policies.AUTO` =
+            ``spread-keep:0.5``: half of the keypoints, by S over a 32-px grid, detector order kept).
         concurrent: in "filter" mode, run the network in a worker thread while the detector
             runs (same results; lower latency when a second core is free). False runs them
             one after the other in the calling thread.

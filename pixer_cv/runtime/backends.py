@@ -6,7 +6,7 @@ the ONNX graph alone, so a :class:`~pixer_cv.Pixer` loaded from an ``.onnx`` fil
 shipped default) never imports torch. ``onnxruntime-int8`` runs the statically quantised graph
 (:mod:`pixer_cv.runtime.quantize`; shipped for the default weights). ``auto`` picks
 ``onnxruntime`` when it is installed, else ``torch``; ``Pixer.from_pretrained``'s ``auto``
-prefers the shipped int8 graph (fastest here, see the README's performance table).
+prefers the shipped int8 graph (fastest here, see docs/performance.md).
 """
 from __future__ import annotations
 

@@ -215,7 +215,7 @@ class Pixer:
         With an ONNX backend (``onnxruntime``/``onnxruntime-int8``/``cv2.dnn``, or ``auto``
         with onnxruntime installed) the shipped ONNX graph runs and torch is not imported;
         :attr:`net` then loads the ``.pt`` weights on first access. ``auto`` picks the shipped
-        int8 graph (``onnxruntime-int8``; its error against float32 is in the README) when the
+        int8 graph (``onnxruntime-int8``; its error against float32 is in docs/performance.md) when the
         entry has one; ``backend="onnxruntime"`` runs the float32 graph.
         """
         path, info = pretrained_path(name)

@@ -1,7 +1,7 @@
 """Static int8 quantisation of the inference graph (onnxruntime QDQ, per-channel weights).
 
 The ``lite`` network is a stack of 3×3 convolutions, which onnxruntime runs in int8 with VNNI /
-AMX where the CPU has them (about 1.3× faster than float32 here at 1241×376, see the README's
+AMX where the CPU has them (about 1.3× faster than float32 here at 1241×376, see docs/performance.md's
 performance table). Activation ranges are calibrated (min–max) on a few real grey images run
 through the same padding as inference; the two one-channel output convolutions stay float so
 the sigmoids see unquantised logits. The error against the float graph is measured by
