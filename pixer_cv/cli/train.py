@@ -58,6 +58,9 @@ def register(sub) -> None:
     p.add_argument("--u-target", default=_default("u_target"),
                    choices=["variance", "relative-variance", "logit-variance"],
                    help="stage 3: what U imitates (default %(default)s; see the model card)")
+    p.add_argument("--u-at-median", type=float, default=None,
+                   help="stage 3: scale U so that it is this value at the median training cell "
+                        "(e.g. 0.10: the paper's sigma_t = 0.10 keeps the more certain half)")
     p.add_argument("--v-ref-quantile", type=float, default=_default("v_ref_quantile"),
                    help="stage 3: MC-variance quantile that maps to U = 1 (default %(default)s)")
     p.add_argument("--init", default=None, metavar="WEIGHTS",
@@ -90,7 +93,7 @@ def run(args) -> int:
                           mc_samples=args.mc_samples, kl_weight=args.kl_weight,
                           prior_scale=args.prior_scale, init_scale=args.init_scale,
                           rho_lr=args.rho_lr, v_ref_quantile=args.v_ref_quantile,
-                          u_target=args.u_target,
+                          u_target=args.u_target, u_at_median=args.u_at_median,
                           max_images=args.max_images, device=args.device, init=init)
         summary = run_stage(cfg, resume=args.resume, force=args.force, progress=not args.no_progress)
         print(json.dumps(summary))

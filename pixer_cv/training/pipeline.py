@@ -93,7 +93,8 @@ def _summarize_stage2(cfg, net, trainer, summary) -> None:
 def _build_stage3(cfg: TrainConfig, data: ImageFolder, net):
     bayes = _from_stage1(cfg, net)
     bayes.load_state_dict(_strip(_final_module_state(cfg.out, "stage2")["module"], "net."))
-    v_ref = 1.0 if cfg.u_target == "relative-variance" else calibrate_variance(bayes, data, cfg)
+    v_ref = (1.0 if cfg.u_target == "relative-variance" and cfg.u_at_median is None
+             else calibrate_variance(bayes, data, cfg))
     return (Stage3(net, bayes, v_ref=v_ref, samples=cfg.mc_samples, u_target=cfg.u_target), net, None,
             {"v_ref": v_ref})
 
@@ -109,7 +110,7 @@ for _stage in (
     Stage("stage2", _build_stage2, _summarize_stage2,
           fields=("kl_weight", "prior_scale", "init_scale", "rho_lr")),
     Stage("stage3", _build_stage3, _summarize_stage3,
-          fields=("prior_scale", "init_scale", "mc_samples", "v_ref_quantile", "u_target")),
+          fields=("prior_scale", "init_scale", "mc_samples", "v_ref_quantile", "u_target", "u_at_median")),
 ):
     STAGE_REGISTRY.register(_stage.name, _stage)
 
@@ -140,8 +141,10 @@ def init_from_weights(net, path: str, preset: str) -> dict:
 
 
 def calibrate_variance(bayes, data: ImageFolder, cfg: TrainConfig, batches: int = 4) -> float:
-    """``cfg.v_ref_quantile`` quantile of the per-cell MC quantity of ``cfg.u_target`` (variance
-    of P, or of its logit) on fixed training crops."""
+    """The scale that maps the per-cell MC quantity of ``cfg.u_target`` to U, on fixed training
+    crops: its ``cfg.v_ref_quantile`` quantile (U = 1 there), or, with ``cfg.u_at_median``,
+    median / u_at_median (U = u_at_median at the median cell: e.g. 0.10 makes the paper's
+    σ_t = 0.10 keep the more certain half of the training images' area)."""
     calib = dataclasses.replace(cfg, stage="stage3", seed=cfg.seed + 10_000)
     device = resolve_device(cfg.device)
     bayes.to(device)
@@ -150,7 +153,11 @@ def calibrate_variance(bayes, data: ImageFolder, cfg: TrainConfig, batches: int 
     for b in range(batches):
         x = make_batch(data, bayes, calib, b).x1.to(device)
         values.append(mc_raw(bayes, x, cfg.mc_samples, cfg.u_target).flatten().cpu())
-    v = float(torch.quantile(torch.cat(values), cfg.v_ref_quantile))
+    raw = torch.cat(values)
+    if cfg.u_at_median is not None:
+        v = float(torch.quantile(raw, 0.5)) / float(cfg.u_at_median)
+    else:
+        v = float(torch.quantile(raw, cfg.v_ref_quantile))
     return max(v, 1e-12)
 
 
@@ -180,6 +187,8 @@ def export_weights(cfg: TrainConfig, net, extra: dict) -> Path:
     meta = {"preset": cfg.preset, "git_commit": git_commit(), "v_ref": extra.get("v_ref"),
             "u_target": cfg.u_target,
             "u_definition": U_TARGETS[cfg.u_target] + (
+                (" (v_ref = median / %.2f: U = %.2f at the median training cell)" % (cfg.u_at_median, cfg.u_at_median))
+                if cfg.u_at_median is not None else
                 "" if cfg.u_target == "relative-variance" else " (v_ref_quantile %.2f)" % cfg.v_ref_quantile),
             "stages": {s: {"steps": r.get("step"), "wall_s": r.get("wall_s"),
                            "last_loss": r.get("last_loss")} for s, r in runs.items()}}
