@@ -260,3 +260,17 @@ def test_u_targets_are_bounded_and_distinct(camera):
     assert not torch.allclose(out["variance"], out["logit-variance"])
     with pytest.raises(ValueError, match="U target"):
         mc_raw(bayes, x, 4, "entropy")
+
+
+def test_u_at_median_sets_the_scale(image_dir, tmp_path):
+    """--u-at-median 0.1: v_ref = median / 0.1 of the same MC quantity the quantile rule uses."""
+    from pixer_cv.model.bayesian import to_bayesian
+    from pixer_cv.model.presets import build_model
+    from pixer_cv.training.pipeline import calibrate_variance
+
+    torch.manual_seed(0)
+    bayes = to_bayesian(build_model("lite"), prior_scale=0.1, init_scale=0.05)
+    data = ImageFolder(str(image_dir), "all", min_side=64)
+    q = _cfg("stage3", image_dir, tmp_path, v_ref_quantile=0.5)
+    m = _cfg("stage3", image_dir, tmp_path, u_at_median=0.1)
+    assert calibrate_variance(bayes, data, m) == pytest.approx(calibrate_variance(bayes, data, q) / 0.1, rel=1e-5)
