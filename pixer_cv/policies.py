@@ -199,6 +199,38 @@ class CellVeto(Policy):
         return np.sort(order[keep])
 
 
+@dataclass(frozen=True)
+class VetoSpread(Policy):
+    """PIXER as a veto, the detector as the ranker: the ⌈drop·N⌉ lowest-S keypoints are
+    excluded, then round(keep·N) of the rest are taken by *detector response*, spread
+    round-robin over ``cell``-px cells (the ``spread`` control, restricted to what PIXER does not
+    veto). No absolute cap; kept keypoints stay in the detector's order."""
+
+    keep: float = 0.5
+    drop: float = 0.2
+    cell: int = 32
+    name = "veto-spread"
+
+    def __post_init__(self) -> None:
+        _ratio(self.keep, "keep")
+        if not 0.0 <= float(self.drop) < 1.0 or float(self.keep) + float(self.drop) > 1.0 + 1e-9:
+            raise ValueError(f"drop must be in [0, 1) with keep + drop ≤ 1, got keep={self.keep}, drop={self.drop}")
+        if int(self.cell) <= 0:
+            raise ValueError(f"cell must be positive, got {self.cell}")
+
+    def select(self, points, prob_at, unc_at, responses, shape):
+        n = len(points)
+        k = int(round(self.keep * n))
+        if k >= n:
+            return None
+        allowed = Veto(float(self.drop)).select(points, prob_at, unc_at, responses, shape)
+        allowed = np.arange(n) if allowed is None else allowed
+        pts = np.asarray(points, np.float64).reshape(-1, 2)
+        resp = np.asarray(responses, np.float64)
+        chosen = spread_select(pts[allowed], resp[allowed], k, int(self.cell))
+        return np.sort(allowed[chosen])
+
+
 def spread_select(points: np.ndarray, score: np.ndarray, n: int, cell: int = 32,
                   tiebreak: Optional[np.ndarray] = None) -> np.ndarray:
     """Indices (sorted) of at most ``n`` points ranked by ``score`` and spread over a grid.
@@ -271,7 +303,8 @@ class SpreadKeepRatio(Policy):
 
 
 POLICIES: Registry[type] = Registry("policy")
-for _cls in (Fixed, AreaKeepRatio, KeypointKeepRatio, Veto, CellVeto, Budget, SpreadKeepRatio):
+for _cls in (Fixed, AreaKeepRatio, KeypointKeepRatio, Veto, CellVeto, VetoSpread, Budget,
+             SpreadKeepRatio):
     POLICIES.register(_cls.name, _cls)
 
 
@@ -346,6 +379,8 @@ def parse_policy(text: str) -> Policy:
         values = [int(v) for v in values]
     elif cls in (SpreadKeepRatio, CellVeto) and len(values) > 1:
         values = [values[0], int(values[1])]
+    elif cls is VetoSpread and len(values) > 2:
+        values = [values[0], values[1], int(values[2])]
 
     try:
         return cls(*values)

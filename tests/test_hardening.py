@@ -138,3 +138,18 @@ def test_filter_keeps_exactly_the_keypoints_inside_f_by_the_rule(kitti_frame, ra
         _, cols = _pixels(bare, kitti_frame.shape)
         expect = {(k.pt, k.octave) for k, c in zip(bare, cols) if np.float32(c) / np.float32(w - 1) >= p_t}
         assert {(k.pt, k.octave) for k in kept} == expect
+
+
+def test_veto_spread_ranks_by_response_outside_the_veto():
+    from pixer_cv.policies import VetoSpread, parse_policy
+
+    pts = np.array([[1, 1], [2, 2], [3, 3], [12, 1], [13, 2], [1, 12]], float)
+    s = np.array([0.1, 0.9, 0.8, 0.7, 0.6, 0.5])            # index 0 is vetoed (lowest S)
+    resp = np.array([9.0, 1.0, 2.0, 3.0, 4.0, 5.0])         # ... although its response is the best
+    zeros = np.zeros(6)
+    # keep 3 of 6 (drop ⌈0.2·6⌉ = 2 lowest S: indices 0, 5): cells A={1,2}, B={3,4}, round 0
+    # by response: B's 4 (4.0), A's 2 (2.0); round 1: B's 3 (3.0)
+    assert VetoSpread(0.5, 0.2, cell=10).select(pts, s, zeros, resp, (20, 20)).tolist() == [2, 3, 4]
+    assert parse_policy("veto-spread:0.5,0.2,16") == VetoSpread(0.5, 0.2, 16)
+    with pytest.raises(ValueError):
+        VetoSpread(0.9, 0.2)
