@@ -14,7 +14,7 @@ from pathlib import Path
 R = Path(__file__).resolve().parents[1] / "results" / "indomain_finetune"
 MODELS = ("shipped", "variance", "relative-variance", "logit-variance", "variance_median",
           "logit-variance_median")
-POLICIES = ("spread-keep", "budget")
+POLICIES = ("spread-keep", "budget", "veto-spread")
 
 
 def main() -> None:
