@@ -46,6 +46,10 @@ ROUNDS = {
     # detectors (FAST, GFTT, BRISK) and the only candidate without a violation was the capped
     # grid: the same rule over vetoes that keep (or even out) the spatial distribution
     2: ("spread-keep:0.8", "spread-keep:0.7", "spread-keep:0.5", "cell-veto:0.3", "cell-veto:0.5"),
+    # round 3 is exploratory, run after the default was set from round 2 (it did not change
+    # it): PIXER as a veto in front of the detector's own grid ranking, the one selection that
+    # matched the `spread` control on KITTI in the match-quality measurements
+    3: ("veto-spread:0.5,0.2", "veto-spread:0.7,0.2", "veto-spread:0.5,0.3"),
 }
 CANDIDATES = ROUNDS[1]
 CAPPED = {"budget:1000"}
