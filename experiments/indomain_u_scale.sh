@@ -46,3 +46,12 @@ for w in variance_median logit-variance_median; do
   $PY -m pixer_cv match-quality $D/vamr_checkerboard_desk --min-baseline 0.02 --stride 2 --policy spread-keep:0.5 --weights "$WF" --jobs 2 --out $OUT/mq_${w}_spread-keep_desk > /dev/null
   for q in kitti desk; do cp $OUT/mq_${w}_spread-keep_$q/match_quality.md $R/mq_${w}_spread-keep_$q.md; cp $OUT/mq_${w}_spread-keep_$q/match_quality.json $R/mq_${w}_spread-keep_$q.json; done
 done
+# featureful variant (the median over cells with P in its top quartile, where keypoints are),
+# and Table I rows of its variance model at the paper's thresholds on KITTI 00:
+#   O=runs/indomain_variance_featureful; cp -r runs/indomain/stage{1,2} $O/
+#   .venv/bin/python -m pixer_cv train stage3 --data .data_mix --out $O --steps 600 --lr 1e-3 \
+#       --u-target variance --u-at-median 0.10 --u-median-over featureful --force
+#   (the same with --u-target logit-variance), keep fractions -> results/indomain_finetune/sigma_keep_featureful.md
+#   .venv/bin/pixer-cv table ../shared/data/kitti_00_first200 --detectors ORB,SIFT,BRISK,FAST,GFTT \
+#       --weights $O/pixer_weights.pt --p-t 0 --sigma-t 0.10 --estimator usac --seeds 5 --jobs 2 \
+#       --variants baseline,pixer --out results/indomain_finetune/table_sigma010_kitti

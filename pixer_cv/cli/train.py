@@ -61,6 +61,9 @@ def register(sub) -> None:
     p.add_argument("--u-at-median", type=float, default=None,
                    help="stage 3: scale U so that it is this value at the median training cell "
                         "(e.g. 0.10: the paper's sigma_t = 0.10 keeps the more certain half)")
+    p.add_argument("--u-median-over", default=_default("u_median_over"), choices=["all", "featureful"],
+                   help="stage 3, with --u-at-median: the median over all cells or over the "
+                        "featureful ones (P in its top quartile: where keypoints are)")
     p.add_argument("--v-ref-quantile", type=float, default=_default("v_ref_quantile"),
                    help="stage 3: MC-variance quantile that maps to U = 1 (default %(default)s)")
     p.add_argument("--init", default=None, metavar="WEIGHTS",
@@ -94,6 +97,7 @@ def run(args) -> int:
                           prior_scale=args.prior_scale, init_scale=args.init_scale,
                           rho_lr=args.rho_lr, v_ref_quantile=args.v_ref_quantile,
                           u_target=args.u_target, u_at_median=args.u_at_median,
+                          u_median_over=args.u_median_over,
                           max_images=args.max_images, device=args.device, init=init)
         summary = run_stage(cfg, resume=args.resume, force=args.force, progress=not args.no_progress)
         print(json.dumps(summary))

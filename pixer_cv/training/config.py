@@ -29,6 +29,8 @@ class TrainConfig:
     u_target: str = "variance"     # stage 3: what U imitates (pixer_cv.training.stages.U_TARGETS)
     u_at_median: Optional[float] = None  # stage 3: if set, v_ref makes U = this at the median
     #                                      training cell (instead of the v_ref_quantile rule)
+    u_median_over: str = "all"     # cells for that median: "all", or "featureful" (P in its top
+    #                                quartile on the crop set: where keypoints are)
     max_images: Optional[int] = None
     device: str = "cpu"            # "cpu", "cuda", "cuda:N" or "auto" (see resolve_device)
     init: Optional[str] = None     # stage 1: start from an inference weight file (fine-tuning)

@@ -110,7 +110,8 @@ for _stage in (
     Stage("stage2", _build_stage2, _summarize_stage2,
           fields=("kl_weight", "prior_scale", "init_scale", "rho_lr")),
     Stage("stage3", _build_stage3, _summarize_stage3,
-          fields=("prior_scale", "init_scale", "mc_samples", "v_ref_quantile", "u_target", "u_at_median")),
+          fields=("prior_scale", "init_scale", "mc_samples", "v_ref_quantile", "u_target", "u_at_median",
+                  "u_median_over")),
 ):
     STAGE_REGISTRY.register(_stage.name, _stage)
 
@@ -149,12 +150,19 @@ def calibrate_variance(bayes, data: ImageFolder, cfg: TrainConfig, batches: int 
     device = resolve_device(cfg.device)
     bayes.to(device)
     torch.manual_seed(cfg.seed + 10_000)
-    values = []
+    values, means = [], []
     for b in range(batches):
         x = make_batch(data, bayes, calib, b).x1.to(device)
-        values.append(mc_raw(bayes, x, cfg.mc_samples, cfg.u_target).flatten().cpu())
+        raw_b, mean_b = mc_raw(bayes, x, cfg.mc_samples, cfg.u_target, with_mean=True)
+        values.append(raw_b.flatten().cpu())
+        means.append(mean_b.flatten().cpu())
     raw = torch.cat(values)
+    if cfg.u_median_over not in ("all", "featureful"):
+        raise ValueError(f"u_median_over must be 'all' or 'featureful', got {cfg.u_median_over!r}")
     if cfg.u_at_median is not None:
+        if cfg.u_median_over == "featureful":
+            p = torch.cat(means)
+            raw = raw[p >= torch.quantile(p, 0.75)]
         v = float(torch.quantile(raw, 0.5)) / float(cfg.u_at_median)
     else:
         v = float(torch.quantile(raw, cfg.v_ref_quantile))
@@ -187,7 +195,8 @@ def export_weights(cfg: TrainConfig, net, extra: dict) -> Path:
     meta = {"preset": cfg.preset, "git_commit": git_commit(), "v_ref": extra.get("v_ref"),
             "u_target": cfg.u_target,
             "u_definition": U_TARGETS[cfg.u_target] + (
-                (" (v_ref = median / %.2f: U = %.2f at the median training cell)" % (cfg.u_at_median, cfg.u_at_median))
+                (" (v_ref = median / %.2f: U = %.2f at the median %straining cell)"
+                 % (cfg.u_at_median, cfg.u_at_median, "featureful " if cfg.u_median_over == "featureful" else ""))
                 if cfg.u_at_median is not None else
                 "" if cfg.u_target == "relative-variance" else " (v_ref_quantile %.2f)" % cfg.v_ref_quantile),
             "stages": {s: {"steps": r.get("step"), "wall_s": r.get("wall_s"),

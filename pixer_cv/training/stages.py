@@ -90,22 +90,24 @@ def mc_variance(bayes_net: PixerNet, x: torch.Tensor, samples: int) -> torch.Ten
 
 
 @torch.no_grad()
-def mc_raw(bayes_net: PixerNet, x: torch.Tensor, samples: int, target: str = "variance") -> torch.Tensor:
+def mc_raw(bayes_net: PixerNet, x: torch.Tensor, samples: int, target: str = "variance",
+           with_mean: bool = False):
     """The un-normalised Monte-Carlo quantity behind U (see :data:`U_TARGETS`): (B, 1, h, w);
-    a target, so no gradient flows through it."""
+    a target, so no gradient flows through it. ``with_mean``: also the MC mean of P."""
+    if target not in U_TARGETS:
+        raise ValueError(f"unknown U target {target!r}; choose from {sorted(U_TARGETS)}")
     bayes_net.eval()
     set_stochastic(bayes_net, True)
     logits = torch.stack([bayes_net(x).logits for _ in range(samples)])
-    if target == "logit-variance":
-        return logits.var(dim=0, unbiased=True)
     probs = torch.sigmoid(logits)
-    var = probs.var(dim=0, unbiased=True)
-    if target == "relative-variance":
-        mean = probs.mean(dim=0)
-        return var / (mean * (1 - mean)).clamp_min(1e-6)
-    if target != "variance":
-        raise ValueError(f"unknown U target {target!r}; choose from {sorted(U_TARGETS)}")
-    return var
+    mean = probs.mean(dim=0)
+    if target == "logit-variance":
+        raw = logits.var(dim=0, unbiased=True)
+    else:
+        raw = probs.var(dim=0, unbiased=True)
+        if target == "relative-variance":
+            raw = raw / (mean * (1 - mean)).clamp_min(1e-6)
+    return (raw, mean) if with_mean else raw
 
 
 U_TARGETS = {

@@ -274,3 +274,21 @@ def test_u_at_median_sets_the_scale(image_dir, tmp_path):
     q = _cfg("stage3", image_dir, tmp_path, v_ref_quantile=0.5)
     m = _cfg("stage3", image_dir, tmp_path, u_at_median=0.1)
     assert calibrate_variance(bayes, data, m) == pytest.approx(calibrate_variance(bayes, data, q) / 0.1, rel=1e-5)
+
+
+def test_u_median_over_featureful_cells(image_dir, tmp_path):
+    """--u-median-over featureful: the median over the cells whose MC mean P is in its top quartile."""
+    from pixer_cv.model.bayesian import to_bayesian
+    from pixer_cv.model.presets import build_model
+    from pixer_cv.training.pipeline import calibrate_variance
+
+    torch.manual_seed(0)
+    bayes = to_bayesian(build_model("lite"), prior_scale=0.1, init_scale=0.05)
+    data = ImageFolder(str(image_dir), "all", min_side=64)
+    a = calibrate_variance(bayes, data, _cfg("stage3", image_dir, tmp_path, u_at_median=0.1))
+    f = calibrate_variance(bayes, data, _cfg("stage3", image_dir, tmp_path, u_at_median=0.1,
+                                             u_median_over="featureful"))
+    assert a > 0 and f > 0 and f != pytest.approx(a)
+    with pytest.raises(ValueError, match="u_median_over"):
+        calibrate_variance(bayes, data, _cfg("stage3", image_dir, tmp_path, u_at_median=0.1,
+                                             u_median_over="sky"))
