@@ -108,6 +108,15 @@ class AreaKeepRatio(Policy):
         return (s >= np.quantile(s, 1.0 - self.keep)).astype(np.uint8) * np.uint8(255)
 
 
+def _best_k(prob_at: np.ndarray, unc_at: np.ndarray, responses: np.ndarray, k: int,
+            by: str) -> np.ndarray:
+    """Indices (sorted) of the ``k`` keypoints with the highest S (``by="score"``) or the lowest
+    U (``by="uncertainty"``); ties broken by higher detector response."""
+    key = -featureness_score(prob_at, unc_at) if by == "score" else np.asarray(unc_at)
+    order = np.lexsort((-np.asarray(responses, np.float64), key))
+    return np.sort(order[:k])
+
+
 @dataclass(frozen=True)
 class KeypointKeepRatio(Policy):
     """Keep the fraction ``keep`` of detected keypoints with the highest S (or lowest U)."""
@@ -121,11 +130,7 @@ class KeypointKeepRatio(Policy):
         _check_by(self.by)
 
     def select(self, points, prob_at, unc_at, responses, shape):
-        n = len(points)
-        k = int(round(self.keep * n))
-        key = -featureness_score(prob_at, unc_at) if self.by == "score" else unc_at
-        order = np.lexsort((-responses, key))  # primary: featureness, ties: detector response
-        return np.sort(order[:k])
+        return _best_k(prob_at, unc_at, responses, int(round(self.keep * len(points))), self.by)
 
 
 @dataclass(frozen=True)
@@ -155,11 +160,7 @@ class Veto(Policy):
     def select(self, points, prob_at, unc_at, responses, shape):
         n = len(points)
         k = self.n_kept(n)
-        if k >= n:
-            return None
-        key = -featureness_score(prob_at, unc_at) if self.by == "score" else np.asarray(unc_at)
-        order = np.lexsort((-np.asarray(responses, np.float64), key))
-        return np.sort(order[:k])
+        return None if k >= n else _best_k(prob_at, unc_at, responses, k, self.by)
 
 
 @dataclass(frozen=True)

@@ -65,8 +65,8 @@ MUTATIONS = [
      "    control = parse_control(args.control) and None\n",
      "tests/cli/test_vo_cli.py::test_vo_control_and_plot_message"),
     ("veto drops the highest S", "pixer_cv/policies.py",
-     "key = -featureness_score(prob_at, unc_at) if self.by == \"score\" else np.asarray(unc_at)",
-     "key = featureness_score(prob_at, unc_at) if self.by == \"score\" else np.asarray(unc_at)",
+     "key = -featureness_score(prob_at, unc_at) if by == \"score\" else np.asarray(unc_at)",
+     "key = featureness_score(prob_at, unc_at) if by == \"score\" else np.asarray(unc_at)",
      "tests/test_hardening.py::test_veto_and_cell_veto_exact"),
 ]
 

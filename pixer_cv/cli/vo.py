@@ -90,8 +90,6 @@ def _common(p: argparse.ArgumentParser) -> None:
 def _klt_options(args: argparse.Namespace):
     from ..eval.klt import KLTOptions
 
-    if args.frontend == "klt" and args.order != "none":
-        raise ValueError("--order applies to the matching front-end only")
     return KLTOptions(min_tracks=args.min_tracks, fb_check=args.fb_check, start_step=args.start_step)
 
 
@@ -135,7 +133,8 @@ def cmd_vo(args: argparse.Namespace) -> int:
         with _progress_bar(len(seq), f"{seq.name} {args.detector} seed {seed}", args.quiet) as bar:
             if args.frontend == "klt":
                 results.append(run_klt_vo(seq, detector, seed=seed, control=control, options=klt,
-                                          progress=bar.update, estimator=args.estimator))
+                                          progress=bar.update, estimator=args.estimator,
+                                          order=args.order))
             else:
                 results.append(run_vo(seq, detector, seed=seed, control=control,
                                       progress=bar.update, estimator=args.estimator,

@@ -32,9 +32,8 @@ from typing import Any, Callable, List, Optional, Tuple
 import cv2
 import numpy as np
 
-from .vo import ESTIMATORS, Control, VOConfig, VOResult, _check_control, _detector_name, _finish
-from .vo import _mask_pct, _Tracker
-from .vo import apply_control
+from .vo import Control, VOConfig, VOResult, _check_control, _detector_name, _finish, _mask_pct
+from .vo import _Tracker, apply_control, charged_ms
 
 
 @dataclass(frozen=True)
@@ -102,17 +101,14 @@ def track(ref_img: np.ndarray, cur_img: np.ndarray, pts: np.ndarray,
 def run_klt_vo(
     sequence: Any,
     detector: Any,
+    config: Optional[VOConfig] = None,
     *,
     seed: int = 0,
     control: Optional[Control] = None,
     options: KLTOptions = KLTOptions(),
-    min_shift_px: float = 1.5,
-    min_inliers: int = 5,
-    prob: float = 0.999,
-    threshold_px: float = 1.0,
     max_frames: Optional[int] = None,
-    estimator: str = "ransac",
     progress: Optional[Callable[[int], Any]] = None,
+    **config_options: Any,
 ) -> VOResult:
     """Monocular VO of ``sequence`` tracking ``detector``'s keypoints with KLT.
 
@@ -125,8 +121,9 @@ def run_klt_vo(
             ``seed · options.start_step``.
         control: optional equal-count control, applied to every detection.
         options: :class:`KLTOptions`.
-        min_shift_px / min_inliers / prob / threshold_px / estimator: the pose core's skip
-            rule and essential-matrix settings (as in :func:`pixer_cv.eval.vo.run_vo`).
+        config: the pose core's :class:`~pixer_cv.eval.vo.VOConfig` (skip rule, RANSAC,
+            estimator; its matcher fields are unused here); ``**config_options`` replace single
+            fields (``estimator="usac"``), as in :func:`pixer_cv.eval.vo.run_vo`.
         max_frames: use only the first frames (before the start offset).
         progress: called with 1 after every frame.
 
@@ -134,8 +131,9 @@ def run_klt_vo(
         :class:`~pixer_cv.eval.vo.VOResult` over frames ``start … N−1`` (``kp_mean`` = mean
         keypoints per detection; ``extra["detections"]`` = how many detections ran).
     """
-    if estimator not in ESTIMATORS:
-        raise ValueError(f"unknown estimator {estimator!r}; choose from {ESTIMATORS}")
+    config = (config or VOConfig()).with_options(**config_options)
+    if config.order != "none":
+        raise ValueError("the KLT front-end has no correspondence order: use order='none'")
     if not isinstance(options, KLTOptions):
         raise TypeError(f"options must be KLTOptions, got {type(options).__name__}")
     if not callable(getattr(detector, "detect", None)):
@@ -153,16 +151,13 @@ def run_klt_vo(
     if control is not None:
         control = _check_control(control)
     rng = np.random.default_rng(np.random.SeedSequence([int(seed) & 0xFFFFFFFF, 0x5EED]))
-    tr = _Tracker(sequence.K, sequence.poses, seed,
-                  VOConfig(min_shift_px=min_shift_px, min_inliers=min_inliers, prob=prob,
-                           threshold_px=threshold_px, estimator=estimator))
+    tr = _Tracker(sequence.K, sequence.poses, seed, config)
     detections: List[int] = []
 
     def detect(image: np.ndarray) -> Tuple[np.ndarray, float]:
         t0 = time.perf_counter()
         kps = list(detector.detect(image, None) or ())
-        reported = getattr(detector, "reported_cost_ms", None)  # a memo charges its recorded time
-        ms = float(reported()) if callable(reported) else (time.perf_counter() - t0) * 1e3
+        ms = charged_ms(detector, t0)
         if control is not None:
             kps, _ = apply_control(kps, None, control, rng)
         pts = cv2.KeyPoint_convert(kps).reshape(-1, 2).astype(np.float32) if kps else np.zeros((0, 2), np.float32)

@@ -16,6 +16,17 @@ from typing import Any, Callable, List, Optional, Sequence, Tuple
 import numpy as np
 
 
+def featureness_area_pct(detector: Any) -> Optional[float]:
+    """Kept-area percentage of ``detector.last_featureness.mask`` (None when it has none):
+    how much of the image the detector's last F kept."""
+    feat = getattr(detector, "last_featureness", None)
+    mask = getattr(feat, "mask", None) if feat is not None else None
+    if mask is None or not np.asarray(mask).size:
+        return None
+    mask = np.asarray(mask)
+    return 100.0 * float(np.count_nonzero(mask)) / float(mask.size)
+
+
 @dataclass(frozen=True)
 class _Call:
     shape: Tuple[int, ...]
@@ -39,10 +50,9 @@ class RecordingDetector:
         kps, des = self.detector.detectAndCompute(image, mask)
         ms = (time.perf_counter() - t0) * 1e3
         kps = tuple(kps) if kps is not None else ()
-        pct = feat = None
+        feat = None
+        pct = featureness_area_pct(self.detector)
         last = getattr(self.detector, "last_featureness", None)
-        if last is not None and getattr(last, "mask", None) is not None and last.mask.size:
-            pct = 100.0 * float(np.count_nonzero(last.mask)) / float(last.mask.size)
         if callable(getattr(self.detector, "keypoint_featureness", None)) and last is not None:
             feat = self.detector.keypoint_featureness(kps)
         self.calls.append(_Call(tuple(image.shape), kps, des, ms, pct, feat, image_key(image)))
@@ -154,11 +164,7 @@ class DetectionMemo:
             t0 = time.perf_counter()
             kps = tuple(self.detector.detect(image, None))
             ms = (time.perf_counter() - t0) * 1e3
-            last = getattr(self.detector, "last_featureness", None)
-            pct = None
-            if last is not None and getattr(last, "mask", None) is not None and last.mask.size:
-                pct = 100.0 * float(np.count_nonzero(last.mask)) / float(last.mask.size)
-            hit = self._memo[key] = (kps, ms, pct)
+            hit = self._memo[key] = (kps, ms, featureness_area_pct(self.detector))
         self.detection_ms, self.mask_area_pct = hit[1], hit[2]
         return hit[0]
 

@@ -171,11 +171,8 @@ def seed_runs(
         for s in range(seeds):
             if progress is not None:
                 progress(f"{seq.name} {name} {variant} seed {s}")
-            res.append(run_klt_vo(seq, memo, seed=s, control=control,
-                                  options=vo_options.get("klt") or KLTOptions(),
-                                  min_shift_px=config.min_shift_px, min_inliers=config.min_inliers,
-                                  prob=config.prob, threshold_px=config.threshold_px,
-                                  estimator=config.estimator))
+            res.append(run_klt_vo(seq, memo, config, seed=s, control=control,
+                                  options=vo_options.get("klt") or KLTOptions()))
         return res, memo
     if not pixer and config.order == "featureness":
         config = config.with_options(order="none")  # only PIXER has per-keypoint featureness

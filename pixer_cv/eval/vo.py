@@ -503,12 +503,9 @@ def _mask_pct(detector: Any) -> Optional[float]:
     recorded = getattr(detector, "mask_area_pct", None)  # a replayed detector
     if recorded is not None:
         return float(recorded)
-    feat = getattr(detector, "last_featureness", None)
-    mask = getattr(feat, "mask", None) if feat is not None else None
-    if mask is None:
-        return None
-    mask = np.asarray(mask)
-    return 100.0 * float(np.count_nonzero(mask)) / float(mask.size) if mask.size else None
+    from .replay import featureness_area_pct
+
+    return featureness_area_pct(detector)
 
 
 def _in_mask(mask: Optional[np.ndarray], pts: np.ndarray) -> np.ndarray:
@@ -549,11 +546,15 @@ def detect_frame(detector: Any, image: np.ndarray) -> Tuple[List[cv2.KeyPoint], 
     """
     t0 = time.perf_counter()
     kps, des = detector.detectAndCompute(image, None)
-    ms = (time.perf_counter() - t0) * 1e3
+    return (list(kps) if kps is not None else []), des, charged_ms(detector, t0)
+
+
+def charged_ms(detector: Any, t0: float) -> float:
+    """The cost of the detector call that started at ``t0`` (``time.perf_counter``): measured,
+    or the recorded time for a detector that reports its own (``reported_cost_ms()``: replays
+    and memos of recorded detections)."""
     reported = getattr(detector, "reported_cost_ms", None)
-    if callable(reported):
-        ms = float(reported())
-    return (list(kps) if kps is not None else []), des, ms
+    return float(reported()) if callable(reported) else (time.perf_counter() - t0) * 1e3
 
 
 def correspondences(cur: FrameFeatures, ref: FrameFeatures, matcher: Any, config: VOConfig,
