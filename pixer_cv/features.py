@@ -81,6 +81,12 @@ DETECTORS.register("SIFT", lambda nfeatures=2000, **kw: cv2.SIFT_create(nfeature
 DETECTORS.register("BRISK", lambda **kw: _need("BRISK_create")(**kw))
 DETECTORS.register("AKAZE", lambda **kw: _need("AKAZE_create")(**kw))
 DETECTORS.register("FAST_RAW", lambda threshold=20, **kw: cv2.FastFeatureDetector_create(threshold, **kw))
+DETECTORS.register("ORB_FT2", lambda nfeatures=1000, fastThreshold=2, **kw: cv2.ORB_create(
+    nfeatures=nfeatures, fastThreshold=fastThreshold, **kw))
+"""ORB as common descriptor-matching VO client code configures it (1000 features, FAST
+threshold 2)."""
+DETECTORS.register("FAST25", lambda threshold=25, **kw: cv2.FastFeatureDetector_create(threshold, True, **kw))
+"""FAST threshold 25 with non-max suppression, as common KLT VO client code configures it."""
 DETECTORS.register(
     "GFTT_RAW", lambda nfeatures=2000, **kw: cv2.GFTTDetector_create(maxCorners=nfeatures, **kw)
 )

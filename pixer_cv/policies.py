@@ -10,7 +10,7 @@ Featureness score of a pixel: S = P·(1 − U) (high probability, low uncertaint
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from typing import Any, Optional
 
 import numpy as np
@@ -54,10 +54,30 @@ class Policy:
     def mask(self, prob: np.ndarray, unc: np.ndarray) -> np.ndarray:
         return np.full(prob.shape, 255, np.uint8)
 
+    pool: float = 1.0
+    """Over-detection factor the wrapper applies before :meth:`select` (1 = the bare detector's
+    keypoints; see :mod:`pixer_cv.overdetect`)."""
+
     def select(self, points: np.ndarray, prob_at: np.ndarray, unc_at: np.ndarray,
-               responses: np.ndarray, shape: tuple) -> Optional[np.ndarray]:
-        """Indices (sorted ascending) of keypoints to keep, or None for all."""
+               responses: np.ndarray, shape: tuple, n_bare: Optional[int] = None) -> Optional[np.ndarray]:
+        """Indices (sorted ascending) of keypoints to keep, or None for all.
+
+        Args:
+            points: (M, 2) float64 candidate positions (x, y); prob_at / unc_at: (M,) P and U
+                there; responses: (M,) detector responses; shape: (H, W) of the image.
+            n_bare: how many keypoints the bare detector returns on this image (M when the
+                candidates are its own output, more candidates when over-detected).
+        """
         return None
+
+    def target(self, n_bare: int) -> int:
+        """How many keypoints the policy returns when the bare detector returns ``n_bare``
+        (area policies: unknown in advance, reported as ``n_bare``)."""
+        return int(n_bare)
+
+    def needs_maps(self) -> bool:
+        """Whether the policy reads P/U (a policy that does not skips the network)."""
+        return True
 
     @classmethod
     def makes_mask(cls) -> bool:
@@ -129,7 +149,7 @@ class KeypointKeepRatio(Policy):
         _ratio(self.keep, "keep")
         _check_by(self.by)
 
-    def select(self, points, prob_at, unc_at, responses, shape):
+    def select(self, points, prob_at, unc_at, responses, shape, n_bare=None):
         return _best_k(prob_at, unc_at, responses, int(round(self.keep * len(points))), self.by)
 
 
@@ -157,7 +177,7 @@ class Veto(Policy):
         """How many of ``n`` keypoints survive: ``n − ⌈drop·n⌉``."""
         return int(n) - int(math.ceil(float(self.drop) * int(n) - 1e-9))
 
-    def select(self, points, prob_at, unc_at, responses, shape):
+    def select(self, points, prob_at, unc_at, responses, shape, n_bare=None):
         n = len(points)
         k = self.n_kept(n)
         return None if k >= n else _best_k(prob_at, unc_at, responses, k, self.by)
@@ -181,7 +201,7 @@ class CellVeto(Policy):
         if int(self.cell) <= 0:
             raise ValueError(f"cell must be positive, got {self.cell}")
 
-    def select(self, points, prob_at, unc_at, responses, shape):
+    def select(self, points, prob_at, unc_at, responses, shape, n_bare=None):
         n = len(points)
         if n == 0 or self.drop == 0:
             return None
@@ -219,7 +239,7 @@ class VetoSpread(Policy):
         if int(self.cell) <= 0:
             raise ValueError(f"cell must be positive, got {self.cell}")
 
-    def select(self, points, prob_at, unc_at, responses, shape):
+    def select(self, points, prob_at, unc_at, responses, shape, n_bare=None):
         n = len(points)
         k = int(round(self.keep * n))
         if k >= n:
@@ -278,7 +298,7 @@ class Budget(Policy):
         if int(self.n) <= 0 or int(self.cell) <= 0:
             raise ValueError(f"n and cell must be positive, got n={self.n}, cell={self.cell}")
 
-    def select(self, points, prob_at, unc_at, responses, shape):
+    def select(self, points, prob_at, unc_at, responses, shape, n_bare=None):
         if len(points) <= self.n:
             return None
         return spread_select(points, featureness_score(prob_at, unc_at), int(self.n), int(self.cell), responses)
@@ -298,18 +318,119 @@ class SpreadKeepRatio(Policy):
         if int(self.cell) <= 0:
             raise ValueError(f"cell must be positive, got {self.cell}")
 
-    def select(self, points, prob_at, unc_at, responses, shape):
+    def select(self, points, prob_at, unc_at, responses, shape, n_bare=None):
         k = int(round(self.keep * len(points)))
         return spread_select(points, featureness_score(prob_at, unc_at), k, int(self.cell), responses)
 
 
+@dataclass(frozen=True)
+class Spread(Policy):
+    """The grid selection: over-detect, optionally veto the least useful, then take the target
+    count round-robin over ``cell``-px cells by a rank key (:func:`spread_select`).
+
+    Attributes:
+        keep: target as a fraction of the bare detector's count (1.0 = the count the client
+            configured; 0.5 = the paper's fewer-keypoints mode). Ignored when ``n`` > 0.
+        n: an absolute target count (a budget), 0 = use ``keep``.
+        pool: over-detection factor (:mod:`pixer_cv.overdetect`): the detector is asked for
+            about ``pool`` × its configured count and the target is chosen from those
+            candidates (1 = choose from the bare detector's own keypoints).
+        rank: ``"score"`` (PIXER's S = P·(1−U), ties by response) or ``"response"`` (the
+            detector's own, ties by S); with ``rank="response"`` and ``veto=0`` this is the
+            no-learning ``spread`` control (the network is not run).
+        veto: fraction of the candidates with the lowest S excluded before ranking (never so
+            many that fewer than the target remain).
+        cell: grid cell size in pixels.
+        floor: never return fewer than ``min(floor, n_bare)`` (a fewer-keypoints mode that
+            leaves sparse frames alone); 0 = no floor.
+
+    Returned keypoints keep the detector's order.
+    """
+
+    keep: float = 1.0
+    n: int = 0
+    pool: float = 2.0
+    rank: str = "score"
+    veto: float = 0.0
+    cell: int = 32
+    floor: int = 0
+    name = "spread"
+
+    def __post_init__(self) -> None:
+        _ratio(self.keep, "keep")
+        if int(self.n) < 0 or int(self.cell) <= 0 or int(self.floor) < 0:
+            raise ValueError(f"n and floor must be ≥ 0 and cell positive, got n={self.n}, "
+                             f"floor={self.floor}, cell={self.cell}")
+        if not 1.0 <= float(self.pool) <= 10.0:
+            raise ValueError(f"pool (over-detection factor) must be in [1, 10], got {self.pool}")
+        if self.rank not in RANK_KEYS:
+            raise ValueError(f"rank must be one of {RANK_KEYS}, got {self.rank!r}")
+        if not 0.0 <= float(self.veto) < 1.0:
+            raise ValueError(f"veto must be in [0, 1), got {self.veto}")
+
+    def target(self, n_bare: int) -> int:
+        n_bare = int(n_bare)
+        if int(self.n) > 0:
+            k = min(int(self.n), n_bare)
+        else:
+            k = int(math.floor(float(self.keep) * n_bare + 0.5))  # halves up: 7 × 0.5 → 4
+        return max(k, min(int(self.floor), n_bare))
+
+    def needs_maps(self) -> bool:
+        return self.rank == "score" or float(self.veto) > 0
+
+    def select(self, points, prob_at, unc_at, responses, shape, n_bare=None):
+        m = len(points)
+        k = min(self.target(m if n_bare is None else n_bare), m)
+        if k >= m:
+            return None
+        pts = np.asarray(points, np.float64).reshape(-1, 2)
+        resp = np.asarray(responses, np.float64).reshape(-1)
+        allowed = np.arange(m)
+        s = None
+        if self.needs_maps():
+            s = featureness_score(np.asarray(prob_at), np.asarray(unc_at)).astype(np.float64)
+        if float(self.veto) > 0:
+            n_veto = min(int(math.ceil(float(self.veto) * m - 1e-9)), m - k)
+            if n_veto > 0:
+                worst_first = np.lexsort((resp, s))  # lowest S, ties: lowest response
+                allowed = np.sort(worst_first[n_veto:])
+        if self.rank == "score":
+            key, tie = s[allowed], resp[allowed]
+        else:
+            key, tie = resp[allowed], (None if s is None else s[allowed])
+        chosen = spread_select(pts[allowed], key, k, int(self.cell), tie)
+        return np.sort(allowed[chosen])
+
+    @classmethod
+    def positional(cls, values: list) -> dict:
+        """``spread:X`` — X ≤ 1 is ``keep`` (a fraction), an integer > 1 is ``n`` (a count)."""
+        out: dict = {}
+        if values:
+            first = float(values[0])
+            if first > 1.0:
+                if first != int(first):
+                    raise ValueError(f"a count must be an integer, got {values[0]!r}")
+                out["n"] = int(first)
+            else:
+                out["keep"] = first
+        for f, v in zip(("pool", "rank", "veto", "cell", "floor"), values[1:]):
+            out[f] = v
+        if len(values) > 6:
+            raise ValueError("too many arguments")
+        return out
+
+
+RANK_KEYS = ("score", "response")
+
+
 POLICIES: Registry[type] = Registry("policy")
 for _cls in (Fixed, AreaKeepRatio, KeypointKeepRatio, Veto, CellVeto, VetoSpread, Budget,
-             SpreadKeepRatio):
+             SpreadKeepRatio, Spread):
     POLICIES.register(_cls.name, _cls)
 
 
-AUTO = "spread-keep:0.5"
+AUTO = "spread:keep=1,pool=2"
 """The ``auto`` policy (the default of :func:`pixer_cv.wrap`): keep half of each frame's
 keypoints, choosing them by S = P·(1−U) round-robin over 32-px cells — PIXER drops what it rates
 least useful where keypoints crowd, and the detector's own order of what is kept is unchanged.
@@ -356,34 +477,74 @@ def resolve_policy(p_t: Optional[float] = None, sigma_t: Optional[float] = None,
     return default if default is not None else Fixed()
 
 
+def _coerce(cls: type, field_name: str, raw: Any) -> Any:
+    """``raw`` (text or number) as the type of ``cls``'s field ``field_name``."""
+    default = {f.name: f.default for f in fields(cls)}[field_name]
+    if isinstance(default, bool) or isinstance(default, str):
+        return str(raw).strip()
+    try:
+        value = float(raw)
+    except (TypeError, ValueError):
+        raise ValueError(f"{field_name}={raw!r}: a number expected") from None
+    if isinstance(default, int):
+        if not math.isfinite(value) or value != int(value):
+            raise ValueError(f"{field_name}={raw!r}: an integer expected")
+        return int(value)
+    return value
+
+
+def policy_forms() -> str:
+    """The accepted policy texts, one per registered policy (for error messages and help)."""
+    forms = []
+    for name in POLICIES.names():
+        cls = POLICIES.get(name)
+        args = ",".join(f.name for f in fields(cls))
+        forms.append(f"{cls.name}:{args}")
+    return "auto, " + ", ".join(forms) + " (positional in that order, or name=value)"
+
+
 def parse_policy(text: str) -> Policy:
-    """``"auto"``, ``"fixed:0,0.1"``, ``"area-keep:0.7"``, ``"keypoint-keep:0.5"``, ``"budget:1000"``,
-    ``"spread-keep:0.5"`` (optionally ``",cell"`` for the grid policies), ``"veto:0.2"`` (optionally
-    ``",uncertainty"`` to drop by U instead of S)."""
+    """A policy from its text: ``"auto"``, ``"NAME"``, ``"NAME:v1,v2"`` (field order) or
+    ``"NAME:field=value,..."`` — e.g. ``"fixed:0,0.1"``, ``"area-keep:0.5,score"``,
+    ``"spread:0.5"`` (keep half), ``"spread:1000"`` (a count), ``"spread:keep=1,pool=2"``.
+
+    Raises:
+        TypeError: ``text`` is not a str.
+        ValueError: unknown name, a non-integer where a count is expected, an out-of-range
+            number, or too many arguments; the message lists the accepted forms.
+    """
     if not isinstance(text, str):
         raise TypeError(f"policy text must be a str, got {type(text).__name__}")
     if text.strip().lower() == "auto":
         return parse_policy(AUTO)
-    name, _, args = text.partition(":")
-    cls = POLICIES.get(name)
-    parts = [a.strip() for a in args.split(",")] if args else []
-    if cls is Veto and len(parts) == 2 and parts[1] in ("score", "uncertainty"):
-        try:
-            return Veto(float(parts[0]), parts[1])
-        except ValueError as exc:
-            raise ValueError(f"bad arguments for policy {name!r}: {args!r} ({exc})") from None
+    name, _, args = text.strip().partition(":")
     try:
-        values = [float(v) for v in args.split(",")] if args else []
+        cls = POLICIES.get(name.strip())
     except ValueError:
-        raise ValueError(f"bad arguments for policy {name!r}: {args!r} (numbers expected)") from None
-    if cls is Budget:
-        values = [int(v) for v in values]
-    elif cls in (SpreadKeepRatio, CellVeto) and len(values) > 1:
-        values = [values[0], int(values[1])]
-    elif cls is VetoSpread and len(values) > 2:
-        values = [values[0], values[1], int(values[2])]
-
+        raise ValueError(f"unknown policy {name!r}; accepted: {policy_forms()}") from None
+    parts = [a.strip() for a in args.split(",")] if args.strip() else []
+    positional = [p for p in parts if "=" not in p]
+    named = dict(p.split("=", 1) for p in parts if "=" in p)
     try:
-        return cls(*values)
-    except TypeError:
-        raise ValueError(f"bad arguments for policy {name!r}: {args!r}") from None
+        first_named = next((i for i, p in enumerate(parts) if "=" in p), len(parts))
+        if len(positional) != first_named:
+            raise ValueError("positional arguments must come before name=value ones")
+        names = [f.name for f in fields(cls)]
+        kwargs: dict = {}
+        if hasattr(cls, "positional"):
+            kwargs.update(cls.positional(positional))
+        else:
+            if len(positional) > len(names):
+                raise ValueError("too many arguments")
+            kwargs.update(zip(names, positional))
+        for key, value in named.items():
+            key = key.strip()
+            if key not in names:
+                raise ValueError(f"unknown argument {key!r} (fields: {', '.join(names)})")
+            if key in kwargs:
+                raise ValueError(f"{key} given twice")
+            kwargs[key] = value
+        kwargs = {k: _coerce(cls, k, v) for k, v in kwargs.items()}
+        return cls(**kwargs)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"bad policy {text!r}: {exc}; accepted: {policy_forms()}") from None

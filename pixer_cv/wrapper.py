@@ -30,6 +30,7 @@ import numpy as np
 from .registry import Registry
 from .policies import Policy
 from .runtime.pixer import NORMALIZERS, Featureness, Pixer
+from .overdetect import Candidates, over_detect
 from .runtime.preprocess import check_image, pixel_index
 
 @dataclass(frozen=True)
@@ -63,7 +64,18 @@ MODES.register("soft-score", Mode(lambda user, feat: user,
                                   lambda f: f.prob * (1.0 - f.uncertainty), enforce_f=False))
 
 _OWN = frozenset({"_detector", "_pixer", "_mode", "_spec", "_normalize", "_local",
-                  "_policy", "_concurrent"})
+                  "_policy", "_concurrent", "_lock"})
+
+_COUNT_GETTERS = frozenset({"getMaxFeatures", "getNFeatures", "getMaxPoints"})
+"""Getters of a detector's configured count; the wrapper reports the count *it* returns."""
+
+_Feature2D: type = getattr(cv2, "Feature2D", object)
+"""What ``isinstance(wrapped, cv2.Feature2D)`` checks against. The wrapper cannot *subclass*
+cv2.Feature2D: the bindings' type does not support Python subclasses (instances corrupt memory
+and crash the interpreter, OpenCV 4.14), so it reports cv2.Feature2D as its ``__class__`` (as
+``unittest.mock`` does for specs): Python-level type checks pass, ``type(w)`` is still
+:class:`FeaturenessDetector`, and a C++ function that needs a real Feature2D pointer raises
+cv2's own TypeError instead of crashing."""
 
 _POOL: list = []  # [(pid, executor)]: one lazily created pool per process (fork-safe)
 _POOL_LOCK = threading.Lock()
@@ -128,6 +140,7 @@ class FeaturenessDetector:
         if not isinstance(pixer, Pixer):
             raise TypeError(f"model must be a pixer_cv.Pixer, got {type(pixer).__name__}")
         set_ = object.__setattr__
+        set_(self, "_lock", threading.Lock())
         set_(self, "_detector", detector)
         set_(self, "_pixer", pixer)
         set_(self, "_mode", mode)
@@ -146,6 +159,10 @@ class FeaturenessDetector:
         set_(self, "_policy", policy)
         set_(self, "_local", threading.local())
         set_(self, "_concurrent", bool(concurrent) and spec.concurrent)
+
+    @property  # type: ignore[misc]
+    def __class__(self) -> type:  # noqa: D105 - isinstance(w, cv2.Feature2D), see _Feature2D
+        return _Feature2D if _Feature2D is not object else FeaturenessDetector
 
     # ---------------------------------------------------------------- introspection
     @property
@@ -195,18 +212,31 @@ class FeaturenessDetector:
     def _compute_featureness(self, image: np.ndarray) -> Featureness:
         return self._pixer.featureness(image, normalize=self._normalize, policy=self._policy)
 
+    def _detector_call(self, method: str, image: np.ndarray, det_mask: Optional[np.ndarray],
+                       *args: Any, **extra: Any) -> Candidates:
+        """The wrapped detector's ``method``, over-detecting by the policy's pool factor."""
+        policy = self._policy
+        factor = float(getattr(policy, "pool", 1.0)) if policy.selects() else 1.0
+        with self._lock:  # the lever is moved on the caller's detector for this call
+            return over_detect(self._detector, method, image, det_mask, factor, *args,
+                               call=_call, **extra)
+
     def _run_detector(self, method: str, image: np.ndarray, mask: Any,
-                      *args: Any) -> Tuple[Any, Optional[np.ndarray]]:
-        """Run ``method`` of the wrapped detector under F → (its result, keep-mask or None).
+                      *args: Any) -> Tuple[Candidates, Optional[np.ndarray]]:
+        """Run ``method`` of the wrapped detector under F → (its candidates, keep-mask or None).
 
         Concurrent modes run the network in a worker thread during the detector call; the
-        others compute F first and hand it to the detector (mask / score weight).
+        others compute F first and hand it to the detector (mask / score weight). A policy
+        that reads neither P nor U (``spread`` ranked by response) does not run the network.
         """
         user = check_mask(mask, image)
+        if not self._policy.needs_maps():
+            self._local.featureness = None
+            return self._detector_call(method, image, user, *args), user
         if self._concurrent:
             future: Future = _executor().submit(self._compute_featureness, image)
             try:
-                result = _call(self._detector, method, image, user, *args)
+                cands = self._detector_call(method, image, user, *args)
             except BaseException:
                 future.cancel() or future.exception()  # do not leave the worker's error unread
                 raise
@@ -214,7 +244,7 @@ class FeaturenessDetector:
             self._local.featureness = featureness
             feat = featureness.mask
             keeps_all = cv2.countNonZero(feat) == feat.size
-            return result, user if keeps_all else self._keep_mask(user, feat)
+            return cands, user if keeps_all else self._keep_mask(user, feat)
         featureness = self.featureness(image)
         feat = featureness.mask
         spec: Mode = self._spec
@@ -223,32 +253,44 @@ class FeaturenessDetector:
             keep, det_mask = user, user  # F keeps everything: the detector's own path
         else:
             keep, det_mask = self._keep_mask(user, feat), spec.detector_mask(user, feat)
-        return _call(self._detector, method, image, det_mask, *args, **extra), keep
+        return self._detector_call(method, image, det_mask, *args, **extra), keep
 
     @staticmethod
     def _keep_mask(user: Optional[np.ndarray], feat: np.ndarray) -> np.ndarray:
         """F ∧ user mask (F alone without one)."""
         return feat if user is None else cv2.bitwise_and(user, feat)
 
-    def _survivors(self, keypoints: Sequence[cv2.KeyPoint], keep: Optional[np.ndarray]) -> np.ndarray:
-        """Bool (N,): inside the keep-mask, then the policy's keypoint-level selection."""
+    def _survivors(self, cands: Candidates, keep: Optional[np.ndarray],
+                   shape: Tuple[int, int]) -> np.ndarray:
+        """Bool (M,): inside the keep-mask, then the policy's keypoint-level selection."""
+        keypoints = cands.keypoints
         ok = np.ones(len(keypoints), dtype=bool)
+        self._local.last_counts = (len(keypoints), cands.n_bare)
         if len(keypoints) == 0:
             return ok
         pts = cv2.KeyPoint_convert(list(keypoints)).astype(np.float64).reshape(-1, 2)
         if keep is not None:
             rows, cols = pixel_index(pts, keep.shape)
             ok = keep[rows, cols] > 0
-        feat = self.last_featureness
-        if self._policy.selects() and feat is not None and ok.any():  # area-only policies skip it
+        if self._policy.selects() and ok.any():  # area-only policies skip it
             idx = np.nonzero(ok)[0]
-            prob, unc, _ = feat.at(pts[idx])
+            feat = self.last_featureness
+            if feat is not None:
+                prob, unc, _ = feat.at(pts[idx])
+            else:  # a policy that reads neither P nor U
+                prob = unc = np.zeros(len(idx), np.float32)
             resp = np.asarray([keypoints[i].response for i in idx], np.float32)
-            chosen = self._policy.select(pts[idx], prob, unc, resp, feat.mask.shape)
+            chosen = self._policy.select(pts[idx], prob, unc, resp, shape, n_bare=cands.n_bare)
             if chosen is not None:
                 ok = np.zeros(len(keypoints), dtype=bool)
                 ok[idx[chosen]] = True
         return ok
+
+    @property
+    def last_counts(self) -> Optional[Tuple[int, int]]:
+        """(candidates, bare count) of the last call in this thread: how many keypoints the
+        over-detecting call produced and how many the bare detector returns on that image."""
+        return getattr(self._local, "last_counts", None)
 
     def detect(self, image: Any, mask: Any = None) -> Any:
         """Keypoints of ``image`` where F (and ``mask``) keep; lists in → lists out."""
@@ -257,9 +299,9 @@ class FeaturenessDetector:
         check_image(image)
         if image.shape[0] == 0 or image.shape[1] == 0:
             return ()
-        keypoints, keep = self._run_detector("detect", image, mask)
-        ok = self._survivors(keypoints, keep)
-        return tuple(kp for kp, k in zip(keypoints, ok) if k)
+        cands, keep = self._run_detector("detect", image, mask)
+        ok = self._survivors(cands, keep, image.shape[:2])
+        return tuple(kp for kp, k in zip(cands.keypoints, ok) if k)
 
     def detectAndCompute(self, image: Any, mask: Any, descriptors: Any = None,
                          useProvidedKeypoints: bool = False) -> Tuple[Any, Optional[np.ndarray]]:
@@ -269,8 +311,9 @@ class FeaturenessDetector:
         check_image(image)
         if image.shape[0] == 0 or image.shape[1] == 0:
             return (), None
-        (keypoints, desc), keep = self._run_detector("detectAndCompute", image, mask, descriptors)
-        ok = self._survivors(keypoints, keep)
+        cands, keep = self._run_detector("detectAndCompute", image, mask, descriptors)
+        keypoints, desc = cands.keypoints, cands.descriptors
+        ok = self._survivors(cands, keep, image.shape[:2])
         if ok.all():
             return tuple(keypoints), desc
         kept = tuple(kp for kp, k in zip(keypoints, ok) if k)
@@ -309,13 +352,29 @@ class FeaturenessDetector:
     def read(self, *args: Any) -> Any:
         return self._detector.read(*args)
 
+    def save(self, *args: Any) -> Any:
+        return self._detector.save(*args)
+
+    def clear(self) -> None:
+        self._detector.clear()
+
     def write(self, *args: Any) -> Any:
         return self._detector.write(*args)
 
     def __getattr__(self, name: str) -> Any:
         if name in _OWN:  # not yet initialised (e.g. during unpickling)
             raise AttributeError(name)
-        return getattr(self._detector, name)
+        value = getattr(self._detector, name)
+        if name in _COUNT_GETTERS and callable(value) and self._policy.selects():
+            policy = self._policy
+
+            def configured_count() -> int:
+                """The count the wrapped call returns for the detector's configured one."""
+                n = int(value())
+                return policy.target(n) if n > 0 else n
+
+            return configured_count
+        return value
 
     def __setattr__(self, name: str, value: Any) -> None:
         raise AttributeError(

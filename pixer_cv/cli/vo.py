@@ -81,6 +81,17 @@ def _common(p: argparse.ArgumentParser) -> None:
                    help="KLT: forward-backward check of every track (1 px)")
     p.add_argument("--start-step", type=int, default=3,
                    help="KLT: seed s starts at frame s*STEP (default %(default)s)")
+    from ..eval.vo import MATCHERS
+
+    p.add_argument("--matcher", default="ratio", choices=MATCHERS,
+                   help="matching front-end: kNN + ratio test (default) or brute-force "
+                        "cross-check keeping the --best-n smallest distances")
+    p.add_argument("--best-n", type=int, default=0,
+                   help="crosscheck matcher: keep the N best matches (0 = all); frames with "
+                        "fewer are counted as short_frames")
+    p.add_argument("--frame-step", type=int, default=1,
+                   help="use every STEP-th frame (a keyframe rule for 30 Hz hand-held "
+                        "sequences; default %(default)s)")
     p.add_argument("--weights", default=None,
                    help="PIXER weight file (.pt or .onnx; default: the shipped weights)")
     p.add_argument("--backend", default="auto",
@@ -107,7 +118,7 @@ def _load(path: str, args: argparse.Namespace):
 
     return load_sequence(
         path, max_frames=args.max_frames, sequence=args.sequence, camera=args.camera
-    )
+    ).every(args.frame_step)
 
 
 def _progress_bar(total: int, desc: str, quiet: bool):
@@ -138,7 +149,8 @@ def cmd_vo(args: argparse.Namespace) -> int:
             else:
                 results.append(run_vo(seq, detector, seed=seed, control=control,
                                       progress=bar.update, estimator=args.estimator,
-                                      order=args.order))
+                                      order=args.order, matcher=args.matcher,
+                                      best_n=args.best_n))
 
     from ..eval.report import median_of
 
@@ -244,7 +256,7 @@ def cmd_table(args: argparse.Namespace) -> int:
         rows = run_table(
             seqs, detectors, args.out, make_detector=make, seeds=args.seeds, progress=_tick,
             jobs=args.jobs, estimator=args.estimator, order=args.order, variants=variants,
-            frontend=args.frontend, klt=klt,
+            frontend=args.frontend, klt=klt, matcher=args.matcher, best_n=args.best_n,
         )
     print(Path(args.out, "table.md").read_text(encoding="utf-8"))
     print(f"wrote {Path(args.out, 'table.md')} and {Path(args.out, 'table.csv')} ({len(rows)} rows)")

@@ -159,7 +159,7 @@ def run_klt_vo(
         kps = list(detector.detect(image, None) or ())
         ms = charged_ms(detector, t0)
         if control is not None:
-            kps, _ = apply_control(kps, None, control, rng)
+            kps, _ = apply_control(kps, None, control, rng, getattr(detector, "last_n_bare", None))
         pts = cv2.KeyPoint_convert(kps).reshape(-1, 2).astype(np.float32) if kps else np.zeros((0, 2), np.float32)
         detections.append(len(pts))
         return pts, ms

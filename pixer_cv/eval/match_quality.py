@@ -112,18 +112,24 @@ class Frame:
     unc: np.ndarray
     selections: Dict[str, np.ndarray] = field(default_factory=dict)
     ranks: Dict[str, np.ndarray] = field(default_factory=dict)
+    n_bare: Optional[int] = None  # the bare detector's count when these are candidates
+    bare: Optional["Frame"] = None  # the bare detector's own frame (baseline ``all``)
 
 
-def detect_frame(detector: Any, pixer: Any, image: np.ndarray) -> Frame:
-    """Detect + describe ``image`` and sample PIXER's P and U at the keypoints."""
-    kps, des = detector.detectAndCompute(image, None)
-    kps = list(kps) if kps is not None else []
+def detect_frame(detector: Any, pixer: Any, image: np.ndarray, factor: float = 1.0) -> Frame:
+    """Detect + describe ``image`` (over-detecting by ``factor``, :mod:`pixer_cv.overdetect`)
+    and sample PIXER's P and U at the keypoints."""
+    from ..overdetect import over_detect
+
+    cands = over_detect(detector, "detectAndCompute", image, None, factor)
+    kps, des = list(cands.keypoints), cands.descriptors
     pts = cv2.KeyPoint_convert(list(kps)).reshape(-1, 2).astype(np.float64) if len(kps) else np.zeros((0, 2))
     resp = np.asarray([kp.response for kp in kps], np.float32)
     prob, unc = np.zeros(0, np.float32), np.zeros(0, np.float32)
     if len(pts):
         prob, unc, _ = pixer.featureness(image).at(pts)
-    return Frame(pts, resp, des, np.asarray(prob, np.float32), np.asarray(unc, np.float32))
+    return Frame(pts, resp, des, np.asarray(prob, np.float32), np.asarray(unc, np.float32),
+                 n_bare=cands.n_bare if factor > 1.0 else None)
 
 
 def select_all(frame: Frame, policy: Policy, keep: float, rng: np.random.Generator,
@@ -132,8 +138,15 @@ def select_all(frame: Frame, policy: Policy, keep: float, rng: np.random.Generat
     n = len(frame.points)
     idx_all = np.arange(n)
     s = featureness_score(frame.prob, frame.unc)
-    chosen = policy.select(frame.points, frame.prob, frame.unc, frame.responses, shape) if n else None
-    k = len(chosen) if chosen is not None else int(round(keep * n))
+    n_bare = n if frame.n_bare is None else frame.n_bare
+    chosen = (policy.select(frame.points, frame.prob, frame.unc, frame.responses, shape, n_bare=n_bare)
+              if n else None)
+    if chosen is not None:
+        k = len(chosen)
+    elif frame.n_bare is not None:  # over-detected candidates: the policy's target count
+        k = min(n, policy.target(n_bare))
+    else:
+        k = int(round(keep * n))
     pixer = np.sort(np.asarray(chosen)) if chosen is not None else spread_select(
         frame.points, s, k, cell, frame.responses)
     return {
@@ -216,6 +229,7 @@ def evaluate_selections(
         raise ValueError(f"bins must be >= 1, got {bins}")
     matcher = cv2.BFMatcher(int(detector.defaultNorm()), crossCheck=False)
     rng = np.random.default_rng(seed)
+    factor = float(getattr(policy, "pool", 1.0))
     cache: "OrderedDict[int, Frame]" = OrderedDict()
 
     # pairs come in frame order: keep the frames a later pair can still reference
@@ -226,9 +240,12 @@ def evaluate_selections(
             cache.move_to_end(i)
         else:
             image = sequence.image(i)
-            f = detect_frame(detector, pixer, image)
+            f = detect_frame(detector, pixer, image, factor)
             f.selections = select_all(f, policy, keep, rng, image.shape[:2])
-            f.ranks = _rank_keys(f)
+            if factor > 1.0:  # the baseline is the bare detector's own output
+                f.bare = detect_frame(detector, pixer, image)
+                f.bare.selections = {"all": np.arange(len(f.bare.points))}
+            f.ranks = _rank_keys(f.bare if f.bare is not None else f)
             cache[i] = f
             while len(cache) > cache_size:
                 cache.popitem(last=False)
@@ -237,10 +254,11 @@ def evaluate_selections(
     stats = {name: SelectionStats() for name in SELECTIONS}
     rank_hits = {key: np.zeros((2, bins)) for key in RANK_KEYS}  # rows: matches, correct
     for i, j in pairs:
-        ref = frame(i)
-        cur = frame(j)
+        ref0 = frame(i)
+        cur0 = frame(j)
         F = gt_fundamental(sequence.poses[i], sequence.poses[j], sequence.K)
         for name in SELECTIONS:
+            ref, cur = (ref0.bare, cur0.bare) if name == "all" and cur0.bare is not None else (ref0, cur0)
             si, sj = ref.selections[name], cur.selections[name]
             st = stats[name]
             st.pairs += 1
@@ -254,7 +272,7 @@ def evaluate_selections(
             ok = sampson_px(F, p_ref, p_cur) < threshold_px
             st.matches += len(q)
             if name == "all":
-                for key, quant in cur.ranks.items():
+                for key, quant in cur0.ranks.items():
                     b = np.minimum((quant[q] * bins).astype(np.int64), bins - 1)
                     rank_hits[key][0] += np.bincount(b, minlength=bins)
                     rank_hits[key][1] += np.bincount(b, weights=ok.astype(np.float64), minlength=bins)

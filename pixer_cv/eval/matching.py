@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from typing import Any, Optional, Tuple
 
+import cv2
 import numpy as np
 
 ORDERS = ("none", "distance", "featureness")
@@ -48,3 +49,24 @@ def ratio_test_match(matcher: Any, des_cur: Optional[np.ndarray], des_ref: Optio
                           kind="stable")
         qi, ti = qi[rank], ti[rank]
     return qi, ti
+
+
+def crosscheck_best_n(des_cur: Optional[np.ndarray], des_ref: Optional[np.ndarray], norm: int,
+                      best_n: int = 0) -> "tuple[np.ndarray, np.ndarray]":
+    """Brute-force matching with cross-check, sorted by descriptor distance, the best
+    ``best_n`` kept (0 = all): how much client VO code matches (``BFMatcher(norm,
+    crossCheck=True).match`` then ``sorted(...)[:N]``).
+
+    Returns:
+        (current indices, reference indices), each (M,) int64, best first; M ≤ ``best_n``.
+    """
+    empty = np.zeros(0, np.int64)
+    if des_cur is None or des_ref is None or len(des_cur) == 0 or len(des_ref) == 0:
+        return empty, empty.copy()
+    matches = cv2.BFMatcher(int(norm), crossCheck=True).match(des_cur, des_ref)
+    matches = sorted(matches, key=lambda m: (m.distance, m.queryIdx))
+    if best_n > 0:
+        matches = matches[: int(best_n)]
+    q = np.fromiter((m.queryIdx for m in matches), np.int64, len(matches))
+    t = np.fromiter((m.trainIdx for m in matches), np.int64, len(matches))
+    return q, t

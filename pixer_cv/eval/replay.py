@@ -36,6 +36,7 @@ class _Call:
     mask_area_pct: Optional[float]
     featureness: Optional[Tuple[np.ndarray, np.ndarray]]  # per-keypoint (P, U)
     key: Tuple[Tuple[int, ...], bytes] = ((), b"")  # image_key of the frame
+    n_bare: Optional[int] = None  # the bare count of an over-detecting detector's call
 
 
 class RecordingDetector:
@@ -55,7 +56,9 @@ class RecordingDetector:
         last = getattr(self.detector, "last_featureness", None)
         if callable(getattr(self.detector, "keypoint_featureness", None)) and last is not None:
             feat = self.detector.keypoint_featureness(kps)
-        self.calls.append(_Call(tuple(image.shape), kps, des, ms, pct, feat, image_key(image)))
+        self.last_n_bare = getattr(self.detector, "last_n_bare", None)
+        self.calls.append(_Call(tuple(image.shape), kps, des, ms, pct, feat, image_key(image),
+                                self.last_n_bare))
         self.last_featureness = last
         return kps, des
 
@@ -99,6 +102,7 @@ class ReplayDetector:
         self.mask_area_pct: Optional[float] = None
         self._feat: Optional[Tuple[np.ndarray, np.ndarray]] = None
         self._kps: Tuple[Any, ...] = ()
+        self.last_n_bare: Optional[int] = None
 
     def detectAndCompute(self, image: np.ndarray, mask: Any = None):
         if mask is not None:
@@ -113,6 +117,7 @@ class ReplayDetector:
         self._i += 1
         self.detection_ms, self.mask_area_pct = call.ms, call.mask_area_pct
         self._feat, self._kps = call.featureness, call.keypoints
+        self.last_n_bare = call.n_bare
         return call.keypoints, call.descriptors
 
     def reported_cost_ms(self) -> Optional[float]:
@@ -154,6 +159,7 @@ class DetectionMemo:
         self._memo: dict = {}
         self.detection_ms: Optional[float] = None
         self.mask_area_pct: Optional[float] = None
+        self.last_n_bare: Optional[int] = None
 
     def detect(self, image: np.ndarray, mask: Any = None) -> Tuple[Any, ...]:
         if mask is not None:
@@ -164,8 +170,9 @@ class DetectionMemo:
             t0 = time.perf_counter()
             kps = tuple(self.detector.detect(image, None))
             ms = (time.perf_counter() - t0) * 1e3
-            hit = self._memo[key] = (kps, ms, featureness_area_pct(self.detector))
-        self.detection_ms, self.mask_area_pct = hit[1], hit[2]
+            hit = self._memo[key] = (kps, ms, featureness_area_pct(self.detector),
+                                     getattr(self.detector, "last_n_bare", None))
+        self.detection_ms, self.mask_area_pct, self.last_n_bare = hit[1], hit[2], hit[3]
         return hit[0]
 
     def reported_cost_ms(self) -> Optional[float]:

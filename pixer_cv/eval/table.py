@@ -201,6 +201,8 @@ def run_table(
     order: str = "none",
     frontend: str = "matching",
     klt: Optional[Any] = None,
+    matcher: str = "ratio",
+    best_n: int = 0,
 ) -> List[TableRow]:
     """Run the comparison and write ``table.md`` and ``table.csv`` into ``out_dir``.
 
@@ -224,6 +226,7 @@ def run_table(
             start frame; ``order`` must then be ``none``).
         klt: :class:`~pixer_cv.eval.klt.KLTOptions` for the KLT front-end (default settings
             when None).
+        matcher / best_n: the matching front-end's matcher (:class:`~pixer_cv.eval.vo.VOConfig`).
 
     Returns:
         The rows, in output order.
@@ -237,7 +240,7 @@ def run_table(
         raise ValueError("the random/response controls need the baseline and pixer variants")
     if seeds < 1:
         raise ValueError(f"seeds must be >= 1, got {seeds}")
-    config = VOConfig(estimator=estimator, order=order)  # validates both
+    config = VOConfig(estimator=estimator, order=order, matcher=matcher, best_n=best_n)
     if frontend not in FRONTENDS:
         raise ValueError(f"unknown frontend {frontend!r}; choose from {FRONTENDS}")
     if frontend == "klt" and order != "none":
@@ -324,17 +327,37 @@ def _run_blocks(seqs, detectors, make_detector, seeds, variants, progress,
             keep = 1.0
             if "pixer" in runs and kp_base > 0:
                 keep = min(1.0, median(r.kp_mean for r in runs["pixer"]) / kp_base)
+            factor = pool_factor(make_detector, name) if "pixer" in variants else 1.0
+            make_control = make_detector
+            if factor > 1.0:  # the controls choose from the same over-detected candidates
+                make_control = functools.partial(_candidates, make_detector, factor)
+                plain = None
             for ctrl in ("random", "response", "spread"):
                 if ctrl in variants:
-                    if keep >= 1.0 and "baseline" in runs:  # keeping everything is the baseline
-                        runs[ctrl] = runs["baseline"]
+                    if keep >= 1.0 and factor <= 1.0 and "baseline" in runs:
+                        runs[ctrl] = runs["baseline"]  # keeping everything is the baseline
                         continue
-                    runs[ctrl], plain = _runs(ctrl, False, (ctrl, keep) if keep < 1.0 else None,
-                                              plain)
+                    runs[ctrl], plain = seed_runs(seq, name, make_control, seeds, progress,
+                                                  vo_options or {}, ctrl, False, (ctrl, keep), plain)
             for variant in VARIANTS:
                 if variant in runs:
                     rows.append(_row(seq.name, name, variant, runs[variant], kp_base, keep))
     return rows
+
+
+def pool_factor(make_detector: MakeDetector, name: str) -> float:
+    """The over-detection factor of ``make_detector(name, True)``'s policy (1 without one)."""
+    policy = getattr(make_detector(name, True), "policy", None)
+    if policy is None or not policy.selects():
+        return 1.0
+    return float(getattr(policy, "pool", 1.0))
+
+
+def _candidates(make_detector: MakeDetector, factor: float, name: str, pixer: bool) -> Any:
+    """The plain detector over-detecting by ``factor`` (what the controls choose from)."""
+    from ..overdetect import CandidateDetector
+
+    return CandidateDetector(make_detector(name, False), factor)
 
 
 def write_seeds(rows: Seq[TableRow], path: Union[str, Path]) -> None:

@@ -37,7 +37,7 @@ import cv2
 import numpy as np
 
 from ..runtime.preprocess import pixel_index
-from .matching import ORDERS, ratio_test_match
+from .matching import ORDERS, crosscheck_best_n, ratio_test_match
 from .metrics import ate_rmse, rpe, trajectory_length
 from .selection import CONTROLS, select
 
@@ -47,6 +47,9 @@ Control = Tuple[str, float]
 KeepMaskFn = Callable[[int, np.ndarray], Optional[np.ndarray]]
 """``fn(frame_index, image) -> (H, W) mask`` (non-zero = keep) or None for "keep all"."""
 
+
+MATCHERS = ("ratio", "crosscheck")
+"""Matchers of the matching front-end (:class:`VOConfig` ``matcher``)."""
 
 ESTIMATORS = ("ransac", "usac", "prosac")
 """Essential-matrix estimators: ``ransac`` = ``cv2.RANSAC`` (the pySLAM-style default);
@@ -93,6 +96,11 @@ class VOConfig:
         prob / threshold_px: RANSAC confidence and pixel threshold.
         estimator: one of :data:`ESTIMATORS`.
         order: correspondence order handed to the estimator, one of :data:`ORDERS`.
+        matcher: ``"ratio"`` (kNN + Lowe ratio test) or ``"crosscheck"`` (brute force with
+            cross-check, the ``best_n`` smallest distances: how much client code matches;
+            frames with fewer than ``best_n`` matches are counted in ``extra["short_frames"]``
+            — where such code indexes the N-th match, it would crash there).
+        best_n: matches kept by the ``crosscheck`` matcher (0 = all).
     """
 
     ratio: float = 0.8
@@ -102,8 +110,17 @@ class VOConfig:
     threshold_px: float = 1.0
     estimator: str = "ransac"
     order: str = "none"
+    matcher: str = "ratio"
+    best_n: int = 0
+    norm: int = cv2.NORM_HAMMING  # the crosscheck matcher's norm (run_vo sets the detector's)
 
     def __post_init__(self) -> None:
+        if self.matcher not in MATCHERS:
+            raise ValueError(f"unknown matcher {self.matcher!r}; choose from {MATCHERS}")
+        if int(self.best_n) < 0 or (self.matcher == "ratio" and int(self.best_n) != 0):
+            raise ValueError("best_n must be ≥ 0, and is only used by the crosscheck matcher")
+        if self.matcher == "crosscheck" and self.order != "none":
+            raise ValueError("the crosscheck matcher keeps its distance order: use order='none'")
         if self.estimator not in ESTIMATORS:
             raise ValueError(f"unknown estimator {self.estimator!r}; choose from {ESTIMATORS}")
         if self.order not in ORDERS:
@@ -279,6 +296,8 @@ class VOResult:
             "trajectory_length_m": self.trajectory_length_m,
             "control": list(self.control) if self.control else None,
         }
+        if "short_frames" in self.extra:
+            out["short_frames"] = int(self.extra["short_frames"])
         if self.mask_area_pct is not None:
             out["mask_area_pct"] = self.mask_area_pct
         return out
@@ -465,6 +484,7 @@ def apply_control(
     descriptors: Optional[np.ndarray],
     control: Control,
     rng: np.random.Generator,
+    n_bare: Optional[int] = None,
 ) -> Tuple[List[cv2.KeyPoint], Optional[np.ndarray]]:
     """Keep a fraction of keypoints (and their descriptor rows).
 
@@ -476,13 +496,17 @@ def apply_control(
             ``("spread", f)`` keeps ``round(f·N)`` ranked by ``response`` and spread over a
             32-px grid (:func:`pixer_cv.policies.spread_select`).
         rng: generator for the random control.
+        n_bare: when ``keypoints`` are over-detected candidates
+            (:class:`pixer_cv.overdetect.CandidateDetector`), the bare detector's count: the
+            fraction is of it (``round(f·n_bare)`` of the candidates are kept), so a control
+            draws from the same candidates as PIXER and returns the same count.
 
     Returns:
         The kept keypoints and descriptor rows, in their original order.
     """
     kind, frac = _check_control(control)
     n = len(keypoints)
-    n_keep = round(frac * n)
+    n_keep = round(frac * (n if n_bare is None else int(n_bare)))
     if n == 0 or n_keep >= n:
         return list(keypoints), descriptors
     pts = cv2.KeyPoint_convert(list(keypoints)).reshape(-1, 2).astype(np.float64)
@@ -570,8 +594,11 @@ def correspondences(cur: FrameFeatures, ref: FrameFeatures, matcher: Any, config
         qi, ti, cached_ms = match_cache[key]
     else:
         t_m = time.perf_counter()
-        qi, ti = ratio_test_match(matcher, cur.descriptors, ref.descriptors, config.ratio,
-                                  config.order, cur.score, ref.score)
+        if config.matcher == "crosscheck":
+            qi, ti = crosscheck_best_n(cur.descriptors, ref.descriptors, config.norm, config.best_n)
+        else:
+            qi, ti = ratio_test_match(matcher, cur.descriptors, ref.descriptors, config.ratio,
+                                      config.order, cur.score, ref.score)
         if match_cache is not None:
             match_cache[key] = (qi, ti, (time.perf_counter() - t_m) * 1e3)
     if not len(qi):
@@ -623,6 +650,7 @@ def run_vo(
         :class:`VOResult`.
     """
     config = (config or VOConfig()).with_options(**options)
+    config = config.with_options(norm=int(detector.defaultNorm()))
     if config.order == "featureness" and not callable(getattr(detector, "keypoint_featureness", None)):
         raise ValueError("order='featureness' needs a pixer_cv.wrap(...) detector "
                          "(it reads per-keypoint P and U from it)")
@@ -640,6 +668,7 @@ def run_vo(
     matcher = cv2.BFMatcher(int(detector.defaultNorm()), crossCheck=False)
     rng = np.random.default_rng(np.random.SeedSequence([int(seed) & 0xFFFFFFFF, 0x5EED]))
     tr = _Tracker(sequence.K, sequence.poses, seed, config)
+    short = 0
 
     n_kp: List[int] = []
     n_match: List[int] = []
@@ -654,7 +683,7 @@ def run_vo(
         kps, des, det_ms = detect_frame(detector, image)
         t_det = time.perf_counter()
         if control is not None:
-            kps, des = apply_control(kps, des, control, rng)
+            kps, des = apply_control(kps, des, control, rng, getattr(detector, "last_n_bare", None))
         pct = _mask_pct(detector)
         if pct is not None:
             mask_pct.append(pct)
@@ -670,6 +699,7 @@ def run_vo(
         if k > 0:
             p_ref, p_cur, cached_ms = correspondences(frame, tr.ref_frame, matcher, config, match_cache)
             m_count = len(p_cur)
+            short += int(config.best_n > 0 and m_count < config.best_n)
             inl, ok = tr.step(k, p_ref, p_cur)
         # a frame becomes the reference when its pose was estimated, or when the reference
         # has nothing to match against
@@ -684,7 +714,10 @@ def run_vo(
         if progress is not None:
             progress(1)
 
-    return _finish(
+    res = _finish(
         tr, sequence.name, _detector_name(detector), seed, n_kp, n_match, n_inl, times, upd,
         control, mask_pct,
     )
+    if config.best_n > 0:
+        res.extra["short_frames"] = short
+    return res

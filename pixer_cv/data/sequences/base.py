@@ -86,6 +86,29 @@ class Sequence:
             meta=dict(self.meta),
         )
 
+    def every(self, step: int) -> "Sequence":
+        """Every ``step``-th frame (0, step, 2·step, …); the sequence itself when ``step`` is 1.
+
+        A frame step is the keyframe rule of the indoor rows: at 30 Hz hand-held, consecutive
+        frames move millimetres, too little parallax for a stable essential matrix.
+        """
+        if isinstance(step, bool) or not isinstance(step, (int, np.integer)) or int(step) < 1:
+            raise ValueError(f"frame step must be an integer ≥ 1, got {step!r}")
+        step = int(step)
+        if step == 1:
+            return self
+        meta = dict(self.meta)
+        meta["frame_step"] = step * int(self.meta.get("frame_step", 1))
+        return Sequence(
+            name=self.name,
+            image_paths=self.image_paths[::step],
+            K=self.K,
+            poses=self.poses[::step],
+            timestamps=self.timestamps[::step],
+            source_format=self.source_format,
+            meta=meta,
+        )
+
     def head(self, max_frames: Optional[int]) -> "Sequence":
         """The first ``max_frames`` frames (the sequence itself when None or not shorter)."""
         if max_frames is None or max_frames >= len(self):

@@ -1,0 +1,57 @@
+"""Choose the indoor keyframe rule (a frame step) on 7-Scenes RedKitchen (a training sequence).
+
+Bare SIFT, descriptor-matching VO, USAC, seed 0, for several frame steps; the step with the
+lowest ATE is the indoor rule of the evaluation tables (the desk inherits it: chosen here, not
+there). Reports ATE and RPE translation direction per step.
+
+    .venv/bin/python experiments/keyframe_step.py ../shared/data/7scenes_redkitchen_1000 \
+        --out results/keyframe_7scenes
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("seq_dir")
+    ap.add_argument("--out", required=True)
+    ap.add_argument("--steps", default="1,5,10,15")
+    ap.add_argument("--detector", default="SIFT")
+    args = ap.parse_args()
+    from pixer_cv import features
+    from pixer_cv.data.sequences import load_sequence
+    from pixer_cv.eval.vo import run_vo
+
+    seq = load_sequence(args.seq_dir)
+    rows = []
+    for step in (int(s) for s in args.steps.split(",")):
+        t0 = time.perf_counter()
+        res = run_vo(seq.every(step), features.create(args.detector), estimator="usac")
+        rows.append({"step": step, "frames": res.frames, "ate_m": res.ate_rmse_m,
+                     "rpe_rot_deg": res.rpe_rot_deg, "rpe_dir_deg": res.rpe_trans_dir_deg,
+                     "length_m": res.trajectory_length_m, "wall_s": time.perf_counter() - t0})
+        print(rows[-1], flush=True)
+    best = min(rows, key=lambda r: r["ate_m"])
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "keyframe.json").write_text(json.dumps({"rows": rows, "chosen_step": best["step"]}, indent=1) + "\n")
+    lines = [f"Frame step chosen on {seq.name} (training sequence), bare {args.detector}, matching "
+             "VO, USAC, seed 0. Command: `.venv/bin/python experiments/keyframe_step.py "
+             f"{args.seq_dir} --out {args.out}`.", "",
+             "| frame step | frames | ATE m | RPE rot ° | RPE trans. direction ° | GT length m |",
+             "|---|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {r['step']} | {r['frames']} | {r['ate_m']:.3f} | {r['rpe_rot_deg']:.3f} | "
+                     f"{r['rpe_dir_deg']:.1f} | {r['length_m']:.2f} |")
+    lines += ["", f"Chosen: step {best['step']} (lowest ATE)."]
+    (out / "keyframe.md").write_text("\n".join(lines) + "\n")
+    print("\n".join(lines))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,88 @@
+"""Over-detection (pixer_cv.overdetect): the bare count is recovered exactly, levers restored."""
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import pytest
+
+from pixer_cv import features
+from pixer_cv.overdetect import CandidateDetector, Knob, find_knob, over_detect
+
+
+def _positions(kps):
+    return {(round(k.pt[0], 3), round(k.pt[1], 3)) for k in kps}
+
+
+@pytest.mark.parametrize("name", ["ORB", "SIFT", "GFTT_RAW", "FAST_RAW", "FAST25", "BRISK", "GFTT", "FAST"])
+def test_bare_count_is_exact_and_levers_are_restored(kitti_frame, name):
+    if name == "BRISK" and not hasattr(cv2, "BRISK_create"):
+        pytest.skip("no BRISK in this OpenCV")
+    det = features.create(name)
+    method = "detectAndCompute" if hasattr(det, "compute") and name not in ("GFTT_RAW", "FAST_RAW", "FAST25") else "detect"
+    bare = getattr(det, method)(kitti_frame, None)
+    bare_kps = bare[0] if method == "detectAndCompute" else bare
+    target, knob = find_knob(det)
+    before = knob.value(target)
+    cands = over_detect(det, method, kitti_frame, None, 2.0)
+    assert knob.value(target) == before  # restored
+    assert cands.n_bare == len(bare_kps)
+    assert len(cands.keypoints) > 1.3 * len(bare_kps)  # really more candidates
+    assert len(cands.keypoints) <= int(np.ceil(2.0 * len(bare_kps))) + (len(bare_kps) if knob.kind == "cap" else 0)
+    if method == "detectAndCompute":
+        assert cands.descriptors.shape[0] == len(cands.keypoints)
+    if name in ("FAST_RAW", "FAST25", "GFTT_RAW", "GFTT", "FAST"):  # bare keypoints ⊂ candidates
+        assert _positions(bare_kps) <= _positions(cands.keypoints)
+
+
+def test_factor_one_is_the_bare_detector(kitti_frame):
+    orb = cv2.ORB_create(500)
+    cands = over_detect(orb, "detect", kitti_frame, None, 1.0)
+    assert cands.factor == 1.0 and cands.n_bare == len(cands.keypoints) == 500
+
+
+def test_lever_is_restored_when_the_detector_raises():
+    orb = cv2.ORB_create(700)
+    with pytest.raises(cv2.error):
+        over_detect(orb, "detect", np.zeros((64, 64), np.float64), None, 2.0)
+    assert orb.getMaxFeatures() == 700
+
+
+def test_unknown_detector_is_not_over_detected(kitti_frame):
+    class Custom:
+        def detect(self, image, mask=None):
+            return cv2.FastFeatureDetector_create(40).detect(image, mask)
+
+    cands = over_detect(Custom(), "detect", kitti_frame, None, 2.0)
+    assert cands.factor == 1.0 and cands.n_bare == len(cands.keypoints)
+
+
+def test_unlimited_cap_falls_back_to_the_threshold_knob():
+    sift = cv2.SIFT_create(0)  # nfeatures = 0: unlimited → contrast threshold lever
+    target, knob = find_knob(sift)
+    assert knob.kind == "threshold" and knob.getter == "getContrastThreshold"
+    assert find_knob(cv2.ORB_create(0)) is None  # ORB with 0 features has no lever
+
+
+def test_knob_values_closed_form():
+    cap = Knob("getMaxFeatures", "setMaxFeatures", "cap")
+    thr = Knob("getThreshold", "setThreshold", "threshold")
+    flt = Knob("getContrastThreshold", "setContrastThreshold", "threshold", integer=False)
+    assert cap.over_value(1000, 1.5) == 1500 and cap.over_value(7, 1.5) == 11  # ceil
+    assert thr.over_value(25, 2.0) == 12 and thr.over_value(1, 2.0) == 1  # floor, never < 1
+    assert flt.over_value(0.04, 2.0) == pytest.approx(0.02)
+    with pytest.raises(ValueError):
+        Knob("a", "b", "speed")
+
+
+def test_bad_factor_raises(kitti_frame):
+    with pytest.raises(ValueError, match="factor"):
+        over_detect(cv2.ORB_create(), "detect", kitti_frame, None, 0.5)
+    with pytest.raises(ValueError, match="factor"):
+        CandidateDetector(cv2.ORB_create(), float("nan"))
+
+
+def test_candidate_detector_reports_the_bare_count(kitti_frame):
+    cd = CandidateDetector(cv2.ORB_create(800), 2.0)
+    kps, des = cd.detectAndCompute(kitti_frame, None)
+    assert cd.last_n_bare == 800 and len(kps) == len(des) > 1200
+    assert cd.detector.getMaxFeatures() == 800
