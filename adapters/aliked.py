@@ -20,7 +20,6 @@ from typing import Any
 import numpy as np
 import torch
 
-from pixer_cv.features import DETECTORS
 
 from . import _tv_compat
 from .base import LearnedFeature2D
@@ -64,4 +63,3 @@ class AlikedDetector(LearnedFeature2D):
         return descriptors[0].numpy()
 
 
-DETECTORS.register("ALIKED", lambda **kw: AlikedDetector(**kw))

@@ -20,8 +20,7 @@ import hashlib
 import cv2
 import numpy as np
 
-from pixer_cv.runtime.preprocess import to_grey_float
-from pixer_cv.wrapper import check_mask
+from pixer_cv.runtime.preprocess import check_mask, to_grey_float
 
 
 def nms_topk(score: np.ndarray, k: int, radius: int, border: int, threshold: float = 0.0,

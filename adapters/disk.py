@@ -14,7 +14,6 @@ from typing import Any, Optional
 import numpy as np
 import torch
 
-from pixer_cv.features import DETECTORS
 
 from .base import LearnedFeature2D, load_state
 
@@ -58,4 +57,3 @@ class DiskDetector(LearnedFeature2D):
         return heat[0, 0, :h, :w].numpy(), np.ascontiguousarray(desc[0, :, :h, :w].numpy())
 
 
-DETECTORS.register("DISK", lambda **kw: DiskDetector(**kw))

@@ -6,7 +6,6 @@ from typing import Optional
 import numpy as np
 import torch
 
-from pixer_cv.features import DETECTORS
 from pixer_cv.runtime.pixer import Pixer
 
 from .base import LearnedFeature2D
@@ -40,4 +39,3 @@ class SilkDetector(LearnedFeature2D):
         return self.pixer.to_image_size(prob, padded.shape, grey.shape), desc
 
 
-DETECTORS.register("SILK", lambda **kw: SilkDetector(**kw))

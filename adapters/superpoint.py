@@ -12,7 +12,6 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from pixer_cv.features import DETECTORS
 
 from .base import LearnedFeature2D, load_state
 
@@ -76,4 +75,3 @@ class SuperPointDetector(LearnedFeature2D):
         return heat[0, :h, :w].numpy(), desc[0].numpy()
 
 
-DETECTORS.register("SUPERPOINT", lambda **kw: SuperPointDetector(**kw))

@@ -15,7 +15,6 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
-from pixer_cv.features import DETECTORS
 
 from .base import LearnedFeature2D, load_state
 
@@ -73,4 +72,3 @@ class XFeatDetector(LearnedFeature2D):
         return np.column_stack([points[:, 0] / sx, points[:, 1] / sy]).astype(np.float32)
 
 
-DETECTORS.register("XFEAT", lambda **kw: XFeatDetector(**kw))

@@ -34,8 +34,8 @@ OMP_NUM_THREADS=1 $PY experiments/sigma_keep.py "$W" ${OUT}_variance ${OUT}_rela
     | tee $R/sigma_keep.md
 for w in shipped variance relative-variance logit-variance; do
   WF="$W"; [ $w != shipped ] && WF=${OUT}_$w/pixer_weights.pt
-  mq $w "$WF" spread-keep:0.5
-  { [ $w = shipped ] || [ $w = variance ]; } && mq $w "$WF" budget:1000
+  mq $w "$WF" spread:0.5,pool=1
+  { [ $w = shipped ] || [ $w = variance ]; } && mq $w "$WF" spread:1000,pool=1
 done
-mq shipped "$W" veto-spread:0.5,0.2
+mq shipped "$W" spread:keep=0.5,pool=1,rank=response,veto=0.2
 echo "total: $((SECONDS - t0)) s" | tee -a $R/run.txt

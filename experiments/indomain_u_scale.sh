@@ -18,7 +18,7 @@ $PY experiments/sigma_keep.py ${OUT}_variance_median ${OUT}_logit-variance_media
     | tee $R/sigma_keep_median.md
 $PY experiments/sigma_keep.py ${OUT}_variance_featureful ${OUT}_logit-variance_featureful --kitti00 \
     --title "candidate (U = 0.10 at the median featureful training cell)" | tee $R/sigma_keep_featureful.md
-for w in variance_median logit-variance_median; do mq $w ${OUT}_$w/pixer_weights.pt spread-keep:0.5; done
+for w in variance_median logit-variance_median; do mq $w ${OUT}_$w/pixer_weights.pt spread:0.5,pool=1; done
 $PY -m pixer_cv table $D/kitti_00_first200 --detectors ORB,SIFT,BRISK,FAST,GFTT \
     --weights ${OUT}_variance_featureful/pixer_weights.pt --p-t 0 --sigma-t 0.10 --estimator usac \
     --seeds 5 --jobs 2 --variants baseline,pixer --quiet --out $R/table_sigma010_kitti

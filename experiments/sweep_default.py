@@ -38,7 +38,10 @@ import statistics
 import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
+import legacy_policies  # the retired policy texts these rounds measured
 from typing import Any, Dict, List, Tuple
+
+legacy_policies.register()
 
 ROUNDS = {
     1: ("budget:1000", "veto:0.2", "veto:0.3", "veto:0.5", "veto:0.3,uncertainty"),

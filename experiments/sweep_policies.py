@@ -20,7 +20,10 @@ import math
 import statistics
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
+import legacy_policies  # the retired policy texts these rounds measured
 from typing import Any, Dict, List, Optional
+
+legacy_policies.register()
 
 CANDIDATES = ("keypoint-keep:0.5", "keypoint-keep:0.7", "area-keep:0.7", "budget:1000",
               "fixed:0,0.4559")

@@ -21,6 +21,13 @@ _EXPORTS = {
     "Featureness": "pixer_cv.runtime.pixer",
     "create": "pixer_cv.features",
     "available": "pixer_cv.features",
+    "DetectorInputError": "pixer_cv.wrapper",
+    "Policy": "pixer_cv.policies",
+    "PolicyLike": "pixer_cv.policies",
+    "Fixed": "pixer_cv.policies",
+    "AreaKeep": "pixer_cv.policies",
+    "Spread": "pixer_cv.policies",
+    "parse_policy": "pixer_cv.policies",
 }
 
 __all__ = sorted(_EXPORTS) + ["__version__"]

@@ -1,7 +1,7 @@
 """Named feature-type factories: ``pixer_cv.create("ORB")`` → a Feature2D-like object.
 
-Hand-crafted types come from OpenCV; learned types register themselves from their module in
-``pixer_cv.adapters`` (:data:`LEARNED`, imported on first use of that name). FAST and GFTT (Shi-Tomasi) only
+Hand-crafted types come from OpenCV (:data:`DETECTORS`); learned types are listed once in
+:data:`LEARNED` (their class in ``pixer_cv.adapters``, imported on first use of that name). FAST and GFTT (Shi-Tomasi) only
 detect, so — as in pySLAM's FAST_ORB / Shi-Tomasi configurations — the ``FAST`` and ``GFTT``
 entries here pair them with ORB descriptors; ``FAST_RAW`` / ``GFTT_RAW`` are the bare detectors.
 GFTT uses pySLAM's Shi-Tomasi settings (quality 0.01, min distance 3 px, block size 5): OpenCV's
@@ -105,19 +105,20 @@ DETECTORS.register(
     ),
 )
 
-LEARNED = {"SILK": "silk", "XFEAT": "xfeat", "SUPERPOINT": "superpoint", "ALIKED": "aliked",
-           "DISK": "disk"}
-"""Learned feature types → their module in ``pixer_cv.adapters``, imported on first use of
-that name only (so a broken optional dependency of one adapter never hides another, and
-:func:`available` or a typo need neither torch nor the adapters)."""
+LEARNED = {"SILK": ("silk", "SilkDetector"), "XFEAT": ("xfeat", "XFeatDetector"),
+           "SUPERPOINT": ("superpoint", "SuperPointDetector"), "ALIKED": ("aliked", "AlikedDetector"),
+           "DISK": ("disk", "DiskDetector")}
+"""Learned feature types → (module in ``pixer_cv.adapters``, class): the one registration of
+each adapter. The module is imported on first use of that name only (so a broken optional
+dependency of one adapter never hides another, and :func:`available` or a typo need neither
+torch nor the adapters)."""
 
 
-def _load_adapter(name: str) -> None:
-    module = LEARNED.get(name.upper()) if isinstance(name, str) else None
-    if module is not None and name not in DETECTORS:
-        import importlib
+def _learned_factory(name: str) -> Callable[..., Any]:
+    import importlib
 
-        importlib.import_module(f"pixer_cv.adapters.{module}")  # its ImportError surfaces as is
+    module, cls = LEARNED[name.upper()]
+    return getattr(importlib.import_module(f"pixer_cv.adapters.{module}"), cls)  # ImportError as is
 
 
 def create(name: str, **kwargs: Any) -> Any:
@@ -129,7 +130,8 @@ def create(name: str, **kwargs: Any) -> Any:
     """
     if not isinstance(name, str):
         raise TypeError(f"feature type name must be a str, got {type(name).__name__}")
-    _load_adapter(name)
+    if name.upper() in LEARNED:
+        return _learned_factory(name)(**kwargs)
     if name not in DETECTORS:
         raise ValueError(f"unknown feature type {name!r}; available: {', '.join(available())}")
     return DETECTORS.get(name)(**kwargs)

@@ -1,9 +1,16 @@
-"""Threshold policies: how P and U become "keep" decisions.
+"""Policies: how P and U become "keep" decisions. Three public ones (:data:`POLICIES`):
 
-Two levels:
-  * area level — ``mask(prob, unc)`` → uint8 F (255 keep), applied as mask/filter by ``wrap``;
-  * keypoint level — ``select(points, prob_at, unc_at, responses, shape)`` → indices to keep,
-    applied after detection (budgets, keep-ratios of keypoints).
+* ``fixed:p_t,sigma_t`` — the paper's Eq. 1, an **area** rule: F = (P ≥ p_t) ∧ (U ≤ σ_t);
+* ``area-keep:keep,by`` — an **area** rule: the fraction ``keep`` of the image with the lowest U
+  (``by=uncertainty``) or the highest S (``by=score``);
+* ``spread:...`` — a **keypoint** rule, the grid selection: over-detect by ``pool``, optionally
+  veto the lowest-S candidates, take the target count (a fraction of the bare count, or a count)
+  round-robin over 32-px cells ranked by S or by the detector's response. It is also the
+  no-learning ``spread`` control (``rank=response``) and a budget (``spread:1000``).
+
+An area rule makes F (``mask(prob, unc)`` → uint8, 255 keep), which ``wrap`` passes to the
+detector as its mask or filters by. A keypoint rule chooses among detected keypoints
+(``select(...)`` → indices); its F is all-keep — it decides *which* keypoints, not *where*.
 
 Featureness score of a pixel: S = P·(1 − U) (high probability, low uncertainty).
 """
@@ -11,7 +18,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields
-from typing import Any, Optional
+from typing import Any, Optional, Union
 
 import numpy as np
 
@@ -34,12 +41,12 @@ def check_threshold(value: float, name: str) -> float:
     return value
 
 
-def _check_by(by: str) -> None:
+def check_by(by: str) -> None:
     if by not in ("uncertainty", "score"):
         raise ValueError(f"by must be 'uncertainty' or 'score', got {by!r}")
 
 
-def _ratio(value: float, name: str) -> float:
+def check_fraction(value: float, name: str) -> float:
     value = float(value)
     if not 0.0 < value <= 1.0:
         raise ValueError(f"{name} must be in (0, 1], got {value}")
@@ -107,7 +114,7 @@ class Fixed(Policy):
 
 
 @dataclass(frozen=True)
-class AreaKeepRatio(Policy):
+class AreaKeep(Policy):
     """Keep the fraction ``keep`` of the image area with the lowest U (``by="uncertainty"``)
     or the highest S = P·(1−U) (``by="score"``): a per-image quantile threshold."""
 
@@ -116,8 +123,8 @@ class AreaKeepRatio(Policy):
     name = "area-keep"
 
     def __post_init__(self) -> None:
-        _ratio(self.keep, "keep")
-        _check_by(self.by)
+        check_fraction(self.keep, "keep")
+        check_by(self.by)
 
     def mask(self, prob, unc):
         if self.keep >= 1.0:
@@ -126,130 +133,6 @@ class AreaKeepRatio(Policy):
             return (unc <= np.quantile(unc, self.keep)).astype(np.uint8) * np.uint8(255)
         s = featureness_score(prob, unc)
         return (s >= np.quantile(s, 1.0 - self.keep)).astype(np.uint8) * np.uint8(255)
-
-
-def _best_k(prob_at: np.ndarray, unc_at: np.ndarray, responses: np.ndarray, k: int,
-            by: str) -> np.ndarray:
-    """Indices (sorted) of the ``k`` keypoints with the highest S (``by="score"``) or the lowest
-    U (``by="uncertainty"``); ties broken by higher detector response."""
-    key = -featureness_score(prob_at, unc_at) if by == "score" else np.asarray(unc_at)
-    order = np.lexsort((-np.asarray(responses, np.float64), key))
-    return np.sort(order[:k])
-
-
-@dataclass(frozen=True)
-class KeypointKeepRatio(Policy):
-    """Keep the fraction ``keep`` of detected keypoints with the highest S (or lowest U)."""
-
-    keep: float = 0.5
-    by: str = "score"
-    name = "keypoint-keep"
-
-    def __post_init__(self) -> None:
-        _ratio(self.keep, "keep")
-        _check_by(self.by)
-
-    def select(self, points, prob_at, unc_at, responses, shape, n_bare=None):
-        return _best_k(prob_at, unc_at, responses, int(round(self.keep * len(points))), self.by)
-
-
-@dataclass(frozen=True)
-class Veto(Policy):
-    """Drop the fraction ``drop`` of detected keypoints that PIXER rates least useful — the
-    lowest S = P·(1−U) (``by="score"``) or the highest U (``by="uncertainty"``) — and keep the
-    rest **in the detector's own order**, with no absolute cap: a detector that returns N
-    keypoints returns N − ⌈drop·N⌉ (ties in S broken by detector response).
-
-    This is the paper's use of F (remove the least useful, let the detector rank the rest) as a
-    per-image keypoint quantile, so it is independent of the scale of U.
-    """
-
-    drop: float = 0.2
-    by: str = "score"
-    name = "veto"
-
-    def __post_init__(self) -> None:
-        if not 0.0 <= float(self.drop) < 1.0:
-            raise ValueError(f"drop must be in [0, 1), got {self.drop}")
-        _check_by(self.by)
-
-    def n_kept(self, n: int) -> int:
-        """How many of ``n`` keypoints survive: ``n − ⌈drop·n⌉``."""
-        return int(n) - int(math.ceil(float(self.drop) * int(n) - 1e-9))
-
-    def select(self, points, prob_at, unc_at, responses, shape, n_bare=None):
-        n = len(points)
-        k = self.n_kept(n)
-        return None if k >= n else _best_k(prob_at, unc_at, responses, k, self.by)
-
-
-@dataclass(frozen=True)
-class CellVeto(Policy):
-    """A local veto: in every ``cell`` × ``cell`` px cell, drop the fraction ``drop`` of that
-    cell's keypoints with the lowest S = P·(1−U) (``round(drop · n_cell)``, halves up), keep
-    the rest in the detector's order. The spatial distribution is kept (each cell thins by the
-    same fraction), a lone keypoint in a cell is never dropped, and there is no count cap.
-    """
-
-    drop: float = 0.3
-    cell: int = 32
-    name = "cell-veto"
-
-    def __post_init__(self) -> None:
-        if not 0.0 <= float(self.drop) < 1.0:
-            raise ValueError(f"drop must be in [0, 1), got {self.drop}")
-        if int(self.cell) <= 0:
-            raise ValueError(f"cell must be positive, got {self.cell}")
-
-    def select(self, points, prob_at, unc_at, responses, shape, n_bare=None):
-        n = len(points)
-        if n == 0 or self.drop == 0:
-            return None
-        pts = np.asarray(points, np.float64).reshape(-1, 2)
-        s = featureness_score(prob_at, unc_at).astype(np.float64)
-        cells = (pts[:, 1] // self.cell).astype(np.int64) * 1_000_003 + (pts[:, 0] // self.cell).astype(np.int64)
-        # within each cell: rank by S (ties: higher response first), 0 = best
-        order = np.lexsort((-np.asarray(responses, np.float64), -s, cells))
-        sorted_cells = cells[order]
-        starts = np.flatnonzero(np.r_[True, sorted_cells[1:] != sorted_cells[:-1]])
-        counts = np.diff(np.r_[starts, n])
-        rank = np.arange(n) - np.repeat(starts, counts)
-        size = np.repeat(counts, counts)
-        n_drop = np.floor(float(self.drop) * size + 0.5).astype(np.int64)
-        keep = rank < size - n_drop
-        return np.sort(order[keep])
-
-
-@dataclass(frozen=True)
-class VetoSpread(Policy):
-    """PIXER as a veto, the detector as the ranker: the ⌈drop·N⌉ lowest-S keypoints are
-    excluded, then round(keep·N) of the rest are taken by *detector response*, spread
-    round-robin over ``cell``-px cells (the ``spread`` control, restricted to what PIXER does not
-    veto). No absolute cap; kept keypoints stay in the detector's order."""
-
-    keep: float = 0.5
-    drop: float = 0.2
-    cell: int = 32
-    name = "veto-spread"
-
-    def __post_init__(self) -> None:
-        _ratio(self.keep, "keep")
-        if not 0.0 <= float(self.drop) < 1.0 or float(self.keep) + float(self.drop) > 1.0 + 1e-9:
-            raise ValueError(f"drop must be in [0, 1) with keep + drop ≤ 1, got keep={self.keep}, drop={self.drop}")
-        if int(self.cell) <= 0:
-            raise ValueError(f"cell must be positive, got {self.cell}")
-
-    def select(self, points, prob_at, unc_at, responses, shape, n_bare=None):
-        n = len(points)
-        k = int(round(self.keep * n))
-        if k >= n:
-            return None
-        allowed = Veto(float(self.drop)).select(points, prob_at, unc_at, responses, shape)
-        allowed = np.arange(n) if allowed is None else allowed
-        pts = np.asarray(points, np.float64).reshape(-1, 2)
-        resp = np.asarray(responses, np.float64)
-        chosen = spread_select(pts[allowed], resp[allowed], k, int(self.cell))
-        return np.sort(allowed[chosen])
 
 
 def spread_select(points: np.ndarray, score: np.ndarray, n: int, cell: int = 32,
@@ -269,58 +152,26 @@ def spread_select(points: np.ndarray, score: np.ndarray, n: int, cell: int = 32,
     m = len(points)
     if n >= m:
         return np.arange(m)
-    tb = np.zeros(m) if tiebreak is None else -np.asarray(tiebreak, np.float64)
-    order = np.lexsort((tb, -np.asarray(score, np.float64)))
+    neg = -np.asarray(score, np.float64)
+    if tiebreak is None:
+        order = np.argsort(neg, kind="stable")
+    else:  # = np.lexsort((-tiebreak, -score)): two stable sorts, ~4× faster at N = 4000
+        order = np.argsort(-np.asarray(tiebreak, np.float64), kind="stable")
+        order = order[np.argsort(neg[order], kind="stable")]
     cx = (points[order, 0] // cell).astype(np.int64)
     cy = (points[order, 1] // cell).astype(np.int64)
     cells = cy * 1_000_003 + cx
     # rank of each point within its cell (0 = best) = the round it is taken in
-    by_cell = np.argsort(cells, kind="stable")  # groups cells, keeps score order inside each
+    idx = np.arange(m, dtype=np.int64)
+    # groups cells, keeps score order inside each (unique keys: a plain sort is a stable one)
+    by_cell = np.argsort(np.unique(cells, return_inverse=True)[1].astype(np.int64) * m + idx)
     sorted_cells = cells[by_cell]
     starts = np.flatnonzero(np.r_[True, sorted_cells[1:] != sorted_cells[:-1]])
     first = np.repeat(starts, np.diff(np.r_[starts, m]))
     rank = np.empty(m, np.int64)
-    rank[by_cell] = np.arange(m) - first
-    pick = np.lexsort((np.arange(m), rank))[: max(int(n), 0)]  # by round, then by score
+    rank[by_cell] = idx - first
+    pick = np.argsort(rank * m + idx)[: max(int(n), 0)]  # by round, then by score
     return np.sort(order[pick])
-
-
-@dataclass(frozen=True)
-class Budget(Policy):
-    """At most ``n`` keypoints ranked by S = P·(1−U), spread over a grid of ``cell`` px
-    (:func:`spread_select`), so the budget does not clump in the most featureful region."""
-
-    n: int = 1000
-    cell: int = 32
-    name = "budget"
-
-    def __post_init__(self) -> None:
-        if int(self.n) <= 0 or int(self.cell) <= 0:
-            raise ValueError(f"n and cell must be positive, got n={self.n}, cell={self.cell}")
-
-    def select(self, points, prob_at, unc_at, responses, shape, n_bare=None):
-        if len(points) <= self.n:
-            return None
-        return spread_select(points, featureness_score(prob_at, unc_at), int(self.n), int(self.cell), responses)
-
-
-@dataclass(frozen=True)
-class SpreadKeepRatio(Policy):
-    """Keep the fraction ``keep`` of detected keypoints, ranked by S = P·(1−U) and spread over
-    a grid of ``cell`` px (:func:`spread_select`): :class:`Budget` with a relative count."""
-
-    keep: float = 0.5
-    cell: int = 32
-    name = "spread-keep"
-
-    def __post_init__(self) -> None:
-        _ratio(self.keep, "keep")
-        if int(self.cell) <= 0:
-            raise ValueError(f"cell must be positive, got {self.cell}")
-
-    def select(self, points, prob_at, unc_at, responses, shape, n_bare=None):
-        k = int(round(self.keep * len(points)))
-        return spread_select(points, featureness_score(prob_at, unc_at), k, int(self.cell), responses)
 
 
 @dataclass(frozen=True)
@@ -357,7 +208,7 @@ class Spread(Policy):
     name = "spread"
 
     def __post_init__(self) -> None:
-        _ratio(self.keep, "keep")
+        check_fraction(self.keep, "keep")
         if int(self.n) < 0 or int(self.cell) <= 0 or int(self.floor) < 0:
             raise ValueError(f"n and floor must be ≥ 0 and cell positive, got n={self.n}, "
                              f"floor={self.floor}, cell={self.cell}")
@@ -425,9 +276,13 @@ RANK_KEYS = ("score", "response")
 
 
 POLICIES: Registry[type] = Registry("policy")
-for _cls in (Fixed, AreaKeepRatio, KeypointKeepRatio, Veto, CellVeto, VetoSpread, Budget,
-             SpreadKeepRatio, Spread):
+"""The public policies: the paper's thresholds, an area quantile, the grid selection."""
+for _cls in (Fixed, AreaKeep, Spread):
     POLICIES.register(_cls.name, _cls)
+
+PolicyLike = Union[Policy, str, None]
+"""What ``wrap(policy=...)`` accepts: a :class:`Policy`, its text (:func:`parse_policy`), or
+None for the default (:data:`AUTO`)."""
 
 
 AUTO = "spread:keep=1,pool=2"

@@ -20,18 +20,19 @@ from __future__ import annotations
 
 import os
 import threading
+from operator import itemgetter
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
-from typing import Any, Callable, Optional, Sequence, Tuple
+from typing import Any, Callable, Literal, Optional, Sequence, Tuple
 
 import cv2
 import numpy as np
 
 from .registry import Registry
-from .policies import Policy
+from .policies import Policy, PolicyLike
 from .runtime.pixer import NORMALIZERS, Featureness, Pixer
 from .overdetect import Candidates, over_detect
-from .runtime.preprocess import check_image, pixel_index
+from .runtime.preprocess import check_image, check_mask, pixel_index
 
 @dataclass(frozen=True)
 class Mode:
@@ -52,6 +53,9 @@ class Mode:
     enforce_f: bool = True
     concurrent: bool = False
 
+
+ModeName = Literal["filter", "mask", "score", "soft-score"]
+"""The registered :data:`MODES`."""
 
 MODES: Registry[Mode] = Registry("mode")
 MODES.register("filter", Mode(lambda user, feat: user, concurrent=True))
@@ -89,6 +93,15 @@ def _executor() -> ThreadPoolExecutor:
         return _POOL[0][1]
 
 
+def _take(keypoints: Sequence[cv2.KeyPoint], ok: np.ndarray) -> Tuple[cv2.KeyPoint, ...]:
+    """The keypoints where ``ok`` (bool (N,)) is True, in order, as a tuple."""
+    idx = np.flatnonzero(ok).tolist()
+    if not idx:
+        return ()
+    got = itemgetter(*idx)(keypoints)
+    return (got,) if len(idx) == 1 else got
+
+
 class DetectorInputError(ValueError):
     """The wrapped detector rejected an input that pixer_cv itself accepts (e.g. ORB given a
     uint16 or float image): raised instead of a bare ``cv2.error``."""
@@ -106,31 +119,12 @@ def _call(detector: Any, method: str, *args: Any, **kwargs: Any) -> Any:
         ) from exc
 
 
-def check_mask(mask: object, image: np.ndarray, name: str = "mask") -> Optional[np.ndarray]:
-    """Validate a cv2-style mask for ``image``; returns uint8 H×W (non-zero keep) or None."""
-    if mask is None:
-        return None
-    if not isinstance(mask, np.ndarray):
-        raise TypeError(f"{name} must be a numpy.ndarray or None, got {type(mask).__name__}")
-    if mask.ndim == 3 and mask.shape[2] == 1:
-        mask = mask[:, :, 0]
-    if mask.ndim != 2:
-        raise ValueError(f"{name} must be 2-D (H×W), got shape {mask.shape}")
-    if mask.shape != image.shape[:2]:
-        raise ValueError(f"{name} has shape {mask.shape} but the image is {image.shape[:2]} (H×W)")
-    if mask.dtype == np.bool_:
-        return mask.astype(np.uint8) * np.uint8(255)
-    if mask.dtype != np.uint8:
-        raise TypeError(f"{name} dtype must be uint8 (non-zero = keep) or bool, got {mask.dtype}")
-    return np.ascontiguousarray(mask)
-
-
 class FeaturenessDetector:
     """A Feature2D-like detector filtered by PIXER featureness. Build it with :func:`wrap`."""
 
-    def __init__(self, detector: Any, pixer: Pixer, *, mode: str = "filter",
+    def __init__(self, detector: Any, pixer: Pixer, *, mode: ModeName = "filter",
                  p_t: Optional[float] = None, sigma_t: Optional[float] = None,
-                 normalize: str = "none", policy: Any = None, concurrent: bool = True) -> None:
+                 normalize: str = "none", policy: PolicyLike = None, concurrent: bool = True) -> None:
         for method in ("detect",):
             if not callable(getattr(detector, method, None)):
                 raise TypeError(
@@ -301,7 +295,7 @@ class FeaturenessDetector:
             return ()
         cands, keep = self._run_detector("detect", image, mask)
         ok = self._survivors(cands, keep, image.shape[:2])
-        return tuple(kp for kp, k in zip(cands.keypoints, ok) if k)
+        return _take(cands.keypoints, ok)
 
     def detectAndCompute(self, image: Any, mask: Any, descriptors: Any = None,
                          useProvidedKeypoints: bool = False) -> Tuple[Any, Optional[np.ndarray]]:
@@ -316,7 +310,7 @@ class FeaturenessDetector:
         ok = self._survivors(cands, keep, image.shape[:2])
         if ok.all():
             return tuple(keypoints), desc
-        kept = tuple(kp for kp, k in zip(keypoints, ok) if k)
+        kept = _take(keypoints, ok)
         if not kept or desc is None:
             return kept, None
         return kept, np.ascontiguousarray(desc[ok])
@@ -387,9 +381,9 @@ class FeaturenessDetector:
                 f"policy={self._policy!r}, model={self._pixer!r})")
 
 
-def wrap(detector: Any, *, mode: str = "filter", p_t: Optional[float] = None,
+def wrap(detector: Any, *, mode: ModeName = "filter", p_t: Optional[float] = None,
          sigma_t: Optional[float] = None, model: Optional[Pixer] = None, normalize: str = "none",
-         policy: Any = None, concurrent: bool = True) -> FeaturenessDetector:
+         policy: PolicyLike = None, concurrent: bool = True) -> FeaturenessDetector:
     """Wrap any cv2 Feature2D (or Feature2D-like adapter) with PIXER featureness.
 
     Args:
@@ -404,10 +398,13 @@ def wrap(detector: Any, *, mode: str = "filter", p_t: Optional[float] = None,
             scale it keeps only ~1 % of keypoints, see docs/policies.md).
         model: a :class:`~pixer_cv.Pixer`; default: the shipped pretrained weights.
         normalize: per-image normalisation of P ("none" or "minmax").
-        policy: a :mod:`pixer_cv.policies` policy or its text (``"keypoint-keep:0.7"``,
-            ``"budget:500"``, ``"auto"``). Default (no thresholds, no policy): ``auto``, the
-            policy chosen by the sweep in docs/policies.md (:data:`pixer_cv.policies.AUTO` =
-            ``spread-keep:0.5``: half of the keypoints, by S over a 32-px grid, detector order kept).
+        policy: a :mod:`pixer_cv.policies` policy or its text — ``"fixed:0,0.1"`` (the
+            paper's area rule), ``"area-keep:0.5,score"``, ``"spread:..."`` (the grid
+            selection: ``"spread:0.5"`` keeps half, ``"spread:1000"`` a budget). Default (no
+            thresholds, no policy): ``auto`` = :data:`pixer_cv.policies.AUTO`, the
+            count-preserving selection chosen by ``experiments/sweep_count_default.py``: the
+            detector over-detects and wrap() returns the bare detector's count, chosen by
+            PIXER over the grid (docs/policies.md).
         concurrent: in "filter" mode, run the network in a worker thread while the detector
             runs (same results; lower latency when a second core is free). False runs them
             one after the other in the calling thread.

@@ -6,15 +6,15 @@ import numpy as np
 import pytest
 
 import pixer_cv
-from pixer_cv.policies import AreaKeepRatio, Budget, Fixed, KeypointKeepRatio, parse_policy
+from pixer_cv.policies import AreaKeep, Fixed, Spread, parse_policy
 
 
 @pytest.mark.parametrize("keep", [0.3, 0.5, 0.9])
 def test_area_keep_ratio_keeps_that_fraction(keep, kitti_frame, random_pixer):
-    f = random_pixer.featureness(kitti_frame, policy=AreaKeepRatio(keep))
+    f = random_pixer.featureness(kitti_frame, policy=AreaKeep(keep))
     assert abs(f.keep_fraction - keep) < 0.02
     assert f.uncertainty[f.mask > 0].max() <= f.uncertainty[f.mask == 0].min() + 1e-6
-    g = random_pixer.featureness(kitti_frame, policy=AreaKeepRatio(keep, by="score"))
+    g = random_pixer.featureness(kitti_frame, policy=AreaKeep(keep, by="score"))
     s = g.prob * (1 - g.uncertainty)
     assert abs(g.keep_fraction - keep) < 0.02 and s[g.mask > 0].min() >= s[g.mask == 0].max() - 1e-6
 
@@ -22,7 +22,7 @@ def test_area_keep_ratio_keeps_that_fraction(keep, kitti_frame, random_pixer):
 @pytest.mark.parametrize("keep", [0.25, 0.5])
 def test_keypoint_keep_ratio_counts(keep, kitti_frame, ramp_pixer):
     bare = cv2.ORB_create(1000).detect(kitti_frame)
-    w = pixer_cv.wrap(cv2.ORB_create(1000), model=ramp_pixer, policy=KeypointKeepRatio(keep))
+    w = pixer_cv.wrap(cv2.ORB_create(1000), model=ramp_pixer, policy=Spread(keep=keep, pool=1, veto=1 - keep))
     kps, desc = w.detectAndCompute(kitti_frame, None)
     assert len(kps) == round(keep * len(bare)) and len(desc) == len(kps)
     # the kept ones have the highest S = P·(1−U) = x/W·(1 − y/H)
@@ -31,30 +31,31 @@ def test_keypoint_keep_ratio_counts(keep, kitti_frame, ramp_pixer):
 
 
 def test_budget_is_honoured_and_spreads(kitti_frame, ramp_pixer):
-    w = pixer_cv.wrap(cv2.ORB_create(3000), model=ramp_pixer, policy=Budget(300, cell=64))
+    w = pixer_cv.wrap(cv2.ORB_create(3000), model=ramp_pixer, policy=Spread(n=300, pool=1, cell=64))
     kps = w.detect(kitti_frame)
     assert len(kps) == 300
-    plain = pixer_cv.wrap(cv2.ORB_create(3000), model=ramp_pixer, policy=KeypointKeepRatio(
-        300 / len(cv2.ORB_create(3000).detect(kitti_frame))))
+    plain = pixer_cv.wrap(cv2.ORB_create(3000), model=ramp_pixer, policy=Spread(n=300, pool=1, veto=0.9))
     top = plain.detect(kitti_frame)
     occupied = lambda ks: len({(int(k.pt[0] // 64), int(k.pt[1] // 64)) for k in ks})  # noqa: E731
     assert abs(len(top) - 300) <= 1
     assert occupied(kps) > 1.5 * occupied(top)   # grid round-robin covers more of the image
-    few = pixer_cv.wrap(cv2.ORB_create(100), model=ramp_pixer, policy=Budget(500))
+    few = pixer_cv.wrap(cv2.ORB_create(100), model=ramp_pixer, policy=Spread(n=500, pool=1))
     assert len(few.detect(kitti_frame)) == len(cv2.ORB_create(100).detect(kitti_frame))
 
 
 def test_policy_validation_and_parsing():
     with pytest.raises(ValueError):
-        AreaKeepRatio(0.0)
+        AreaKeep(0.0)
     with pytest.raises(ValueError):
-        KeypointKeepRatio(0.5, by="response")
+        Spread(rank="magic")
     with pytest.raises(ValueError):
-        Budget(0)
+        Spread(n=-1)
+    with pytest.raises(ValueError):
+        Spread(pool=0.5)
     with pytest.raises(ValueError):
         Fixed(sigma_t=2)
-    assert parse_policy("budget:500") == Budget(500)
-    assert parse_policy("area-keep:0.7") == AreaKeepRatio(0.7)
+    assert parse_policy("spread:500") == Spread(n=500)
+    assert parse_policy("area-keep:0.7") == AreaKeep(0.7)
     assert parse_policy("fixed:0,0.2") == Fixed(0.0, 0.2)
     with pytest.raises(ValueError, match="unknown policy"):
         parse_policy("magic:1")
@@ -73,29 +74,29 @@ def test_wrap_default_is_the_auto_policy(kitti_frame, random_pixer):
     assert not isinstance(w.policy, Fixed)
     n_bare = len(cv2.ORB_create(2000).detect(kitti_frame))
     kept = len(w.detect(kitti_frame))
-    assert 0.3 * n_bare <= kept < n_bare  # drops some, never collapses like sigma_t = 0.10
+    assert kept == n_bare  # the count the client configured (over-detected, then chosen)
     # thresholds select the paper's rule; a policy text is parsed; both at once is an error
     assert pixer_cv.wrap(cv2.ORB_create(), model=random_pixer, sigma_t=0.2).policy == Fixed(0.0, 0.2)
-    assert pixer_cv.wrap(cv2.ORB_create(), model=random_pixer, policy="budget:300").policy == parse_policy("budget:300")
+    assert pixer_cv.wrap(cv2.ORB_create(), model=random_pixer, policy="spread:300").policy == parse_policy("spread:300")
     with pytest.raises(ValueError, match="not both"):
-        pixer_cv.wrap(cv2.ORB_create(), model=random_pixer, sigma_t=0.2, policy="budget:300")
-    with pytest.raises(ValueError, match="numbers expected"):
-        parse_policy("budget:lots")
+        pixer_cv.wrap(cv2.ORB_create(), model=random_pixer, sigma_t=0.2, policy="spread:300")
+    with pytest.raises(ValueError, match="number expected"):
+        parse_policy("spread:keep=lots")
 
 
 def test_spread_keep_and_spread_control_spread_out(kitti_frame, ramp_pixer):
-    """spread-keep keeps round(k·N), ranked by S but over more grid cells than plain top-k;
+    """spread keeps round(k·N), ranked by S but over more grid cells than plain top-k;
     the spread control does the same by response at equal count."""
     from pixer_cv.eval.vo import apply_control
-    from pixer_cv.policies import SpreadKeepRatio, spread_select
+    from pixer_cv.policies import spread_select
 
     bare = cv2.ORB_create(1500).detect(kitti_frame)
-    top = pixer_cv.wrap(cv2.ORB_create(1500), model=ramp_pixer, policy=KeypointKeepRatio(0.4)).detect(kitti_frame)
-    spread = pixer_cv.wrap(cv2.ORB_create(1500), model=ramp_pixer, policy=SpreadKeepRatio(0.4)).detect(kitti_frame)
+    top = pixer_cv.wrap(cv2.ORB_create(1500), model=ramp_pixer, policy=Spread(keep=0.4, pool=1, veto=0.6)).detect(kitti_frame)
+    spread = pixer_cv.wrap(cv2.ORB_create(1500), model=ramp_pixer, policy=Spread(keep=0.4, pool=1)).detect(kitti_frame)
     cells = lambda kps: len({(int(k.pt[0] // 32), int(k.pt[1] // 32)) for k in kps})  # noqa: E731
     assert len(spread) == len(top) == round(0.4 * len(bare))
     assert cells(spread) > 1.3 * cells(top)
-    assert parse_policy("spread-keep:0.4") == SpreadKeepRatio(0.4)
+    assert parse_policy("spread:0.4,pool=1") == Spread(keep=0.4, pool=1)
     kept, _ = apply_control(list(bare), None, ("spread", 0.4), np.random.default_rng(0))
     best, _ = apply_control(list(bare), None, ("response", 0.4), np.random.default_rng(0))
     assert len(kept) == len(best) and cells(kept) > cells(best)

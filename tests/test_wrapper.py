@@ -221,7 +221,7 @@ def test_concurrent_filter_matches_sequential(kitti_frame, random_pixer):
     """The network running in a worker thread changes timing only, not results."""
     from pixer_cv import policies
 
-    pol = policies.KeypointKeepRatio(0.5)
+    pol = policies.Spread(keep=0.5, pool=1, veto=0.5)
     a = pixer_cv.wrap(cv2.ORB_create(1000), model=random_pixer, policy=pol)
     b = pixer_cv.wrap(cv2.ORB_create(1000), model=random_pixer, policy=pol, concurrent=False)
     ka, da = a.detectAndCompute(kitti_frame, None)

@@ -13,13 +13,21 @@ def register(sub) -> None:
                                                 "NAME_F.png: uint8 255 keep)")
     p.add_argument("--weights", default=None, help="weight file (.pt or .onnx; default: shipped)")
     p.add_argument("--backend", default="auto", help="auto, torch, onnxruntime, cv2.dnn")
-    p.add_argument("--policy", default="auto", help="threshold policy for F (e.g. auto, area-keep:0.7, fixed:0,0.1)")
+    p.add_argument("--policy", default=MAPS_POLICY,
+                   help="area rule for F: area-keep:KEEP,by (default %(default)s: the half of the "
+                        "image with the highest S = P(1-U)) or fixed:p_t,sigma_t (the paper's)")
     p.add_argument("--batch-size", type=int, default=8)
     p.add_argument("--workers", type=int, default=0, help="DataLoader decoding processes")
     p.add_argument("--shard", default="0/1", help="i/n: this machine takes every n-th file from i")
     p.add_argument("--recursive", action="store_true")
     p.add_argument("--overwrite", action="store_true", help="replace existing output files")
     p.set_defaults(func=run)
+
+
+MAPS_POLICY = "area-keep:0.5,score"
+"""F written by ``pixer-cv maps`` by default. A keypoint rule (``spread``, the default of
+``wrap``) chooses among keypoints and has no area, so its F would keep every pixel; ``maps``
+takes area rules only."""
 
 
 def _shard(text: str) -> tuple:
@@ -39,6 +47,10 @@ def run(args: argparse.Namespace) -> int:
 
     shard = _shard(args.shard)
     policy = parse_policy(args.policy)
+    if not policy.makes_mask():
+        raise ValueError(f"--policy {args.policy!r} is a keypoint rule: it selects keypoints and has "
+                         f"no area to write as F; give an area rule (area-keep:..., fixed:...), "
+                         f"default {MAPS_POLICY}")
     files = ImageFiles(args.folder, recursive=args.recursive, shard=shard)  # validates early
     out = Path(args.out)
     root = Path(args.folder)

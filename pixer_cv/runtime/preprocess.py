@@ -7,7 +7,7 @@ Output of :func:`to_grey_float`: C-contiguous float32 H×W in [0, 1].
 """
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Sequence
+from typing import Optional, TYPE_CHECKING, Sequence
 
 import cv2
 import numpy as np
@@ -87,3 +87,22 @@ def pad_for_network(grey: np.ndarray, config: "PresetConfig") -> np.ndarray:
     if ph or pw:
         grey = cv2.copyMakeBorder(grey, 0, ph, 0, pw, cv2.BORDER_REPLICATE)
     return grey
+
+
+def check_mask(mask: object, image: np.ndarray, name: str = "mask") -> Optional[np.ndarray]:
+    """Validate a cv2-style mask for ``image``; returns uint8 H×W (non-zero keep) or None."""
+    if mask is None:
+        return None
+    if not isinstance(mask, np.ndarray):
+        raise TypeError(f"{name} must be a numpy.ndarray or None, got {type(mask).__name__}")
+    if mask.ndim == 3 and mask.shape[2] == 1:
+        mask = mask[:, :, 0]
+    if mask.ndim != 2:
+        raise ValueError(f"{name} must be 2-D (H×W), got shape {mask.shape}")
+    if mask.shape != image.shape[:2]:
+        raise ValueError(f"{name} has shape {mask.shape} but the image is {image.shape[:2]} (H×W)")
+    if mask.dtype == np.bool_:
+        return mask.astype(np.uint8) * np.uint8(255)
+    if mask.dtype != np.uint8:
+        raise TypeError(f"{name} dtype must be uint8 (non-zero = keep) or bool, got {mask.dtype}")
+    return np.ascontiguousarray(mask)

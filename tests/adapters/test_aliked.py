@@ -95,7 +95,7 @@ def test_aliked_on_kitti_frames():
     user = np.zeros(a.shape, np.uint8)
     user[:, :600] = 255
     assert all(k.pt[0] < 600 for k in det.detect(a, user))
-    wrapped = pixer_cv.wrap(det, policy="keypoint-keep:0.5")
+    wrapped = pixer_cv.wrap(det, policy="spread:keep=0.5,pool=1,veto=0.5")
     kw, dw = wrapped.detectAndCompute(a, None)
     assert len(kw) == round(0.5 * len(ka)) and dw.shape == (len(kw), 128)
     # parity: F keeping everything changes nothing; no keypoint escapes F in any mode

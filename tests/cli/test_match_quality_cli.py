@@ -9,10 +9,10 @@ from pixer_cv.eval.match_quality import RANK_KEYS, SELECTIONS
 def test_match_quality_on_the_bundled_sample(tmp_path, capsys):
     out = tmp_path / "mq"
     rc = main(["match-quality", "sample", "--min-baseline", "0.5", "--stride", "6",
-               "--detectors", "ORB", "--policy", "budget:800", "--jobs", "1", "--out", str(out)])
+               "--detectors", "ORB", "--policy", "spread:800,pool=1", "--jobs", "1", "--out", str(out)])
     assert rc == 0
     data = json.loads((out / "match_quality.json").read_text())
-    assert data["meta"]["policy"] == "budget:800" and data["meta"]["min_baseline"] == 0.5
+    assert data["meta"]["policy"] == "spread:800,pool=1" and data["meta"]["min_baseline"] == 0.5
     res = data["results"]["ORB"]
     assert set(SELECTIONS) <= set(res) and set(res["by_rank"]) == set(RANK_KEYS)
     assert res["all"]["pairs"] >= 5

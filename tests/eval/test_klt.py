@@ -134,7 +134,7 @@ def test_klt_on_real_sample_with_wrap(ramp_pixer):
     fast = cv2.FastFeatureDetector_create(25)
     bare = klt.run_klt_vo(seq, fast)
     wrapped = klt.run_klt_vo(seq, pixer_cv.wrap(cv2.FastFeatureDetector_create(25), model=ramp_pixer,
-                                               policy="veto:0.3"))
+                                               policy="spread:keep=0.7,pool=1,veto=0.3"))
     assert wrapped.kp_mean == pytest.approx(0.7 * bare.kp_mean, rel=0.02)
     assert bare.ate_rmse_m < 0.05 * trajectory_length(seq.poses)
     assert wrapped.mask_area_pct == pytest.approx(100.0)   # a keypoint-level veto masks no area

@@ -6,7 +6,7 @@ import pytest
 
 from pixer_cv.data.sequences import load_sequence
 from pixer_cv.eval import match_quality as mq
-from pixer_cv.policies import Budget, Fixed, parse_policy
+from pixer_cv.policies import Fixed, Spread, parse_policy
 
 K = np.array([[718.856, 0.0, 607.19], [0.0, 718.856, 185.22], [0.0, 0.0, 1.0]])
 
@@ -70,24 +70,24 @@ def test_select_all_equal_counts(ramp_pixer, kitti_frame):
     prob, unc, _ = feat.at(pts)
     frame = mq.Frame(pts, np.array([k.response for k in kps], np.float32), None, prob, unc)
     rng = np.random.default_rng(0)
-    sel = mq.select_all(frame, Budget(500), 0.7, rng, kitti_frame.shape)
+    sel = mq.select_all(frame, Spread(n=500, pool=1), 0.7, rng, kitti_frame.shape)
     assert set(sel) == set(mq.SELECTIONS)
     assert len(sel["all"]) == len(pts)
     for name in mq.SELECTIONS[1:]:
         assert len(sel[name]) == 500, name
         assert len(np.unique(sel[name])) == 500
     # budget larger than the detections: the keep fraction sets the count
-    sel = mq.select_all(frame, Budget(5000), 0.7, rng, kitti_frame.shape)
+    sel = mq.select_all(frame, Spread(n=5000, pool=1), 0.7, rng, kitti_frame.shape)
     assert all(len(sel[n]) == round(0.7 * len(pts)) for n in mq.SELECTIONS[1:])
     # the ramp P grows to the right: the score-top selection sits right of the response one
-    sel = mq.select_all(frame, Budget(500), 0.7, rng, kitti_frame.shape)
+    sel = mq.select_all(frame, Spread(n=500, pool=1), 0.7, rng, kitti_frame.shape)
     assert pts[sel["score-top"], 0].mean() > pts[sel["response"], 0].mean() + 100
 
 
 def test_evaluate_selections_on_real_frames(ramp_pixer):
     seq = load_sequence("sample", max_frames=6)
     pairs = mq.pairs_by_baseline(seq.centres, 0.5)
-    res = mq.evaluate_selections(seq, cv2.ORB_create(1500), ramp_pixer, parse_policy("budget:700"),
+    res = mq.evaluate_selections(seq, cv2.ORB_create(1500), ramp_pixer, parse_policy("spread:700,pool=1"),
                                  pairs, threshold_px=1.0)
     allr = res["all"]
     assert allr["pairs"] == len(pairs) == 5
@@ -103,4 +103,4 @@ def test_evaluate_selections_on_real_frames(ramp_pixer):
     with pytest.raises(ValueError, match="keypoint-level"):
         mq.evaluate_selections(seq, cv2.ORB_create(), ramp_pixer, Fixed(), pairs)
     with pytest.raises(ValueError, match="keep"):
-        mq.evaluate_selections(seq, cv2.ORB_create(), ramp_pixer, Budget(10), pairs, keep=0.0)
+        mq.evaluate_selections(seq, cv2.ORB_create(), ramp_pixer, Spread(n=10, pool=1), pairs, keep=0.0)

@@ -17,7 +17,7 @@ def seq():
 
 
 def test_replay_equals_fresh_detection(seq, random_pixer):
-    wrapped = lambda: pixer_cv.wrap(cv2.ORB_create(800), model=random_pixer, policy="keypoint-keep:0.6")  # noqa: E731
+    wrapped = lambda: pixer_cv.wrap(cv2.ORB_create(800), model=random_pixer, policy="spread:keep=0.6,pool=1,veto=0.4")  # noqa: E731
     rec = RecordingDetector(wrapped())
     first = run_vo(seq, rec, seed=0, order="featureness", estimator="prosac")
     for seed, control in ((1, None), (2, ("random", 0.5))):

@@ -76,6 +76,7 @@ def test_run_table_validates():
         run_table([], ["ORB"], "/tmp/unused", variants=("baseline", "random"))
 
 
+@pytest.mark.slow
 def test_parallel_jobs_give_the_same_rows(tmp_path):
     seq = load_sequence("sample", max_frames=5)
     serial = run_table([seq], ["ORB"], tmp_path / "a", make_detector=fake_make_detector, seeds=1)

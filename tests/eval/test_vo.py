@@ -253,7 +253,7 @@ def test_orders_and_prosac_on_real_frames(sample15, ramp_pixer, monkeypatch):
         vo.run_vo(seq, cv2.ORB_create(500), order="featureness")
     with pytest.raises(ValueError, match="unknown order"):
         vo.run_vo(seq, cv2.ORB_create(500), order="best")
-    det = pixer_cv.wrap(cv2.ORB_create(1000), model=ramp_pixer, policy=policies.KeypointKeepRatio(0.7))
+    det = pixer_cv.wrap(cv2.ORB_create(1000), model=ramp_pixer, policy=policies.Spread(keep=0.7, pool=1, veto=0.3))
     length = trajectory_length(seq.poses)
     seen = []
     real = vo.estimate_relative_pose

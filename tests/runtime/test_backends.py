@@ -77,7 +77,7 @@ sys.modules["torch"] = None          # any `import torch` now raises ImportError
 import json, cv2, numpy as np, pixer_cv
 from pixer_cv import policies
 img = cv2.imread(sys.argv[1], cv2.IMREAD_GRAYSCALE)
-orb = pixer_cv.wrap(cv2.ORB_create(1000), policy=policies.KeypointKeepRatio(0.5))
+orb = pixer_cv.wrap(cv2.ORB_create(1000), policy=policies.Spread(keep=0.5, pool=1))
 kps, desc = orb.detectAndCompute(img, None)
 p_dnn = pixer_cv.Pixer.from_onnx(sys.argv[2], backend="cv2.dnn").maps(img)[0]
 np.save(sys.argv[3], np.stack([orb.last_featureness.prob, p_dnn]))

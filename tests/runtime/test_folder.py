@@ -71,3 +71,15 @@ def test_maps_cli_writes_and_never_overwrites(folder, tmp_path):
     assert (out / "000000_P.png").stat().st_mtime_ns == before
     assert main(["maps", str(folder), "--out", str(out), "--overwrite", "--shard", "1/2"]) == 0
     assert main(["maps", str(folder), "--out", str(out), "--shard", "x"]) == 2
+
+
+def test_maps_default_f_is_the_best_half_by_score(folder, tmp_path):
+    """`pixer-cv maps` with its defaults writes an F that means something (not all-keep): the
+    half of the image with the highest S; a keypoint rule (no area) is refused."""
+    from pixer_cv.cli import main
+
+    out = tmp_path / "maps"
+    assert main(["maps", str(folder), "--out", str(out)]) == 0
+    f8 = cv2.imread(str(out / "000000_F.png"), cv2.IMREAD_UNCHANGED)
+    assert abs(np.count_nonzero(f8) / f8.size - 0.5) < 0.02
+    assert main(["maps", str(folder), "--out", str(tmp_path / "m2"), "--policy", "spread:0.5"]) == 2

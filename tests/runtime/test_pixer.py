@@ -200,11 +200,11 @@ def test_bit_identical_across_processes(kitti_frame):
 def test_lazy_maps_sample_like_the_full_maps(kitti_frame, camera, random_pixer):
     """Keypoint-level policies skip the full-size maps; at() on the coarse maps gives the
     values of the full maps (and the maps themselves appear on first access)."""
-    from pixer_cv.policies import Budget
+    from pixer_cv.policies import Spread
 
     rng = np.random.default_rng(0)
     for img in (kitti_frame, camera[:101, :77]):
-        lazy = random_pixer.featureness(img, policy=Budget(100))
+        lazy = random_pixer.featureness(img, policy=Spread(n=100, pool=1))
         full = random_pixer.featureness(img)
         h, w = img.shape[:2]
         pts = np.column_stack([rng.uniform(-3, w + 3, 500), rng.uniform(-3, h + 3, 500)])

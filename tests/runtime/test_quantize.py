@@ -38,8 +38,8 @@ def test_int8_maps_close_to_float(pair, kitti_frame, camera):
 def test_int8_keeps_almost_the_same_keypoints(pair, kitti_frame):
     """A 1000-keypoint budget ranked by P·(1−U) on a real KITTI frame (S decides every pick)."""
     int8, fp32 = pair
-    k8, d8 = pixer_cv.wrap(cv2.ORB_create(2000), model=int8, policy="budget:1000").detectAndCompute(kitti_frame, None)
-    k32, _ = pixer_cv.wrap(cv2.ORB_create(2000), model=fp32, policy="budget:1000").detectAndCompute(kitti_frame, None)
+    k8, d8 = pixer_cv.wrap(cv2.ORB_create(2000), model=int8, policy="spread:1000,pool=1").detectAndCompute(kitti_frame, None)
+    k32, _ = pixer_cv.wrap(cv2.ORB_create(2000), model=fp32, policy="spread:1000,pool=1").detectAndCompute(kitti_frame, None)
     assert len(k8) == len(k32) == 1000 and d8.shape == (1000, 32)
     same = {k.pt for k in k8} & {k.pt for k in k32}
     assert len(same) >= 0.95 * len(k32)

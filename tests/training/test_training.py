@@ -150,6 +150,7 @@ def test_cli_train_all_small(image_dir, tmp_path):
         main(["train", "stage1", "--data", str(image_dir), "--out", "x", "--steps", "lots"])
 
 
+@pytest.mark.slow
 def test_sigkill_during_training_resumes(image_dir, tmp_path):
     out = tmp_path / "killed"
     args = [sys.executable, "-m", "pixer_cv", "train", "stage1", "--data", str(image_dir), "--out", str(out),
@@ -175,6 +176,7 @@ def test_sigkill_during_training_resumes(image_dir, tmp_path):
     assert load_checkpoint(out / "stage1" / "final.pt")["step"] == target
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("world", [2])
 def test_torchrun_ddp_gloo_two_processes(image_dir, tmp_path, world):
     out = tmp_path / "ddp"

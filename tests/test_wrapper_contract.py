@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 import pixer_cv
-from pixer_cv.policies import CellVeto, Fixed, Veto, spread_select
+from pixer_cv.policies import Fixed, Spread, spread_select
 
 
 def _pixels(kps, shape):
@@ -90,26 +90,28 @@ def test_spread_select_exact_picks():
     assert spread_select(pts, score, 2, cell=10, tiebreak=tie).tolist() == [0, 5]
 
 
-def test_veto_and_cell_veto_exact():
+def test_spread_veto_exact():
     pts = np.array([[1, 1], [2, 2], [3, 3], [40, 40], [70, 5], [71, 6]], float)
     s = np.array([0.9, 0.1, 0.5, 0.2, 0.3, 0.8])
     zeros = np.zeros(6)
-    # global veto of ⌈0.3·6⌉ = 2: the two lowest S (indices 1, 3)
-    assert Veto(0.3).select(pts, s, zeros, zeros, (100, 100)).tolist() == [0, 2, 4, 5]
-    # by uncertainty: drop the two highest U
-    u = np.array([0.1, 0.2, 0.9, 0.0, 0.8, 0.3])
-    assert Veto(0.3, by="uncertainty").select(pts, np.ones(6), u, zeros, (100, 100)).tolist() == [0, 1, 3, 5]
-    # cell veto: 3 in cell (0,0) lose round(0.9) = 1 (the lowest S), the lone one stays,
-    # 2 in cell (2,0) lose round(0.6) = 1
-    assert CellVeto(0.3).select(pts, s, zeros, zeros, (100, 100)).tolist() == [0, 2, 3, 5]
-    assert Veto(0.0).select(pts, s, zeros, zeros, (100, 100)) is None
+    # keep round(0.7·6) = 4; veto ⌈0.3·6⌉ = 2: the two lowest S (indices 1, 3)
+    assert Spread(keep=0.7, pool=1, veto=0.3).select(pts, s, zeros, zeros, (100, 100)).tolist() == [0, 2, 4, 5]
+    # the veto never leaves fewer than the target: keep round(5.4) = 5 → only 1 vetoed (index 1)
+    assert Spread(keep=0.9, pool=1, veto=0.3).select(pts, s, zeros, zeros, (100, 100)).tolist() == [0, 2, 3, 4, 5]
+    # the target is of the bare count: 6 candidates, the bare detector returned 3 → keep 3, the
+    # best S of each 32-px cell: (0,0) → 0 (0.9), (1,1) → 3 (0.2), (2,0) → 5 (0.8)
+    assert Spread(keep=1.0, pool=2).select(pts, s, zeros, zeros, (100, 100), n_bare=3).tolist() == [0, 3, 5]
+    # ... and with a floor of 5 of a halving target (round(0.5·6) = 3 < 5)
+    assert len(Spread(keep=0.5, pool=1, floor=5).select(pts, s, zeros, zeros, (100, 100))) == 5
+    assert Spread(keep=1.0, pool=1, veto=0.5).select(pts, s, zeros, zeros, (100, 100)) is None
     with pytest.raises(ValueError):
-        Veto(1.0)
+        Spread(veto=1.0)
 
 
 def test_default_keeps_the_detector_order(kitti_frame, ramp_pixer):
-    """wrap()'s default returns a subsequence of the bare detector's output, in its order."""
-    bare = cv2.ORB_create(2000).detect(kitti_frame)
+    """wrap()'s default returns a subsequence of the over-detecting detector's output (what the
+    detector returns at its raised cap), in its order."""
+    bare = cv2.ORB_create(4000).detect(kitti_frame)  # the default's pool = 2 × 2000
     kept = pixer_cv.wrap(cv2.ORB_create(2000), model=ramp_pixer).detect(kitti_frame)
     key = lambda k: (k.pt, k.octave, k.size, k.angle, k.response)  # noqa: E731
     pos = {key(k): i for i, k in enumerate(bare)}
@@ -140,16 +142,17 @@ def test_filter_keeps_exactly_the_keypoints_inside_f_by_the_rule(kitti_frame, ra
         assert {(k.pt, k.octave) for k in kept} == expect
 
 
-def test_veto_spread_ranks_by_response_outside_the_veto():
-    from pixer_cv.policies import VetoSpread, parse_policy
+def test_spread_by_response_ranks_outside_the_veto():
+    from pixer_cv.policies import parse_policy
 
     pts = np.array([[1, 1], [2, 2], [3, 3], [12, 1], [13, 2], [1, 12]], float)
     s = np.array([0.1, 0.9, 0.8, 0.7, 0.6, 0.5])            # index 0 is vetoed (lowest S)
     resp = np.array([9.0, 1.0, 2.0, 3.0, 4.0, 5.0])         # ... although its response is the best
     zeros = np.zeros(6)
-    # keep 3 of 6 (drop ⌈0.2·6⌉ = 2 lowest S: indices 0, 5): cells A={1,2}, B={3,4}, round 0
+    # keep 3 of 6 (veto ⌈0.2·6⌉ = 2 lowest S: indices 0, 5): cells A={1,2}, B={3,4}, round 0
     # by response: B's 4 (4.0), A's 2 (2.0); round 1: B's 3 (3.0)
-    assert VetoSpread(0.5, 0.2, cell=10).select(pts, s, zeros, resp, (20, 20)).tolist() == [2, 3, 4]
-    assert parse_policy("veto-spread:0.5,0.2,16") == VetoSpread(0.5, 0.2, 16)
-    with pytest.raises(ValueError):
-        VetoSpread(0.9, 0.2)
+    pol = Spread(keep=0.5, pool=1, rank="response", veto=0.2, cell=10)
+    assert pol.select(pts, s, zeros, resp, (20, 20)).tolist() == [2, 3, 4]
+    assert parse_policy("spread:keep=0.5,pool=1,rank=response,veto=0.2,cell=10") == pol
+    # without a veto, rank=response needs no maps (it is the no-learning spread control)
+    assert not Spread(rank="response").needs_maps() and Spread(rank="response", veto=0.1).needs_maps()
