@@ -61,7 +61,7 @@ def _block(seq_dir: str, step: int, frontend: str, det: str, seeds: int,
     import functools
 
     from pixer_cv.data.sequences import load_sequence
-    from pixer_cv.eval.klt import KLTOptions
+    from pixer_cv.eval.frontends import RunOptions
     from pixer_cv.eval.table import default_make_detector, seed_runs
     from pixer_cv.eval.vo import VOConfig
 
@@ -69,9 +69,7 @@ def _block(seq_dir: str, step: int, frontend: str, det: str, seeds: int,
     config = VOConfig(estimator="usac")
     if frontend == "crosscheck300":
         config = VOConfig(estimator="usac", matcher="crosscheck", best_n=300)
-    opts: Dict[str, Any] = {"config": config, "frontend": "klt" if frontend == "klt" else "matching"}
-    if frontend == "klt":
-        opts["klt"] = KLTOptions()
+    opts = RunOptions("klt" if frontend == "klt" else "matching", config)
     t0 = time.perf_counter()
     base, _ = seed_runs(seq, det, default_make_detector, seeds, None, opts, "baseline", False)
     out = {"baseline": [r.summary() for r in base], "pixer": {}}

@@ -65,14 +65,12 @@ def _block(seq_dir: str, frontend: str, det: str, seeds: int, estimator: str,
     import functools
 
     from pixer_cv.data.sequences import load_sequence
-    from pixer_cv.eval.klt import KLTOptions
+    from pixer_cv.eval.frontends import RunOptions
     from pixer_cv.eval.table import default_make_detector, seed_runs
     from pixer_cv.eval.vo import VOConfig
 
     seq = load_sequence(seq_dir)
-    opts: Dict[str, Any] = {"config": VOConfig(estimator=estimator), "frontend": frontend}
-    if frontend == "klt":
-        opts["klt"] = KLTOptions()
+    opts = RunOptions(frontend, VOConfig(estimator=estimator))
     t0 = time.perf_counter()
     base, _ = seed_runs(seq, det, default_make_detector, seeds, None, opts, "baseline", False)
     out = {"baseline": [r.summary() for r in base], "pixer": {}}

@@ -37,12 +37,13 @@ def _detector_task(seq_dir: str, det: str, policies: List[str], seeds: int,
     """Baseline, every policy and its two controls for one detector (detection recorded once
     per variant and replayed for the other seeds and the controls)."""
     from pixer_cv.data.sequences import load_sequence
+    from pixer_cv.eval.frontends import RunOptions
     from pixer_cv.eval.table import default_make_detector, seed_runs
 
     seq = load_sequence(seq_dir, max_frames=max_frames)
 
     def runs(make, control=None, recording=None):  # the table's runner (detection replayed)
-        res, recording = seed_runs(seq, det, lambda name, pixer: make(), seeds, None, {}, "sweep",
+        res, recording = seed_runs(seq, det, lambda name, pixer: make(), seeds, None, RunOptions(), "sweep",
                                    False, control, recording)
         return [r.summary() for r in res], recording
 

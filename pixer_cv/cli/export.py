@@ -24,7 +24,7 @@ def run(args) -> int:
     if args.int8 and not args.calib:
         raise ValueError("--int8 needs --calib DIR: a folder of real images to calibrate the "
                          "activation ranges on (e.g. the training photos)")
-    pixer = Pixer.from_pretrained() if args.weights is None else Pixer.load(args.weights)
+    pixer = Pixer.load(args.weights)
     m = max(pixer.config.pad_multiple, pixer.config.stride)
     for name in ("height", "width"):
         v = getattr(args, name)

@@ -63,10 +63,7 @@ def run(args: argparse.Namespace) -> int:
         clash = [t for f in files.files for t in targets(str(f)) if t.exists()]
         if clash:
             raise FileExistsError(f"{len(clash)} output file(s) exist, e.g. {clash[0]}; pass --overwrite")
-    if args.weights is None:
-        pixer = Pixer.from_pretrained(backend=args.backend)
-    else:
-        pixer = Pixer.load(args.weights, backend=args.backend)
+    pixer = Pixer.load(args.weights, backend=args.backend)
     n = 0
     for path, feat in iter_featureness(pixer, root, batch_size=args.batch_size, num_workers=args.workers,
                                        recursive=args.recursive, shard=shard, policy=policy):

@@ -42,7 +42,7 @@ def _task(seq_dir: str, det: str, policy: str, weights: Optional[str], keep: flo
     from ..runtime.pixer import Pixer
 
     seq = load_sequence(seq_dir)
-    pixer = Pixer.from_pretrained() if weights is None else Pixer.load(weights)
+    pixer = Pixer.load(weights)
     pairs = pairs_by_baseline(seq.centres, min_baseline, stride=stride)
     return evaluate_selections(seq, features.create(det), pixer, parse_policy(policy), pairs,
                                keep=keep, threshold_px=threshold)

@@ -71,9 +71,9 @@ def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--order", default="none", choices=ORDERS,
                    help="correspondence order given to the estimator (featureness: PIXER "
                         "min(S_cur, S_ref) best first; needs --pixer)")
-    from ..eval.table import FRONTENDS
+    from ..eval.frontends import FRONTENDS
 
-    p.add_argument("--frontend", default="matching", choices=FRONTENDS,
+    p.add_argument("--frontend", default="matching", choices=[n.lower() for n in FRONTENDS.names()],
                    help="descriptor matching (default) or KLT tracking of the detector's keypoints")
     p.add_argument("--min-tracks", type=int, default=1500,
                    help="KLT: re-detect when fewer tracks survive (default %(default)s)")
@@ -105,10 +105,11 @@ def _klt_options(args: argparse.Namespace):
 
 
 def _maker(args: argparse.Namespace):
-    from ..eval.table import default_make_detector, load_model
+    from ..eval.table import default_make_detector
+    from ..runtime.pixer import Pixer
 
     if args.weights is not None or args.backend != "auto":
-        load_model(args.weights, args.backend)  # fail fast: missing file, unknown backend
+        Pixer.load(args.weights, backend=args.backend)  # fail fast: missing file, unknown backend
     return functools.partial(default_make_detector, p_t=args.p_t, sigma_t=args.sigma_t,
                              policy=args.policy, weights=args.weights, backend=args.backend)
 
@@ -129,8 +130,7 @@ def _progress_bar(total: int, desc: str, quiet: bool):
 
 def cmd_vo(args: argparse.Namespace) -> int:
     """Run ``pixer-cv vo``."""
-    from ..eval.klt import run_klt_vo
-    from ..eval.vo import parse_control, run_vo
+    from ..eval.vo import parse_control
 
     if args.seeds < 1:
         raise ValueError(f"--seeds must be >= 1, got {args.seeds}")
@@ -138,19 +138,18 @@ def cmd_vo(args: argparse.Namespace) -> int:
     klt = _klt_options(args)
     seq = _load(args.seq_dir, args)
     make = _maker(args)
+    from ..eval.frontends import FRONTENDS, RunOptions
+    from ..eval.vo import VOConfig
+
+    options = RunOptions(args.frontend, VOConfig(estimator=args.estimator, order=args.order,
+                                                 matcher=args.matcher, best_n=args.best_n), klt)
+    frontend = FRONTENDS.get(args.frontend)
     results = []
     for seed in range(args.seeds):
         detector = make(args.detector, args.pixer)
         with _progress_bar(len(seq), f"{seq.name} {args.detector} seed {seed}", args.quiet) as bar:
-            if args.frontend == "klt":
-                results.append(run_klt_vo(seq, detector, seed=seed, control=control, options=klt,
-                                          progress=bar.update, estimator=args.estimator,
-                                          order=args.order))
-            else:
-                results.append(run_vo(seq, detector, seed=seed, control=control,
-                                      progress=bar.update, estimator=args.estimator,
-                                      order=args.order, matcher=args.matcher,
-                                      best_n=args.best_n))
+            results.append(frontend.run(seq, detector, options, seed=seed, control=control,
+                                        shared=None, progress=bar.update))
 
     from ..eval.report import median_of
 

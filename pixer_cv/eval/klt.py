@@ -32,8 +32,8 @@ from typing import Any, Callable, List, Optional, Tuple
 import cv2
 import numpy as np
 
-from .vo import Control, VOConfig, VOResult, _check_control, _detector_name, _finish, _mask_pct
-from .vo import _Tracker, apply_control, charged_ms
+from .vo import Control, VOConfig, VOResult, check_control, detector_name, finish_result, mask_area_pct
+from .vo import Tracker, apply_control, charged_ms
 
 
 @dataclass(frozen=True)
@@ -149,9 +149,9 @@ def run_klt_vo(
                          f"{len(sequence)} frames (lower the seeds or start_step)")
     sequence = sequence.skip(start)
     if control is not None:
-        control = _check_control(control)
+        control = check_control(control)
     rng = np.random.default_rng(np.random.SeedSequence([int(seed) & 0xFFFFFFFF, 0x5EED]))
-    tr = _Tracker(sequence.K, sequence.poses, seed, config)
+    tr = Tracker(sequence.K, sequence.poses, seed, config)
     detections: List[int] = []
 
     def detect(image: np.ndarray) -> Tuple[np.ndarray, float]:
@@ -171,7 +171,7 @@ def run_klt_vo(
     mask_pct: List[float] = []
 
     def note_mask() -> None:
-        pct = _mask_pct(detector)
+        pct = mask_area_pct(detector)
         if pct is not None:
             mask_pct.append(float(pct))
 
@@ -202,7 +202,7 @@ def run_klt_vo(
         if progress is not None:
             progress(1)
 
-    res = _finish(tr, sequence.name, _detector_name(detector), seed, n_kp, n_match, n_inl, times,
+    res = finish_result(tr, sequence.name, detector_name(detector), seed, n_kp, n_match, n_inl, times,
                   upd, control, mask_pct)
     res.kp_mean = float(np.mean(detections)) if detections else 0.0
     res.extra.update({"frontend": "klt", "detections": len(detections), "start_frame": start})

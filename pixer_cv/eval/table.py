@@ -21,13 +21,14 @@ from __future__ import annotations
 import csv
 import functools
 from collections.abc import Sequence as Seq
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, Callable, Dict, List, Optional, Tuple, Union
 
-from .replay import DetectionMemo, record_or_replay
+from .frontends import FRONTENDS, RunOptions
+from .klt import KLTOptions
 from .report import md_table, median
-from .vo import MatchCache, VOConfig, VOResult, run_vo
+from .vo import MatchCache, VOConfig, VOResult
 
 MakeDetector = Callable[[str, bool], Any]
 
@@ -60,12 +61,15 @@ def default_make_detector(
     policy: Optional[str] = None,
     weights: Optional[str] = None,
     backend: str = "auto",
+    model: Optional[Any] = None,
 ) -> Any:
     """``pixer_cv.features.create(name)``, wrapped with PIXER when ``pixer`` is True.
 
-    The PIXER model is :func:`load_model` ``(weights, backend)`` (the shipped weights by
-    default); ``p_t`` / ``sigma_t`` are passed to ``pixer_cv.wrap`` when given; ``policy`` is a
-    :func:`pixer_cv.policies.parse_policy` string (e.g. ``"veto:0.3"``).
+    The PIXER model is ``model`` (a :class:`pixer_cv.Pixer`) when given, else
+    ``Pixer.load(weights, backend=backend)`` (the shipped weights by default; loaded per call,
+    ~20 ms — no cache: a table's process-pool workers each load their own); ``p_t`` /
+    ``sigma_t`` are passed to ``pixer_cv.wrap`` when given; ``policy`` is a policy text
+    (:func:`pixer_cv.policies.parse_policy`, e.g. ``"spread:0.5"``).
     """
     from .. import features
 
@@ -83,20 +87,9 @@ def default_make_detector(
         from ..policies import parse_policy
 
         kwargs["policy"] = parse_policy(policy)
-    return pixer_cv.wrap(det, model=load_model(weights, backend), **kwargs)
-
-
-@functools.lru_cache(maxsize=4)
-def load_model(weights: Optional[str] = None, backend: str = "auto") -> Any:
-    """The PIXER model for a table: the shipped weights (``weights=None``) or a weight file
-    (``.pt`` / ``.onnx``), on ``backend``; loaded once per (weights, backend) and process."""
-    import pixer_cv
-
-    if weights is None:
-        return pixer_cv.Pixer.from_pretrained(backend=backend)
-    if not Path(weights).is_file():
-        raise FileNotFoundError(f"weight file not found: {weights}")
-    return pixer_cv.Pixer.load(weights, backend=backend)
+    if model is None:
+        model = pixer_cv.Pixer.load(weights, backend=backend)
+    return pixer_cv.wrap(det, model=model, **kwargs)
 
 
 @dataclass
@@ -136,9 +129,6 @@ def _row(seq: str, det: str, variant: str, runs: List[VOResult], kp_base: float,
     )
 
 
-FRONTENDS = ("matching", "klt")
-"""VO front-ends: descriptor matching (:func:`~pixer_cv.eval.vo.run_vo`) or KLT tracking
-(:func:`~pixer_cv.eval.klt.run_klt_vo`)."""
 
 
 def seed_runs(
@@ -147,42 +137,28 @@ def seed_runs(
     make_detector: MakeDetector,
     seeds: int,
     progress: Optional[Callable[[str], Any]],
-    vo_options: Dict[str, Any],
+    options: RunOptions,
     variant: str,
     pixer: bool,
     control: Optional[Any] = None,
     recording: Optional[Any] = None,
 ) -> Tuple[List[VOResult], Any]:
-    """``seeds`` VO runs of one variant; detection runs once and is reused after.
-
-    ``vo_options``: ``"config"`` (a :class:`~pixer_cv.eval.vo.VOConfig`), ``"frontend"``
-    (default ``matching``) and, for ``klt``, ``"klt"`` (:class:`~pixer_cv.eval.klt.KLTOptions`).
-    The returned recording
-    (a :class:`RecordingDetector` or a :class:`DetectionMemo`) can be passed back for the
-    controls, which sub-sample the same plain detections.
-    """
-    frontend = vo_options.get("frontend", "matching")
-    config: VOConfig = vo_options.get("config") or VOConfig()
-    res = []
-    if frontend == "klt":
-        from .klt import KLTOptions, run_klt_vo
-
-        memo = recording if recording is not None else DetectionMemo(make_detector(name, pixer))
-        for s in range(seeds):
-            if progress is not None:
-                progress(f"{seq.name} {name} {variant} seed {s}")
-            res.append(run_klt_vo(seq, memo, config, seed=s, control=control,
-                                  options=vo_options.get("klt") or KLTOptions()))
-        return res, memo
-    if not pixer and config.order == "featureness":
-        config = config.with_options(order="none")  # only PIXER has per-keypoint featureness
+    """``seeds`` VO runs of one variant with ``options.frontend``; detection runs once and is
+    reused after. The returned recording can be passed back for the controls, which choose
+    from the same plain detections (or over-detected candidates)."""
+    frontend = FRONTENDS.get(options.frontend)
+    if not pixer and options.config.order == "featureness":  # only PIXER has per-keypoint featureness
+        options = replace(options, config=options.config.with_options(order="none"))
     # the seeds see the same keypoints (except under the random control): match once
-    cache: Optional[MatchCache] = {} if control is None or control[0] != "random" else None
+    shared: Optional[MatchCache] = None
+    if frontend.shares_matches and (control is None or control[0] != "random"):
+        shared = {}
+    res = []
     for s in range(seeds):
         if progress is not None:
             progress(f"{seq.name} {name} {variant} seed {s}")
-        detector, recording = record_or_replay(lambda: make_detector(name, pixer), recording)
-        res.append(run_vo(seq, detector, config, seed=s, control=control, match_cache=cache))
+        detector, recording = frontend.recorder(lambda: make_detector(name, pixer), recording)
+        res.append(frontend.run(seq, detector, options, seed=s, control=control, shared=shared))
     return res, recording
 
 
@@ -241,17 +217,9 @@ def run_table(
     if seeds < 1:
         raise ValueError(f"seeds must be >= 1, got {seeds}")
     config = VOConfig(estimator=estimator, order=order, matcher=matcher, best_n=best_n)
-    if frontend not in FRONTENDS:
-        raise ValueError(f"unknown frontend {frontend!r}; choose from {FRONTENDS}")
-    if frontend == "klt" and order != "none":
-        raise ValueError("the KLT front-end has no correspondence order: use order='none'")
-    vo_options: Dict[str, Any] = {"config": config, "frontend": frontend}
-    if frontend == "klt":
-        from .klt import KLTOptions
-
-        if klt is not None and not isinstance(klt, KLTOptions):
-            raise TypeError(f"klt must be KLTOptions, got {type(klt).__name__}")
-        vo_options["klt"] = klt or KLTOptions()
+    if klt is not None and not isinstance(klt, KLTOptions):
+        raise TypeError(f"klt must be KLTOptions, got {type(klt).__name__}")
+    options = RunOptions(frontend, config, klt or KLTOptions())  # validates the combination
     if "pixer" in variants:  # fail fast (e.g. no weights) before the baseline runs
         for name in detectors:
             make_detector(name, True)
@@ -260,9 +228,9 @@ def run_table(
     seqs = [(item if hasattr(item, "image") else load_sequence(item)).head(max_frames) for item in sequences]
     if jobs > 1:
         rows = _run_parallel(seqs, detectors, make_detector, seeds, variants, progress, jobs,
-                             vo_options)
+                             options)
     else:
-        rows = _run_blocks(seqs, detectors, make_detector, seeds, variants, progress, vo_options)
+        rows = _run_blocks(seqs, detectors, make_detector, seeds, variants, progress, options)
     write_csv(rows, out / "table.csv")
     write_markdown(rows, out / "table.md")
     write_seeds(rows, out / "seeds.json")
@@ -280,7 +248,7 @@ def worker_init() -> None:
 
 
 def _run_parallel(seqs, detectors, make_detector, seeds, variants, progress, jobs,
-                  vo_options) -> List[TableRow]:
+                  options: RunOptions) -> List[TableRow]:
     import multiprocessing as mp
     from concurrent.futures import ProcessPoolExecutor
 
@@ -290,7 +258,7 @@ def _run_parallel(seqs, detectors, make_detector, seeds, variants, progress, job
         # longest blocks first (workers take tasks in submission order): less idle tail
         order = sorted(range(len(blocks)), key=lambda i: -block_cost(*blocks[i]))
         futures = {i: pool.submit(_run_blocks, [blocks[i][0]], [blocks[i][1]], make_detector,
-                                  seeds, variants, None, vo_options)
+                                  seeds, variants, None, options)
                    for i in order}
         rows: List[TableRow] = []
         for i, (seq, name) in enumerate(blocks):  # rows in the table's order
@@ -300,24 +268,22 @@ def _run_parallel(seqs, detectors, make_detector, seeds, variants, progress, job
     return rows
 
 
-# relative per-frame cost of a VO run (matching + RANSAC dominate; more keypoints, more cost);
-# only used to schedule the longest blocks first
-_COST = {"FAST": 0.3, "GFTT": 0.3, "SIFT": 0.6, "SILK": 1.6, "ALIKED": 2.0, "DISK": 3.0}
-
-
 def block_cost(seq: Any, name: str) -> float:
-    """Scheduling estimate of a sequence × detector block: frames × a per-detector weight."""
-    return len(seq) * _COST.get(str(name).upper(), 1.0)
+    """Scheduling estimate of a sequence × detector block (longest first): its frames, doubled
+    for a learned detector (network inference per frame)."""
+    from ..features import LEARNED
+
+    return len(seq) * (2.0 if str(name).upper() in LEARNED else 1.0)
 
 
 def _run_blocks(seqs, detectors, make_detector, seeds, variants, progress,
-                vo_options=None) -> List[TableRow]:
+                options: Optional[RunOptions] = None) -> List[TableRow]:
+    options = options or RunOptions()
     rows: List[TableRow] = []
     for seq in seqs:
         for name in detectors:
             runs: Dict[str, List[VOResult]] = {}
-            _runs = functools.partial(seed_runs, seq, name, make_detector, seeds, progress,
-                                      vo_options or {})
+            _runs = functools.partial(seed_runs, seq, name, make_detector, seeds, progress, options)
             plain: Optional[Any] = None  # the bare detector's recorded pass
             if "baseline" in variants:
                 runs["baseline"], plain = _runs("baseline", False)
@@ -338,7 +304,7 @@ def _run_blocks(seqs, detectors, make_detector, seeds, variants, progress,
                         runs[ctrl] = runs["baseline"]  # keeping everything is the baseline
                         continue
                     runs[ctrl], plain = seed_runs(seq, name, make_control, seeds, progress,
-                                                  vo_options or {}, ctrl, False, (ctrl, keep), plain)
+                                                  options, ctrl, False, (ctrl, keep), plain)
             for variant in VARIANTS:
                 if variant in runs:
                     rows.append(_row(seq.name, name, variant, runs[variant], kp_base, keep))

@@ -304,7 +304,7 @@ class VOResult:
 
 
 # --------------------------------------------------------------------------- core tracker
-class _Tracker:
+class Tracker:
     """Reference-frame bookkeeping and pose composition shared by all front-ends.
 
     ``ref`` is the index of the reference frame; ``ref_frame`` the front-end's record of it
@@ -360,8 +360,8 @@ class _Tracker:
         return n_inl, updated
 
 
-def _finish(
-    tracker: _Tracker,
+def finish_result(
+    tracker: Tracker,
     sequence: str,
     detector: str,
     seed: int,
@@ -434,7 +434,7 @@ def run_vo_on_tracks(
         raise ValueError(
             f"tracks must be (N, M, 2) with N = len(gt_poses) = {len(gt_poses)}, got {tracks.shape}"
         )
-    tr = _Tracker(K, gt_poses, seed, VOConfig(min_shift_px=min_shift_px, min_inliers=min_inliers,
+    tr = Tracker(K, gt_poses, seed, VOConfig(min_shift_px=min_shift_px, min_inliers=min_inliers,
                                               prob=prob, threshold_px=threshold_px))
     visible = np.isfinite(tracks).all(axis=2)
     n_kp = [int(visible[0].sum())]
@@ -450,7 +450,7 @@ def run_vo_on_tracks(
         n_match.append(int(both.sum()))
         n_inl.append(inl)
         upd.append(ok)
-    return _finish(tr, name, "tracks", seed, n_kp, n_match, n_inl, times, upd, None, [])
+    return finish_result(tr, name, "tracks", seed, n_kp, n_match, n_inl, times, upd, None, [])
 
 
 # --------------------------------------------------------------------------- image level
@@ -465,10 +465,10 @@ def parse_control(text: Optional[str]) -> Optional[Control]:
         value = float("nan")
     if not sep or not np.isfinite(value):
         raise ValueError(f"control must look like 'random:0.5', 'response:0.5' or 'spread:0.5', got {text!r}")
-    return _check_control((kind.strip().lower(), value))
+    return check_control((kind.strip().lower(), value))
 
 
-def _check_control(control: Control) -> Control:
+def check_control(control: Control) -> Control:
     kind, frac = control
     kind = str(kind).lower()
     if kind not in CONTROLS:
@@ -504,7 +504,7 @@ def apply_control(
     Returns:
         The kept keypoints and descriptor rows, in their original order.
     """
-    kind, frac = _check_control(control)
+    kind, frac = check_control(control)
     n = len(keypoints)
     n_keep = round(frac * (n if n_bare is None else int(n_bare)))
     if n == 0 or n_keep >= n:
@@ -516,14 +516,14 @@ def apply_control(
     return kept, (descriptors[idx] if descriptors is not None else None)
 
 
-def _detector_name(detector: Any) -> str:
+def detector_name(detector: Any) -> str:
     try:
         return str(detector.getDefaultName())
     except (AttributeError, TypeError, cv2.error):
         return type(detector).__name__
 
 
-def _mask_pct(detector: Any) -> Optional[float]:
+def mask_area_pct(detector: Any) -> Optional[float]:
     recorded = getattr(detector, "mask_area_pct", None)  # a replayed detector
     if recorded is not None:
         return float(recorded)
@@ -661,13 +661,13 @@ def run_vo(
     if max_frames is not None:
         sequence = sequence.head(max_frames)
     if control is not None:
-        control = _check_control(control)
+        control = check_control(control)
     n = len(sequence)
     if n < 1:
         raise ValueError("empty sequence")
     matcher = cv2.BFMatcher(int(detector.defaultNorm()), crossCheck=False)
     rng = np.random.default_rng(np.random.SeedSequence([int(seed) & 0xFFFFFFFF, 0x5EED]))
-    tr = _Tracker(sequence.K, sequence.poses, seed, config)
+    tr = Tracker(sequence.K, sequence.poses, seed, config)
     short = 0
 
     n_kp: List[int] = []
@@ -684,7 +684,7 @@ def run_vo(
         t_det = time.perf_counter()
         if control is not None:
             kps, des = apply_control(kps, des, control, rng, getattr(detector, "last_n_bare", None))
-        pct = _mask_pct(detector)
+        pct = mask_area_pct(detector)
         if pct is not None:
             mask_pct.append(pct)
         frame = FrameFeatures(k, np.zeros((0, 2)), None,
@@ -714,8 +714,8 @@ def run_vo(
         if progress is not None:
             progress(1)
 
-    res = _finish(
-        tr, sequence.name, _detector_name(detector), seed, n_kp, n_match, n_inl, times, upd,
+    res = finish_result(
+        tr, sequence.name, detector_name(detector), seed, n_kp, n_match, n_inl, times, upd,
         control, mask_pct,
     )
     if config.best_n > 0:

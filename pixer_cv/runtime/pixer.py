@@ -283,9 +283,18 @@ class Pixer:
         return self
 
     @classmethod
-    def load(cls, path: PathLike, **kwargs: Any) -> "Pixer":
-        """A weight file written by ``pixer-cv train`` / :func:`save_weights` (preset read from it);
-        an ``.onnx`` file goes to :meth:`from_onnx`."""
+    def load(cls, path: Optional[PathLike] = None, **kwargs: Any) -> "Pixer":
+        """The one model loader: the shipped weights (``path=None``, :meth:`from_pretrained`), a
+        weight file written by ``pixer-cv train`` / :func:`save_weights` (preset read from it),
+        or an ``.onnx`` file (:meth:`from_onnx`). ``kwargs``: ``backend=``, … as those take.
+
+        Raises:
+            FileNotFoundError: ``path`` does not exist.
+        """
+        if path is None:
+            return cls.from_pretrained(**kwargs)
+        if not Path(path).is_file():
+            raise FileNotFoundError(f"weight file not found: {path}")
         if str(path).lower().endswith(".onnx"):
             return cls.from_onnx(path, **kwargs)
         payload = read_weights(path)

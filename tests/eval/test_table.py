@@ -116,4 +116,5 @@ def test_longest_blocks_are_scheduled_first():
     from pixer_cv.eval.table import block_cost
 
     long_seq, short_seq = list(range(700)), list(range(200))
-    assert block_cost(long_seq, "ORB") > block_cost(short_seq, "ALIKED") > block_cost(short_seq, "FAST")
+    assert block_cost(long_seq, "ORB") == 700.0 and block_cost(short_seq, "FAST") == 200.0
+    assert block_cost(short_seq, "ALIKED") == 400.0  # learned: frames doubled

@@ -216,7 +216,7 @@ def test_small_baseline_has_no_decomposition_flips():
 def test_usac_estimators_recover_trajectory(estimator):
     gt = _camera_path(12)
     res = vo.run_vo_on_tracks(_project_tracks(gt), K, gt, seed=0)
-    tr = vo._Tracker(K, gt, 1, vo.VOConfig(estimator=estimator))
+    tr = vo.Tracker(K, gt, 1, vo.VOConfig(estimator=estimator))
     tracks = _project_tracks(gt)
     for k in range(1, len(gt)):
         both = np.isfinite(tracks[k]).all(1) & np.isfinite(tracks[tr.ref]).all(1)
