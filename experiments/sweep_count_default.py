@@ -119,8 +119,20 @@ def evaluate(blocks: Dict[Tuple[str, str, str], Dict[str, Any]],
     return verdicts, min(verdicts, key=key)["policy"]
 
 
+def summary_md(verdicts, n_match: int) -> List[str]:
+    """The per-candidate verdict table (included in docs/policies.md)."""
+    lines = ["| policy | eligible | rows violating | matching rows RPE rot < bare | geo-mean RPE rot ratio |",
+             "|---|---|---|---|---|"]
+    for v in verdicts:
+        lines.append(f"| `{v['policy']}` | {'yes' if v['eligible'] else 'no'} | "
+                     f"{'; '.join(v['violations']) or '—'} | {v['matching_rpe_below_bare']} of {n_match} | "
+                     f"{v['geo_rpe_ratio']:.3f} |")
+    return lines
+
+
 def write_md(blocks, verdicts, chosen, path: Path, meta: Dict[str, Any]) -> None:
     n_match = sum(1 for (_, fe, _) in blocks if fe == "matching")
+    (path.parent / "summary.md").write_text("\n".join(summary_md(verdicts, n_match)) + "\n", encoding="utf-8")
     lines = [f"# Count-preserving default sweep on {', '.join(meta['sequences'])} (tuned here)", "",
              f"Command: `{meta['command']}` — {meta['wall_s']:.0f} s, {meta['seeds']} seeds, USAC. "
              "Rule: experiments/sweep_count_default.py docstring.", "",
@@ -156,7 +168,19 @@ def main() -> int:
     ap.add_argument("--seeds", type=int, default=5)
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--indoor-step", type=int, default=10)
+    ap.add_argument("--rerun-rows", default=None,
+                    help="FRONTEND:DETECTOR,... — rerun only these rows (every candidate, both "
+                         "sequences) into the --out folder's sweep.json, e.g. after a fix")
+    ap.add_argument("--render", action="store_true",
+                    help="only re-render sweep.md / summary.md from the --out folder's sweep.json")
     args = ap.parse_args()
+    if args.render:
+        data = json.loads((Path(args.out) / "sweep.json").read_text())
+        blocks = {tuple(k.split("/")): b for k, b in data["blocks"].items()}
+        verdicts, chosen = evaluate(blocks, tuple(data["meta"]["candidates"]))
+        write_md(blocks, verdicts, chosen, Path(args.out) / "sweep.md", data["meta"])
+        print((Path(args.out) / "sweep.md").read_text())
+        return 0
     if any("vamr" in s for s in (args.driving, args.indoor)):
         raise SystemExit("the desk sequence is held out: the default is reported on it, never swept")
     out = Path(args.out)
@@ -164,7 +188,12 @@ def main() -> int:
     from pixer_cv.eval.table import worker_init
 
     seqs = ((args.driving, 1), (args.indoor, args.indoor_step))
-    keys = [(s, step, fe, det) for s, step in seqs for fe, det in ROWS]
+    rows = ROWS
+    previous = None
+    if args.rerun_rows:
+        rows = tuple(tuple(r.split(":")) for r in args.rerun_rows.split(","))
+        previous = json.loads((out / "sweep.json").read_text())
+    keys = [(s, step, fe, det) for s, step in seqs for fe, det in rows]
     heavy = {"BRISK", "SIFT", "ORB"}
     t0 = time.perf_counter()
     with ProcessPoolExecutor(args.jobs, mp_context=mp.get_context("spawn"), initializer=worker_init) as pool:
@@ -172,12 +201,18 @@ def main() -> int:
                 for k in sorted(keys, key=lambda k: (k[3] not in heavy, k[2] == "klt"))}
         blocks = {(Path(k[0]).name, k[2], k[3]): futs[k].result() for k in keys}
     wall = time.perf_counter() - t0
+    if previous is not None:  # keep the other rows, in their order, with the rerun ones replaced
+        merged = {tuple(k.split("/")): b for k, b in previous["blocks"].items()}
+        merged.update(blocks)
+        blocks = merged
+        wall += previous["meta"]["wall_s"]
     verdicts, chosen = evaluate(blocks)
     meta = {"sequences": [Path(s).name for s, _ in seqs], "seeds": args.seeds, "wall_s": wall,
             "indoor_step": args.indoor_step, "candidates": list(CANDIDATES),
             "command": f"python experiments/sweep_count_default.py {args.driving} {args.indoor} "
                        f"--out {args.out} --seeds {args.seeds} --jobs {args.jobs} "
-                       f"--indoor-step {args.indoor_step}"}
+                       f"--indoor-step {args.indoor_step}"
+                       + (f" (then --rerun-rows {args.rerun_rows})" if args.rerun_rows else "")}
     (out / "sweep.json").write_text(json.dumps(
         {"meta": meta, "verdicts": verdicts, "chosen": chosen,
          "blocks": {"/".join(k): b for k, b in blocks.items()}}, indent=1) + "\n")

@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, Optional, Sequence, Tuple
+from typing import Any, Callable, Optional, Sequence, Tuple
 
 import cv2
 import numpy as np
@@ -46,6 +46,9 @@ class Knob:
         integer: the value is an int (rounded down when lowered, never below 1).
         count_by_response: threshold knobs only: the bare detector's keypoints are exactly the
             candidates with ``response ≥ threshold`` (no second pass needed).
+        bare_count: cap knobs only: ``fn(detector, cap, candidates)`` → the bare count, for a
+            detector whose cap is not simply ``min(cap, candidates)`` (ORB splits its cap over
+            pyramid levels); default ``min(cap, len(candidates))``.
     """
 
     getter: str
@@ -53,6 +56,7 @@ class Knob:
     kind: str
     integer: bool = True
     count_by_response: bool = False
+    bare_count: Optional[Callable[[Any, float, Sequence[cv2.KeyPoint]], int]] = None
 
     def __post_init__(self) -> None:
         if self.kind not in ("cap", "threshold"):
@@ -75,10 +79,34 @@ class Knob:
         return max(1, int(math.floor(low))) if self.integer else low
 
 
+def orb_level_quotas(nfeatures: int, scale_factor: float, nlevels: int) -> list:
+    """ORB's per-level keypoint quotas for ``nfeatures`` (OpenCV's geometric split: level l gets
+    about ``nfeatures·(1−1/s)/(1−(1/s)^L)·(1/s)^l``, rounded, the last level the remainder),
+    computed in float32 as OpenCV does."""
+    f = np.float32(1.0 / scale_factor)
+    per = np.float32(nfeatures * (1 - f) / (1 - np.float32(f ** nlevels)))
+    quotas, total = [], 0
+    for _ in range(nlevels - 1):
+        quotas.append(int(np.floor(per + np.float32(0.5))))
+        total += quotas[-1]
+        per = np.float32(per * f)
+    quotas.append(max(int(nfeatures) - total, 0))
+    return quotas
+
+
+def orb_bare_count(detector: Any, cap: float, candidates: Sequence[cv2.KeyPoint]) -> int:
+    """ORB keeps at most its quota per pyramid level: the bare count is Σ_l min(quota_l(cap),
+    candidates at level l) (a candidate's ``octave`` is its level; exact on KITTI and 7-Scenes
+    frames, where ``min(cap, candidates)`` overshoots by up to 6 % when levels run short)."""
+    quotas = orb_level_quotas(int(cap), float(detector.getScaleFactor()), int(detector.getNLevels()))
+    per_level = np.bincount([kp.octave for kp in candidates], minlength=len(quotas))
+    return int(sum(min(q, int(c)) for q, c in zip(quotas, per_level)))
+
+
 CAP_MAX = Knob("getMaxFeatures", "setMaxFeatures", "cap")
 
 KNOBS: Registry[Tuple[Knob, ...]] = Registry("over-detection knob")
-KNOBS.register("ORB", (CAP_MAX,))
+KNOBS.register("ORB", (Knob("getMaxFeatures", "setMaxFeatures", "cap", bare_count=orb_bare_count),))
 KNOBS.register("GFTTDetector", (CAP_MAX,))
 KNOBS.register("SIFT", (Knob("getNFeatures", "setNFeatures", "cap"),
                         Knob("getContrastThreshold", "setContrastThreshold", "threshold", integer=False)))
@@ -172,7 +200,9 @@ def over_detect(detector: Any, method: str, image: np.ndarray, mask: Optional[np
     finally:
         setter(original)
     if knob.kind == "cap":
-        return Candidates(kps, des, min(int(original), len(kps)), factor)
+        n_bare = (knob.bare_count(target, original, kps) if knob.bare_count is not None
+                  else min(int(original), len(kps)))
+        return Candidates(kps, des, n_bare, factor)
     if knob.count_by_response:
         n_bare = sum(1 for kp in kps if kp.response >= original)
     else:  # second, bare pass (positions only) for the exact count
