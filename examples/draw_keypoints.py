@@ -1,10 +1,11 @@
-"""Kept vs dropped keypoints over PIXER's P and U maps (``cv2.drawKeypoints``).
+"""Kept, dropped and added keypoints over PIXER's P and U maps (``cv2.drawKeypoints``).
 
     python examples/draw_keypoints.py [IMAGE] [--out pixer_keypoints.png]
 
 Default image: the first frame of the bundled KITTI 00 sample. Top: P (probability), bottom:
-U (uncertainty), each as a heat map behind the image; green = keypoints ORB returns with the
-one-line change, red = those PIXER dropped. Prints both counts.
+U (uncertainty), each as a heat map behind the image. The one-line change returns as many
+keypoints as bare ORB, chosen among more candidates: green = bare ORB keypoints it keeps,
+red = bare keypoints it replaced, yellow = the candidates it took instead. Prints the counts.
 """
 from __future__ import annotations
 
@@ -22,9 +23,13 @@ def panels(image: np.ndarray, detector_factory=lambda: cv2.ORB_create(2000)) -> 
 
     bare = detector_factory().detect(image, None)                # your code, as it was
     wrapped = pixer_cv.wrap(detector_factory())                  # <-- the one line
-    kept = wrapped.detect(image, None)
-    keep_pts = {kp.pt for kp in kept}
-    dropped = [kp for kp in bare if kp.pt not in keep_pts]
+    returned = wrapped.detect(image, None)
+    key = lambda kp: (kp.pt, kp.octave)  # noqa: E731 - ORB may return one point at two levels
+    keep_pts = {key(kp) for kp in returned}
+    bare_pts = {key(kp) for kp in bare}
+    dropped = [kp for kp in bare if key(kp) not in keep_pts]
+    kept = [kp for kp in returned if key(kp) in bare_pts]
+    added = [kp for kp in returned if key(kp) not in bare_pts]
     feat = wrapped.last_featureness
     rows = []
     for name, m in (("P", feat.prob), ("U", feat.uncertainty)):
@@ -32,14 +37,16 @@ def panels(image: np.ndarray, detector_factory=lambda: cv2.ORB_create(2000)) -> 
         canvas = cv2.addWeighted(cv2.cvtColor(image, cv2.COLOR_GRAY2BGR), 0.35, heat, 0.65, 0)
         canvas = cv2.drawKeypoints(canvas, dropped, None, (0, 0, 255))
         canvas = cv2.drawKeypoints(canvas, kept, None, (0, 255, 0))
-        cv2.putText(canvas, f"{name}  kept {len(kept)}  dropped {len(dropped)}", (10, 28),
+        canvas = cv2.drawKeypoints(canvas, added, None, (0, 255, 255))
+        cv2.putText(canvas, f"{name}  kept {len(kept)}  replaced {len(dropped)}  added {len(added)}", (10, 28),
                     cv2.FONT_HERSHEY_SIMPLEX, 0.8, (255, 255, 255), 2)
         rows.append(canvas)
-    return {"picture": np.vstack(rows), "kept": len(kept), "dropped": len(dropped), "bare": len(bare)}
+    return {"picture": np.vstack(rows), "kept": len(kept), "dropped": len(dropped),
+            "added": len(added), "returned": len(returned), "bare": len(bare)}
 
 
 def main(argv: Optional[list] = None) -> Dict[str, object]:
-    ap = argparse.ArgumentParser(description="kept vs dropped keypoints over P and U")
+    ap = argparse.ArgumentParser(description="kept, replaced and added keypoints over P and U")
     ap.add_argument("image", nargs="?", default=None)
     ap.add_argument("--out", default="pixer_keypoints.png")
     args = ap.parse_args(argv)
@@ -47,8 +54,8 @@ def main(argv: Optional[list] = None) -> Dict[str, object]:
     res = panels(image)
     if not cv2.imwrite(args.out, res["picture"]):
         raise OSError(f"could not write {args.out}")
-    print(f"ORB returned {res['bare']} keypoints; with PIXER {res['kept']} kept, "
-          f"{res['dropped']} dropped -> {args.out}")
+    print(f"ORB returned {res['bare']} keypoints; with PIXER {res['returned']}: {res['kept']} kept, "
+          f"{res['dropped']} replaced by {res['added']} others -> {args.out}")
     return res
 
 

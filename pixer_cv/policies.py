@@ -200,7 +200,7 @@ class Spread(Policy):
 
     keep: float = 1.0
     n: int = 0
-    pool: float = 2.0
+    pool: float = 1.5
     rank: str = "score"
     veto: float = 0.0
     cell: int = 32
@@ -285,18 +285,19 @@ PolicyLike = Union[Policy, str, None]
 None for the default (:data:`AUTO`)."""
 
 
-AUTO = "spread:keep=1,pool=2"
-"""The ``auto`` policy (the default of :func:`pixer_cv.wrap`): keep half of each frame's
-keypoints, choosing them by S = P·(1−U) round-robin over 32-px cells — PIXER drops what it rates
-least useful where keypoints crowd, and the detector's own order of what is kept is unchanged.
-No absolute cap: a detector returning N keypoints returns round(N/2), whatever N is.
+AUTO = "spread:keep=1,pool=1.5"
+"""The ``auto`` policy (the default of :func:`pixer_cv.wrap`): **the count the client
+configured, chosen better**. The detector is asked for about 1.5 × its count for the call
+(:mod:`pixer_cv.overdetect`: a raised cap or a lowered threshold, restored after), and the bare
+detector's count on that image is taken from those candidates by S = P·(1−U), round-robin
+over 32-px cells (:class:`Spread`); the returned keypoints keep the detector's order.
 
-Chosen by ``experiments/sweep_default.py`` on KITTI 00 frames 0–199 (tuned there) with the
-descriptor-matching and KLT-tracking front-ends, by a rule declared before each round
-(``results/sweep_default_kitti*/sweep.md``): round 1 (the old ``budget:1000`` cap and global
-vetoes of the lowest S) had no eligible candidate; in round 2 ``spread-keep:0.5`` and
-``spread-keep:0.7`` passed every row and ``0.5`` had the lower RPE. Reported on the held-out
-checkerboard-desk sequence in ``docs/results.md``. Caps stay available: ``budget:N``."""
+Chosen by ``experiments/sweep_count_default.py`` on KITTI 00 frames 0–199 and 7-Scenes
+RedKitchen (every 5th frame) — tuned there — under a rule declared before the run
+(``results/sweep_count_default/sweep.md``): the only eligible candidate of five (pool 2 lost
+ATE on 7-Scenes FAST, the halving candidates broke the count contract and the cross-check
+client); 9 of 10 matching rows with lower RPE rotation than bare. Reported on the held-out
+checkerboard-desk sequence in ``docs/results.md``. Fewer keypoints: ``spread:0.5,pool=1``."""
 
 
 def auto() -> Policy:

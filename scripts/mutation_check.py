@@ -1,103 +1,472 @@
-"""Plant known bugs one at a time in a copy of the source tree and check that the default suite
-catches each (the "harden the tests" list of the simplify-and-harden issue).
+"""Plant realistic one-line bugs, one at a time, in a copy of the source tree and check that the
+tests named for each catch it (issue #23: tests that pin exact values).
 
-    python scripts/mutation_check.py [--keep]       # ~2 min; prints one line per planted bug
+    python scripts/mutation_check.py                 # every bug; one line each; exit 1 if any is missed
+    python scripts/mutation_check.py --list          # the bugs, where each pattern matches now, the tests
+    python scripts/mutation_check.py --only NAME     # one bug (NAME as listed; repeatable)
+    python scripts/mutation_check.py --keep          # keep the temporary copy
+    python scripts/mutation_check.py --no-baseline   # skip the unmutated run of the named tests
 
-Each mutation names the file, the exact text replaced and the tests expected to fail; the tests
-run from the copy with ``python -m pytest`` (the copy's source tree is imported).
+Each bug is described so that it survives refactors:
+
+* ``pattern`` — a regular expression searched in every ``pixer_cv/**/*.py`` file (not one pinned
+  file: moving code between modules does not stale it). It must match exactly once in the whole
+  tree; no match is reported ``STALE``, several ``AMBIGUOUS`` (both count as failures). Patterns
+  built with :func:`code` match the given source text with any whitespace between tokens.
+* ``replacement`` — an ``re`` template for the match (``\\1`` refers to a group).
+* ``tests`` — test *function names*; each is located by grepping ``tests/`` for ``def NAME(``
+  (moving a test between files does not stale it; a method of a test class is addressed as
+  ``Class::NAME``). A name found nowhere is ``STALE``.
+
+The tree is copied once (without .git, .venv, build, results, caches); for every bug the one
+file is rewritten, ``python -m pytest -q -x -p no:cacheprovider <nodeids>`` runs in the copy (the
+copy's source is imported; no bytecode is written, so a restored file is never shadowed by a
+stale .pyc), and the file is restored. A bug is ``caught`` when pytest reports failed tests.
+Before the bugs, the named tests run once unmutated (a test failing there would "catch" every
+bug it is named for): a failure there is reported as ``BASELINE`` and ends the run.
 """
 from __future__ import annotations
 
+import argparse
+import os
+import re
 import shutil
 import subprocess
 import sys
 import tempfile
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
+PACKAGE = "pixer_cv"
+TESTS = "tests"
+COPY_IGNORE = (".git", ".venv*", "build", "results", "runs", "*.egg-info", "__pycache__",
+               ".pytest_cache", ".mypy_cache", ".ruff_cache", ".benchmarks", "pixer_demo")
 
-MUTATIONS = [
-    ("mask mode passes only the user mask", "pixer_cv/wrapper.py",
-     'MODES.register("mask", Mode(lambda user, feat: feat if user is None else cv2.bitwise_and(user, feat)))',
-     'MODES.register("mask", Mode(lambda user, feat: user))',
-     "tests/test_hardening.py::test_mask_mode_refills_a_capped_detector_inside_f"),
-    ("filter mode ignores F", "pixer_cv/wrapper.py",
-     "return result, user if keeps_all else self._keep_mask(user, feat)",
-     "return result, user",
-     "tests/test_hardening.py::test_explicit_examples_never_escape_f"),
-    ("spread cells keyed by x only", "pixer_cv/policies.py",
-     "cells = cy * 1_000_003 + cx", "cells = cx",
-     "tests/test_hardening.py::test_spread_select_exact_picks"),
-    ("spread round ordered by cell id", "pixer_cv/policies.py",
-     "pick = np.lexsort((np.arange(m), rank))", "pick = np.lexsort((cells, rank))",
-     "tests/test_hardening.py::test_spread_select_exact_picks"),
-    ("spread tie-break inverted", "pixer_cv/policies.py",
-     "tb = np.zeros(m) if tiebreak is None else -np.asarray(tiebreak, np.float64)",
-     "tb = np.zeros(m) if tiebreak is None else np.asarray(tiebreak, np.float64)",
-     "tests/test_hardening.py::test_spread_select_exact_picks"),
-    ("VO scale from frame k-1, not the reference", "pixer_cv/eval/vo.py",
-     "scale = float(np.linalg.norm(self.centres[k] - self.centres[self.ref]))",
-     "scale = float(np.linalg.norm(self.centres[k] - self.centres[k - 1]))",
-     "tests/eval/test_vo.py::test_scale_after_a_skipped_frame_comes_from_the_reference"),
-    ("pixel rule floor(x) instead of floor(x + 0.5)", "pixer_cv/runtime/preprocess.py",
-     "cols = np.clip(np.floor(pts[:, 0] + 0.5), 0, shape[1] - 1).astype(np.intp)",
-     "cols = np.clip(np.floor(pts[:, 0]), 0, shape[1] - 1).astype(np.intp)",
-     "tests/test_hardening.py::test_pixel_rule_values "
-     "tests/test_hardening.py::test_filter_keeps_exactly_the_keypoints_inside_f_by_the_rule"),
-    ("pixel rule round-half-even", "pixer_cv/runtime/preprocess.py",
-     "cols = np.clip(np.floor(pts[:, 0] + 0.5), 0, shape[1] - 1).astype(np.intp)",
-     "cols = np.clip(np.round(pts[:, 0]), 0, shape[1] - 1).astype(np.intp)",
-     "tests/test_hardening.py::test_pixel_rule_values"),
-    ("replay checks the shape only", "pixer_cv/eval/replay.py",
-     "        if image_key(image) != call.key:",
-     "        if False:",
-     "tests/eval/test_replay.py::test_replay_checks_frame_content_not_just_shape"),
-    ("featureness order ignored", "pixer_cv/eval/matching.py",
-     '    if order == "featureness" and len(qi):',
-     '    if False:',
-     "tests/eval/test_matching.py tests/eval/test_vo.py::test_orders_and_prosac_on_real_frames"),
-    ("inverted pose composition", "pixer_cv/eval/vo.py",
-     "    return np.asarray(T_wc_ref, dtype=np.float64) @ T\n",
-     "    return np.asarray(T_wc_ref, dtype=np.float64) @ np.linalg.inv(T)\n",
-     "tests/cli/test_vo_cli.py::test_vo_sample_json"),
-    ("--control ignored by pixer-cv vo", "pixer_cv/cli/vo.py",
-     "    control = parse_control(args.control)\n",
-     "    control = parse_control(args.control) and None\n",
-     "tests/cli/test_vo_cli.py::test_vo_control_and_plot_message"),
-    ("veto drops the highest S", "pixer_cv/policies.py",
-     "key = -featureness_score(prob_at, unc_at) if by == \"score\" else np.asarray(unc_at)",
-     "key = featureness_score(prob_at, unc_at) if by == \"score\" else np.asarray(unc_at)",
-     "tests/test_hardening.py::test_veto_and_cell_veto_exact"),
+
+def code(text: str) -> str:
+    """A regex matching ``text`` literally, with any whitespace (incl. none) where it has some."""
+    return r"\s*".join(re.escape(tok) for tok in text.split())
+
+
+@dataclass(frozen=True)
+class Mutation:
+    name: str
+    pattern: str
+    replacement: str
+    tests: tuple[str, ...]
+
+
+def M(name: str, pattern: str, replacement: str, *tests: str) -> Mutation:
+    return Mutation(name, pattern, replacement, tuple(tests))
+
+
+MUTATIONS: list[Mutation] = [
+    # ------------------------------------------------------------------ wrapper / modes
+    M("mask mode passes only the user mask",
+      code('MODES.register("mask", Mode(lambda user, feat: feat if user is None else cv2.bitwise_and(user, feat)))'),
+      'MODES.register("mask", Mode(lambda user, feat: user))',
+      "test_mask_mode_refills_a_capped_detector_inside_f"),
+    M("filter mode ignores F",
+      r"return (\w+), user if keeps_all else self\._keep_mask\(user, feat\)",
+      r"return \1, user",
+      "test_no_keypoint_escapes", "test_explicit_examples_never_escape_f"),
+    M("mask mode trusts the detector to honour the mask",
+      code("keep, det_mask = self._keep_mask(user, feat), spec.detector_mask(user, feat)"),
+      "keep, det_mask = user, spec.detector_mask(user, feat)",
+      "test_no_keypoint_escapes", "test_mask_ignoring_detector_descriptors_stay_aligned"),
+    M("keypoint policy chooses among candidates outside the user mask",
+      code("idx = np.nonzero(ok)[0]"), "idx = np.arange(len(keypoints))",
+      "test_no_keypoint_escapes"),
+    M("kept descriptors are the first rows, not the kept keypoints' rows",
+      code("return kept, np.ascontiguousarray(desc[ok])"),
+      "return kept, np.ascontiguousarray(desc[: int(ok.sum())])",
+      "test_mask_ignoring_detector_descriptors_stay_aligned"),
+    # ------------------------------------------------------------------ pixel rule
+    M("pixel rule floor(x) instead of floor(x + 0.5)",
+      code("cols = np.clip(np.floor(pts[:, 0] + 0.5), 0, shape[1] - 1).astype(np.intp)"),
+      "cols = np.clip(np.floor(pts[:, 0]), 0, shape[1] - 1).astype(np.intp)",
+      "test_pixel_rule_values", "test_filter_keeps_exactly_the_keypoints_inside_f_by_the_rule"),
+    M("pixel rule round-half-even",
+      code("cols = np.clip(np.floor(pts[:, 0] + 0.5), 0, shape[1] - 1).astype(np.intp)"),
+      "cols = np.clip(np.round(pts[:, 0]), 0, shape[1] - 1).astype(np.intp)",
+      "test_pixel_rule_values"),
+    # ------------------------------------------------------------------ policies / selection
+    M("spread cells keyed by x only", code("cells = cy * 1_000_003 + cx"), "cells = cx",
+      "test_spread_select_exact_picks"),
+    M("spread round ordered by cell id",  # (either form of the "by round, then by score" sort)
+      rf"pick = (?:{code('np.lexsort((np.arange(m), rank))')}|{code('np.argsort(rank * m + idx)')})",
+      "pick = np.lexsort((cells, rank))", "test_spread_select_exact_picks"),
+    M("spread tie-break inverted",  # (the lexsort form or the two-stable-sorts form)
+      r"(?<=else )-(?=np\.asarray\(tiebreak, np\.float64\))|"
+      r"(?<=np\.argsort\()-(?=np\.asarray\(tiebreak, np\.float64\))",
+      "", "test_spread_select_exact_picks"),
+    M("veto drops the highest S", code("worst_first = np.lexsort((resp, s))"),
+      "worst_first = np.lexsort((resp, -s))",
+      "test_spread_veto_exact", "test_spread_veto_count_and_tie_order"),
+    M("veto ties drop the stronger response first", code("worst_first = np.lexsort((resp, s))"),
+      "worst_first = np.lexsort((-resp, s))", "test_spread_veto_count_and_tie_order"),
+    M("veto count without the floating-point guard",
+      code("int(math.ceil(float(self.veto) * m - 1e-9))"), "int(math.ceil(float(self.veto) * m))",
+      "test_spread_veto_count_is_not_inflated_by_rounding"),
+    M("keep-fraction target with floor instead of round",
+      code("k = int(math.floor(float(self.keep) * n_bare + 0.5))"),
+      "k = int(math.floor(float(self.keep) * n_bare))",
+      "test_spread_target_keep_half_rounds_halves_up"),
+    M("keep-fraction target with round-half-even",
+      code("k = int(math.floor(float(self.keep) * n_bare + 0.5))"),
+      "k = int(round(float(self.keep) * n_bare))",
+      "test_spread_target_keep_half_rounds_halves_up"),
+    M("spread floor ignored", code("return max(k, min(int(self.floor), n_bare))"), "return k",
+      "test_spread_target_other_fractions_counts_and_floor"),
+    M("spread selection ignores the bare count",
+      code("k = min(self.target(m if n_bare is None else n_bare), m)"),
+      "k = min(self.target(m), m)",
+      "test_spread_select_takes_the_target_of_the_bare_count"),
+    M("response control ties: the later keypoint first",
+      code('return np.sort(np.argsort(-resp, kind="stable")[:n]).astype(np.int64)'),
+      'return np.sort(np.argsort(resp, kind="stable")[::-1][:n]).astype(np.int64)',
+      "test_select_response_ties_go_to_the_earlier_keypoint"),
+    M("control fraction of the candidates, not of the bare count",
+      code("n_keep = int(math.floor(frac * (n if n_bare is None else int(n_bare)) + 0.5))"),
+      "n_keep = int(math.floor(frac * n + 0.5))",
+      "test_apply_control_counts_of_the_bare_detector"),
+    # ------------------------------------------------------------------ over-detection
+    M("cap raised with floor instead of ceil",
+      code("return int(math.ceil(current * factor)) if self.integer else current * factor"),
+      "return int(current * factor) if self.integer else current * factor",
+      "test_knob_over_values_at_the_boundaries"),
+    M("bare count by response excludes the threshold itself",
+      code("n_bare = sum(1 for kp in kps if kp.response >= original)"),
+      "n_bare = sum(1 for kp in kps if kp.response > original)",
+      "test_threshold_knob_counts_the_bare_keypoints_by_response"),
+    M("candidate limit floor(factor · bare)",
+      code("limit = int(math.ceil(factor * n_bare))"), "limit = int(factor * n_bare)",
+      "test_threshold_knob_counts_the_bare_keypoints_by_response"),
+    M("capped bare count is the cap even when the image has fewer",
+      code("else min(int(original), len(kps)))"),
+      "else int(original))",
+      "test_cap_knob_bare_count_is_the_cap_or_what_the_image_has"),
+    # ------------------------------------------------------------------ VO
+    M("VO scale from frame k-1, not the reference",
+      code("scale = float(np.linalg.norm(self.centres[k] - self.centres[self.ref]))"),
+      "scale = float(np.linalg.norm(self.centres[k] - self.centres[k - 1]))",
+      "test_scale_after_a_skipped_frame_comes_from_the_reference"),
+    M("inverted pose composition",
+      r"return np\.asarray\(T_wc_ref, dtype=np\.float64\) @ T$",
+      "return np.asarray(T_wc_ref, dtype=np.float64) @ np.linalg.inv(T)",
+      "test_compose_pose_closed_form", "test_vo_sample_json"),
+    M("pose composition divides by the scale", code("T[:3, 3] *= scale"), "T[:3, 3] /= scale",
+      "test_compose_pose_closed_form"),
+    M("reference keep-mask tested on the current points",
+      code("_in_mask(ref.keep_mask, p_ref)"), "_in_mask(ref.keep_mask, p_cur)",
+      "test_each_frame_mask_is_tested_on_its_own_points"),
+    M("--control ignored by pixer-cv vo",
+      r"^(\s*)control = parse_control\(args\.control\)$",
+      r"\1control = parse_control(args.control) and None",
+      "test_vo_control_and_plot_message"),
+    M("replay checks the shape only", r"^(\s*)if image_key\(image\) != call\.key:",
+      r"\1if False:", "test_replay_checks_frame_content_not_just_shape"),
+    # ------------------------------------------------------------------ matching
+    M("featureness order ignored", r'^(\s*)if order == "featureness" and len\(qi\):',
+      r"\1if False:",
+      "test_ratio_test_orders_exact", "test_ratio_rule_and_orders",
+      "test_orders_and_prosac_on_real_frames"),
+    M("ratio test accepts best = ratio · second",
+      code("p[0].distance < ratio * p[1].distance"), "p[0].distance <= ratio * p[1].distance",
+      "test_ratio_test_boundary_is_strict"),
+    M("best-N by query order, not distance",
+      code("matches = sorted(matches, key=lambda m: (m.distance, m.queryIdx))"),
+      "matches = sorted(matches, key=lambda m: m.queryIdx)",
+      "test_crosscheck_best_n_sorted_by_distance_then_query"),
+    M("best-N without the cross-check", code("cv2.BFMatcher(int(norm), crossCheck=True)"),
+      "cv2.BFMatcher(int(norm), crossCheck=False)",
+      "test_crosscheck_best_n_sorted_by_distance_then_query"),
+    # ------------------------------------------------------------------ metrics
+    M("Umeyama scale as the plain sum of singular values",
+      code("np.trace(np.diag(D) @ S)"), "D.sum()",
+      "test_umeyama_sim3_of_a_reflected_set_closed_form"),
+    M("Umeyama without the reflection guard",
+      code("if np.linalg.det(U) * np.linalg.det(Vt) < 0:"), "if False:",
+      "test_umeyama_se3_of_a_reflected_set_closed_form"),
+    M("ATE as the mean distance, not the RMS",
+      code("return float(np.sqrt(np.mean(np.sum((p_est - p_gt) ** 2, axis=1))))"),
+      "return float(np.mean(np.sqrt(np.sum((p_est - p_gt) ** 2, axis=1))))",
+      "test_ate_rmse_without_alignment_is_the_rms_distance"),
+    M("trajectory length end to end",
+      code("return float(np.linalg.norm(np.diff(p, axis=0), axis=1).sum())"),
+      "return float(np.linalg.norm(p[-1] - p[0]))",
+      "test_trajectory_length_sums_the_steps"),
+    M("RPE direction counts skipped frames",
+      code("valid = (n_g > max(min_motion, 1e-12)) & (n_e > 1e-12)"),
+      "valid = n_g > max(min_motion, 1e-12)",
+      "test_rpe_exact_with_a_skipped_frame"),
+    M("RPE min_motion from the mean step",
+      code("min_motion = 0.1 * float(np.median(n_g))"), "min_motion = 0.1 * float(np.mean(n_g))",
+      "test_rpe_exact_with_a_skipped_frame"),
+    M("RPE min_motion inclusive",
+      code("valid = (n_g > max(min_motion, 1e-12))"), "valid = (n_g >= max(min_motion, 1e-12))",
+      "test_rpe_min_motion_is_strict"),
+    # ------------------------------------------------------------------ geometry
+    M("Sampson distance one-sided",
+      code("den = Fx[:, 0] ** 2 + Fx[:, 1] ** 2 + Ftx[:, 0] ** 2 + Ftx[:, 1] ** 2"),
+      "den = Fx[:, 0] ** 2 + Fx[:, 1] ** 2",
+      "test_sampson_distance_is_two_sided_closed_form"),
+    M("ground-truth F from T_cur_ref",
+      code("T_ref_cur = np.linalg.inv(full(T_wc_ref)) @ full(T_wc_cur)"),
+      "T_ref_cur = np.linalg.inv(full(T_wc_cur)) @ full(T_wc_ref)",
+      "test_gt_fundamental_of_a_horizontal_baseline_closed_form"),
+    M("baseline pairs need more than min_baseline",
+      code("if np.linalg.norm(c[j] - c[i]) >= min_baseline:"),
+      "if np.linalg.norm(c[j] - c[i]) > min_baseline:",
+      "test_pairs_by_baseline_counts_an_exact_baseline"),
+    M("baseline pairs: max_gap exclusive",
+      code("for j in range(i + 1, min(len(c), i + max_gap + 1)):"),
+      "for j in range(i + 1, min(len(c), i + max_gap)):",
+      "test_pairs_by_baseline_max_gap_is_inclusive"),
+    # ------------------------------------------------------------------ association / sequences
+    M("association: the nearer lower stamp loses to the upper one",
+      code("lo = np.clip(pos - 1, 0, len(ref_sorted) - 1)"),
+      "lo = np.clip(pos, 0, len(ref_sorted) - 1)",
+      "test_associate_nearest_lower_upper_and_tolerance",
+      "test_tum_keeps_a_frame_whose_lower_stamp_is_near"),
+    M("association ties go to the later stamp",
+      code("np.abs(query - ref_sorted[lo]) <= np.abs(ref_sorted[hi] - query)"),
+      "np.abs(query - ref_sorted[lo]) < np.abs(ref_sorted[hi] - query)",
+      "test_associate_nearest_ties_go_to_the_earlier_stamp"),
+    M("association tolerance exclusive",
+      code("np.abs(reference[idx] - query) <= max_dt"), "np.abs(reference[idx] - query) < max_dt",
+      "test_associate_nearest_lower_upper_and_tolerance"),
+    M("every() forgets an earlier frame step",
+      code('meta["frame_step"] = step * int(self.meta.get("frame_step", 1))'),
+      'meta["frame_step"] = step',
+      "test_every_takes_frames_0_step_2step"),
+    M("skip() accepts skipping every frame",
+      code("if not 0 < first < len(self):"), "if not 0 < first <= len(self):",
+      "test_skip_drops_exactly_the_first_frames"),
+    # ------------------------------------------------------------------ KLT
+    M("KLT keeps tracks beyond the right border",
+      code("(cur[:, 0] <= w - 1)"), "(cur[:, 0] <= w)",
+      "test_bounds_status_and_finiteness"),
+    M("KLT drops tracks on the left border", code("(cur[:, 0] >= 0)"), "(cur[:, 0] > 0)",
+      "test_bounds_status_and_finiteness"),
+    M("KLT forward-backward threshold exclusive",
+      code("(err <= float(options.fb_max_px))"), "(err < float(options.fb_max_px))",
+      "test_forward_backward_threshold_is_inclusive"),
+    M("KLT ignores the backward status",
+      code("good &= (st2.ravel() == 1) & (err <= float(options.fb_max_px))"),
+      "good &= err <= float(options.fb_max_px)",
+      "test_forward_backward_threshold_is_inclusive"),
+    # ------------------------------------------------------------------ training targets
+    M("keypoint target one-sided (no round trip)",
+      code("target = ((nn12[i] == j) & (nn21[j] == i)).float()"),
+      "target = (nn12[i] == j).float()",
+      "test_silk_keypoint_target_needs_the_round_trip"),
+    M("ground-truth correspondences not mutual",
+      code("mutual = n21[j] == i"), "mutual = n21[j] >= 0",
+      "test_mutual_correspondences_of_a_zoom_closed_form"),
+    M("ground-truth correspondences check view 1's validity in view 2",
+      code("n12 = nearest(warp_points(H_12, c), ok2)"), "n12 = nearest(warp_points(H_12, c), ok1)",
+      "test_mutual_correspondences_respect_each_views_validity"),
 ]
 
 
-def main(argv: list) -> int:
-    work = Path(tempfile.mkdtemp(prefix="pixer_mut_"))
-    ignore = shutil.ignore_patterns(".git", ".venv*", "build", "results", "runs", "*.egg-info",
-                                    "__pycache__", ".pytest_cache", ".benchmarks", "pixer_demo")
+# --------------------------------------------------------------------------- locating
+def _py_files(root: Path, sub: str) -> list[Path]:
+    return sorted(p for p in (root / sub).rglob("*.py") if "__pycache__" not in p.parts)
+
+
+def locate_pattern(root: Path, pattern: str) -> list[tuple[Path, re.Match[str], str]]:
+    """Every match of ``pattern`` in the package: (file, match, file text)."""
+    rx = re.compile(pattern, re.MULTILINE)
+    hits = []
+    for path in _py_files(root, PACKAGE):
+        text = path.read_text(encoding="utf-8")
+        hits.extend((path, m, text) for m in rx.finditer(text))
+    return hits
+
+
+def locate_test(root: Path, name: str) -> list[str]:
+    """Node ids (relative to ``root``) of the test function ``name`` (``Class::name`` for a
+    method): every ``def name(`` in ``tests/``."""
+    cls_wanted, _, func = name.rpartition("::")
+    rx = re.compile(rf"^(?P<indent>[ \t]*)(?:async[ \t]+)?def[ \t]+{re.escape(func)}[ \t]*\(", re.MULTILINE)
+    ids = []
+    for path in _py_files(root, TESTS):
+        text = path.read_text(encoding="utf-8")
+        for m in rx.finditer(text):
+            rel = path.relative_to(root).as_posix()
+            if not m.group("indent"):
+                if not cls_wanted:
+                    ids.append(f"{rel}::{func}")
+                continue
+            owner = None  # the nearest class above at a smaller indentation
+            for line in reversed(text[: m.start()].splitlines()):
+                cm = re.match(r"^([ \t]*)class[ \t]+(\w+)", line)
+                if cm and len(cm.group(1)) < len(m.group("indent")):
+                    owner = cm.group(2)
+                    break
+            if owner and (not cls_wanted or cls_wanted == owner):
+                ids.append(f"{rel}::{owner}::{func}")
+    return ids
+
+
+@dataclass
+class Resolved:
+    mutation: Mutation
+    status: str | None            # None = runnable, else STALE / AMBIGUOUS with a reason
+    reason: str = ""
+    path: Path | None = None
+    span: tuple[int, int] = (0, 0)
+    new_text: str = ""
+    nodeids: tuple[str, ...] = ()
+    root: Path = ROOT
+
+    @property
+    def where(self) -> str:
+        """``file:line`` of the match (``-`` when there is none)."""
+        if self.path is None:
+            return "-"
+        text = self.path.read_text(encoding="utf-8")
+        return f"{self.path.relative_to(self.root).as_posix()}:{text.count(chr(10), 0, self.span[0]) + 1}"
+
+
+def resolve(mut: Mutation, root: Path = ROOT) -> Resolved:
+    hits = locate_pattern(root, mut.pattern)
+    if not hits:
+        return Resolved(mut, "STALE", f"pattern not found in {PACKAGE}/", root=root)
+    if len(hits) > 1:
+        files = sorted({f"{p.relative_to(root).as_posix()}:{t.count(chr(10), 0, m.start()) + 1}"
+                        for p, m, t in hits})
+        return Resolved(mut, "AMBIGUOUS", f"pattern matches {len(hits)} times: {', '.join(files)}",
+                        root=root)
+    path, match, text = hits[0]
+    new_text = text[: match.start()] + match.expand(mut.replacement) + text[match.end():]
+    if new_text == text:
+        return Resolved(mut, "STALE", "the replacement leaves the code unchanged", root=root)
+    nodeids: list[str] = []
+    missing = []
+    for name in mut.tests:
+        found = locate_test(root, name)
+        if not found:
+            missing.append(name)
+        nodeids.extend(n for n in found if n not in nodeids)
+    if missing:
+        return Resolved(mut, "STALE", f"no test function {', '.join(missing)} in {TESTS}/",
+                        path, match.span(), new_text, root=root)
+    return Resolved(mut, None, "", path, match.span(), new_text, tuple(nodeids), root)
+
+
+# --------------------------------------------------------------------------- running
+def copy_tree(work: Path) -> Path:
+    tree = work / "tree"
+    shutil.copytree(ROOT, tree, ignore=shutil.ignore_patterns(*COPY_IGNORE), symlinks=True)
+    (tree / "results").mkdir(exist_ok=True)
+    shared = ROOT.parent / "shared"   # the tests look for real data next to the checkout
+    if shared.is_dir():
+        (work / "shared").symlink_to(shared, target_is_directory=True)
+    return tree
+
+
+def run_pytest(tree: Path, nodeids: Sequence[str], timeout: float) -> tuple[str, str]:
+    """(verdict, pytest's summary line): verdict is "failed", "passed", "error" or "timeout"."""
+    env = dict(os.environ, PYTHONPATH=str(tree), PYTHONDONTWRITEBYTECODE="1")
+    env.setdefault("PIXER_TEST_THREADS", "1")
+    # "-o addopts=": a named test runs even where the default options deselect it (slow marks)
+    cmd = [sys.executable, "-m", "pytest", "-q", "-x", "-p", "no:cacheprovider", "-o", "addopts=",
+           *nodeids]
+    try:
+        res = subprocess.run(cmd, cwd=tree, env=env, capture_output=True, text=True, timeout=timeout,
+                             check=False)
+    except subprocess.TimeoutExpired:
+        return "timeout", f"no result within {timeout:.0f} s"
+    lines = [ln for ln in res.stdout.strip().splitlines() if ln.strip()]
+    summary = lines[-1] if lines else res.stderr.strip()[-200:]
+    if res.returncode == 1 and re.search(r"\b\d+ failed\b", res.stdout):
+        return "failed", summary
+    if res.returncode == 0:
+        return "passed", summary
+    return "error", summary
+
+
+def _short(nodeids: Sequence[str]) -> str:
+    return " ".join(n.split("::")[-1] for n in nodeids)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--list", action="store_true", help="print the bugs and where they apply; run nothing")
+    ap.add_argument("--only", action="append", default=[], metavar="NAME", help="run only this bug (repeatable)")
+    ap.add_argument("--keep", action="store_true", help="keep the temporary copy of the tree")
+    ap.add_argument("--no-baseline", action="store_true", help="skip the unmutated run of the named tests")
+    ap.add_argument("--timeout", type=float, default=600.0, help="seconds per pytest run (default 600)")
+    args = ap.parse_args(argv)
+
+    names = [m.name for m in MUTATIONS]
+    dupes = {n for n in names if names.count(n) > 1}
+    if dupes:
+        print(f"duplicate bug names: {sorted(dupes)}", file=sys.stderr)
+        return 2
+    chosen = MUTATIONS
+    if args.only:
+        unknown = [n for n in args.only if n not in names]
+        if unknown:
+            print(f"unknown bug(s): {unknown}; see --list", file=sys.stderr)
+            return 2
+        chosen = [m for m in MUTATIONS if m.name in args.only]
+
+    resolved = [resolve(m) for m in chosen]
+    if args.list:
+        for r in resolved:
+            state = r.status or "ok"
+            print(f"{state:9s} {r.mutation.name}")
+            print(f"          at {r.where}" + (f"  ({r.reason})" if r.reason else ""))
+            print(f"          tests: {' '.join(r.nodeids) or ' '.join(r.mutation.tests)}")
+        print(f"{len(resolved)} bugs")
+        return 1 if any(r.status for r in resolved) else 0
+
     failures = 0
-    for name, rel, old, new, tests in MUTATIONS:
-        tree = work / "tree"
-        if tree.exists():
-            shutil.rmtree(tree)
-        shutil.copytree(ROOT, tree, ignore=ignore)
-        (tree / "results").mkdir()
-        target = tree / rel
-        text = target.read_text(encoding="utf-8")
-        if old not in text:
-            print(f"STALE    {name}: the text to replace is no longer in {rel}")
-            failures += 1
-            continue
-        target.write_text(text.replace(old, new, 1), encoding="utf-8")
-        res = subprocess.run([sys.executable, "-m", "pytest", "-q", "-x", "-p", "no:cacheprovider",
-                              *tests.split()], cwd=tree, capture_output=True, text=True)
-        caught = res.returncode == 1 and " failed" in res.stdout
-        failures += not caught
-        print(f"{'caught' if caught else 'MISSED':8s} {name}  ({tests})")
-    if "--keep" not in argv:
-        shutil.rmtree(work, ignore_errors=True)
+    t_start = time.perf_counter()
+    work = Path(tempfile.mkdtemp(prefix="pixer_mut_"))
+    try:
+        tree = copy_tree(work)
+        runnable = [r for r in resolved if r.status is None]
+        if runnable and not args.no_baseline:
+            every = list(dict.fromkeys(n for r in runnable for n in r.nodeids))
+            verdict, summary = run_pytest(tree, every, args.timeout)
+            if verdict != "passed":
+                print(f"BASELINE the named tests do not pass unmutated: {summary}")
+                return 1
+            print(f"baseline  {len(every)} named tests pass unmutated ({summary})")
+        for r in resolved:
+            name = r.mutation.name
+            if r.status:
+                failures += 1
+                print(f"{r.status:9s} {name}  ({r.reason})")
+                continue
+            target = tree / r.path.relative_to(ROOT)
+            original = target.read_text(encoding="utf-8")
+            target.write_text(r.new_text, encoding="utf-8")
+            t0 = time.perf_counter()
+            try:
+                verdict, summary = run_pytest(tree, r.nodeids, args.timeout)
+            finally:
+                target.write_text(original, encoding="utf-8")
+            caught = verdict == "failed"
+            failures += not caught
+            label = "caught" if caught else ("MISSED" if verdict == "passed" else verdict.upper())
+            print(f"{label:9s} {name}  [{r.where}; {time.perf_counter() - t0:.0f} s]  ({_short(r.nodeids)})"
+                  + ("" if caught else f"  -> {summary}"), flush=True)
+    finally:
+        if args.keep:
+            print(f"kept {work}")
+        else:
+            shutil.rmtree(work, ignore_errors=True)
+    print(f"{len(resolved) - failures}/{len(resolved)} caught in {time.perf_counter() - t_start:.0f} s")
     return 1 if failures else 0
 
 
 if __name__ == "__main__":
-    raise SystemExit(main(sys.argv[1:]))
+    raise SystemExit(main())

@@ -86,3 +86,24 @@ def test_candidate_detector_reports_the_bare_count(kitti_frame):
     kps, des = cd.detectAndCompute(kitti_frame, None)
     assert cd.last_n_bare == 800 and len(kps) == len(des) > 1200
     assert cd.detector.getMaxFeatures() == 800
+
+
+def test_orb_level_quotas_closed_form():
+    from pixer_cv.overdetect import orb_level_quotas
+
+    # 2000·(1−1/1.2)/(1−1.2^−8) = 434.35 → 434; ×(1/1.2) each level: 361.96, 301.63, 251.36,
+    # 209.47, 174.55, 145.46 → 362, 302, 251, 209, 175, 145; the last level the remainder
+    # 2000 − 1878 = 122
+    assert orb_level_quotas(2000, 1.2, 8) == [434, 362, 302, 251, 209, 175, 145, 122]
+    assert sum(orb_level_quotas(1000, 1.5, 5)) == 1000
+
+
+def test_orb_bare_count_when_levels_run_short(kitti_frame):
+    """A small, low-texture crop: ORB's coarse levels fill less than their quota, so the bare
+    count is below min(cap, candidates); the per-level rule recovers it exactly."""
+    img = np.ascontiguousarray(kitti_frame[100:300, 300:700])
+    orb = cv2.ORB_create(2000)
+    bare = len(orb.detect(img, None))
+    cands = over_detect(orb, "detect", img, None, 1.5)
+    assert bare < 2000 and cands.n_bare == bare
+    assert min(2000, len(cands.keypoints)) > bare  # the naive count would overshoot

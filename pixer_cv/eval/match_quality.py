@@ -146,7 +146,7 @@ def select_all(frame: Frame, policy: Policy, keep: float, rng: np.random.Generat
     elif frame.n_bare is not None:  # over-detected candidates: the policy's target count
         k = min(n, policy.target(n_bare))
     else:
-        k = int(round(keep * n))
+        k = int(np.floor(keep * n + 0.5))  # halves up, as Spread.target
     pixer = np.sort(np.asarray(chosen)) if chosen is not None else spread_select(
         frame.points, s, k, cell, frame.responses)
     return {

@@ -29,6 +29,7 @@ medians over seeds, and prefer RPE for small differences.
 """
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field, replace
 from typing import Any, Callable, Dict, List, Optional, Tuple
@@ -491,7 +492,8 @@ def apply_control(
     Args:
         keypoints: N keypoints from ``detectAndCompute``.
         descriptors: (N, D) descriptors aligned with ``keypoints`` (or None).
-        control: ``("random", f)`` keeps ``round(f·N)`` uniformly chosen keypoints;
+        control: ``("random", f)`` keeps ``⌊f·N + ½⌋`` uniformly chosen keypoints (halves up,
+            the rounding of :meth:`pixer_cv.policies.Spread.target`);
             ``("response", f)`` keeps the ``round(f·N)`` strongest by ``response``;
             ``("spread", f)`` keeps ``round(f·N)`` ranked by ``response`` and spread over a
             32-px grid (:func:`pixer_cv.policies.spread_select`).
@@ -506,7 +508,7 @@ def apply_control(
     """
     kind, frac = check_control(control)
     n = len(keypoints)
-    n_keep = round(frac * (n if n_bare is None else int(n_bare)))
+    n_keep = int(math.floor(frac * (n if n_bare is None else int(n_bare)) + 0.5))  # halves up, as Spread
     if n == 0 or n_keep >= n:
         return list(keypoints), descriptors
     pts = cv2.KeyPoint_convert(list(keypoints)).reshape(-1, 2).astype(np.float64)

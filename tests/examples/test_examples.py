@@ -35,13 +35,14 @@ def test_two_view_example(examples):
     for r in out.values():
         assert r["inliers"] > 30 and 0 < r["inlier_ratio"] <= 1
         assert r["rot_err_deg"] < 2.0
-    assert out["pixer"]["keypoints"] < out["bare"]["keypoints"]
+    assert out["pixer"]["keypoints"] == out["bare"]["keypoints"]  # the count the client configured
 
 
 def test_draw_keypoints_example(examples, tmp_path):
     target = tmp_path / "kp.png"
     res = examples("draw_keypoints").main(["--out", str(target)])
-    assert res["kept"] + res["dropped"] == res["bare"] and 0 < res["kept"] < res["bare"]
+    assert res["kept"] + res["dropped"] == res["bare"] == res["returned"] == res["kept"] + res["added"]
+    assert 0.2 * res["bare"] <= res["added"] == res["dropped"]  # ≥ 20 % replaced
     img = cv2.imread(str(target))
     assert img is not None and img.shape == (2 * 376, 1241, 3)
 

@@ -1,0 +1,112 @@
+"""Exact over-detection counts with detectors whose output is known (issue #23): the lever
+values, the bare count and the cut to ⌈factor · bare⌉ candidates."""
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import pytest
+
+from pixer_cv.overdetect import Knob, over_detect
+
+IMG = np.zeros((32, 32), np.uint8)
+RESPONSES = [15.0, 30.0, 16.0, 20.0, 17.0, 25.0, 18.0]  # detector order
+
+
+class FastFeatureDetector:
+    """Looks like cv2's FAST to the knob registry (by type name): returns the keypoints of
+    :data:`RESPONSES` whose response is ≥ its threshold, in that order."""
+
+    def __init__(self, threshold):
+        self.threshold = threshold
+        self.set_calls = []
+
+    def getThreshold(self):
+        return self.threshold
+
+    def setThreshold(self, value):
+        self.set_calls.append(value)
+        self.threshold = value
+
+    def detect(self, image, mask=None):
+        return tuple(cv2.KeyPoint(2.0 + 4 * i, 3.0, 7.0, -1, r)
+                     for i, r in enumerate(RESPONSES) if r >= self.threshold)
+
+
+class CappedDetector:
+    """A duck-typed capped detector (getMaxFeatures/setMaxFeatures): the first ``cap`` of its
+    ``available`` keypoints, strongest first."""
+
+    def __init__(self, cap, available):
+        self.cap, self.available = cap, available
+
+    def getMaxFeatures(self):
+        return self.cap
+
+    def setMaxFeatures(self, value):
+        self.cap = value
+
+    def detect(self, image, mask=None):
+        return tuple(cv2.KeyPoint(1.0 + i, 1.0, 7.0, -1, 100.0 - i)
+                     for i in range(min(self.cap, self.available)))
+
+
+def test_knob_over_values_at_the_boundaries():
+    cap = Knob("getMaxFeatures", "setMaxFeatures", "cap")
+    thr = Knob("getThreshold", "setThreshold", "threshold")
+    flt = Knob("getThreshold", "setThreshold", "threshold", integer=False)
+    # caps: ⌈c·f⌉: 333·1.5 = 499.5 → 500; 1000·2 = 2000 exactly; 1·1.01 → 2
+    assert [cap.over_value(c, f) for c, f in ((333, 1.5), (1000, 2.0), (1, 1.01))] == [500, 2000, 2]
+    # integer thresholds: ⌊t/f⌋, at least 1: 20/1.5 = 13.3 → 13; 20/2 = 10; 3/4 → 1
+    assert [thr.over_value(t, f) for t, f in ((20, 1.5), (20, 2.0), (3, 4.0))] == [13, 10, 1]
+    # float thresholds: t/f exactly, may go below 1
+    assert flt.over_value(0.5, 4.0) == 0.125
+    assert cap.over_value(7, 1.0) == 7 and thr.over_value(7, 1.0) == 7
+
+
+def test_threshold_knob_counts_the_bare_keypoints_by_response():
+    """Threshold 20, factor 1.5: the lever goes to ⌊20/1.5⌋ = 13 for the call (all 7 keypoints
+    pass 13), then back to 20. Bare count = responses ≥ 20 (20 itself included): 30, 20, 25 →
+    3. Candidates ⌈1.5·3⌉ = 5: the 5 strongest (drop 15 and 16, indices 0 and 2), in the
+    detector's order: responses 30, 20, 17, 25, 18."""
+    det = FastFeatureDetector(20)
+    c = over_detect(det, "detect", IMG, None, 1.5)
+    assert det.set_calls == [13, 20] and det.getThreshold() == 20
+    assert c.n_bare == 3 and c.factor == 1.5
+    assert [kp.response for kp in c.keypoints] == [30.0, 20.0, 17.0, 25.0, 18.0]
+
+
+def test_threshold_knob_factor_two_and_no_cut():
+    """Factor 2: lever 10 (all 7), bare 3, limit ⌈2·3⌉ = 6 → drop only the weakest (15)."""
+    det = FastFeatureDetector(20)
+    c = over_detect(det, "detect", IMG, None, 2.0)
+    assert c.n_bare == 3 and [kp.response for kp in c.keypoints] == [30.0, 16.0, 20.0, 17.0, 25.0, 18.0]
+    # factor 3: limit 9 ≥ 7 → every candidate, in order
+    c = over_detect(FastFeatureDetector(20), "detect", IMG, None, 3.0)
+    assert c.n_bare == 3 and [kp.response for kp in c.keypoints] == RESPONSES
+    # factor 1: the bare detector, its own count, the lever untouched
+    det = FastFeatureDetector(20)
+    c = over_detect(det, "detect", IMG, None, 1.0)
+    assert det.set_calls == [] and c.n_bare == 3 and c.factor == 1.0
+    assert [kp.response for kp in c.keypoints] == [30.0, 20.0, 25.0]
+
+
+def test_cap_knob_bare_count_is_the_cap_or_what_the_image_has():
+    """Cap 3, factor 1.5 → cap ⌈4.5⌉ = 5 for the call. With 10 available: 5 candidates, bare
+    count min(3, 5) = 3. With only 2 available: 2 candidates, bare count min(3, 2) = 2."""
+    det = CappedDetector(3, 10)
+    c = over_detect(det, "detect", IMG, None, 1.5)
+    assert len(c.keypoints) == 5 and c.n_bare == 3 and det.getMaxFeatures() == 3
+    c = over_detect(CappedDetector(3, 2), "detect", IMG, None, 1.5)
+    assert len(c.keypoints) == 2 and c.n_bare == 2
+
+
+def test_the_lever_is_restored_after_a_failing_call():
+    class Boom(FastFeatureDetector):
+        def detect(self, image, mask=None):
+            raise RuntimeError("boom")
+
+    Boom.__name__ = "FastFeatureDetector"  # the knob registry looks types up by name
+    det = Boom(20)
+    with pytest.raises(RuntimeError):
+        over_detect(det, "detect", IMG, None, 2.0)
+    assert det.set_calls == [10, 20] and det.getThreshold() == 20
