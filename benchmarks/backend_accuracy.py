@@ -16,6 +16,7 @@ import cv2
 import numpy as np
 
 from pixer_cv import Pixer, policies, wrap
+from pixer_cv.policies import apply_policy
 
 BACKENDS = ("torch", "torch-channels-last", "torch-bf16", "onnxruntime", "onnxruntime-int8", "cv2.dnn")
 
@@ -32,8 +33,8 @@ def _frames(n: int):
 def main(n: int = 10) -> str:
     frames = _frames(n)
     ref = Pixer.from_pretrained(backend="torch")
-    area = policies.AreaKeepRatio(0.7)
-    ref_maps = [ref.featureness(f, policy=area) for f in frames]
+    area = policies.AreaKeep(0.7)
+    ref_maps = [apply_policy(area, ref.featureness(f)) for f in frames]
     ref_kept = [{k.pt for k in wrap(cv2.ORB_create(2000), model=ref, concurrent=False).detect(f)} for f in frames]
     lines = [f"Backends vs float32 torch, shipped weights, {len(frames)} KITTI frames (1241×376), "
              f"auto policy = `{policies.AUTO}`", "",
@@ -46,7 +47,7 @@ def main(n: int = 10) -> str:
         det = wrap(cv2.ORB_create(2000), model=p, concurrent=False)
         for f, r, kept in zip(frames, ref_maps, ref_kept):
             t0 = time.perf_counter()
-            m = p.featureness(f, policy=area)
+            m = apply_policy(area, p.featureness(f))
             times.append((time.perf_counter() - t0) * 1e3)
             dp = max(dp, float(np.abs(m.prob - r.prob).max()))
             du = max(du, float(np.abs(m.uncertainty - r.uncertainty).max()))

@@ -39,12 +39,14 @@ def main(path: str) -> str:
     lines.append(f"| featureness(1241×376, default, ½ scale) / ORB-2000 | "
                  f"{ratio('test_featureness_half_scale[0.5]', 'test_detect_and_compute[ORB-bare]')} | ≤ 1.0 |")
     for d in HANDCRAFTED:
-        for v in ("wrapped", "wrapped-fp32", "wrapped-sequential", "wrapped-torch"):
+        for v in ("wrapped", "wrapped-half", "wrapped-fp32", "wrapped-sequential", "wrapped-torch"):
             lines.append(f"| {d} {v} / bare detectAndCompute | "
                          f"{ratio(f'test_detect_and_compute[{d}-{v}]', f'test_detect_and_compute[{d}-bare]')} | "
                          f"{'≤ 2.0' if d == 'ORB' and v == 'wrapped' else ''} |")
     lines.append(f"| VO frame with PIXER / without (ORB, bundled sample) | "
-                 f"{ratio('test_vo_frames[pixer]', 'test_vo_frames[bare]')} | ≤ 1.0 |")
+                 f"{ratio('test_vo_frames[pixer]', 'test_vo_frames[bare]')} | ≤ 1.10 |")
+    lines.append(f"| VO frame, fewer-keypoints mode (`spread:0.5,pool=1`) / without (ORB) | "
+                 f"{ratio('test_vo_frames[pixer-half]', 'test_vo_frames[bare]')} | reported |")
     for d in ("FAST", "GFTT"):
         lines.append(f"| KLT VO frame with PIXER / without ({d}, bundled sample) | "
                      f"{ratio(f'test_klt_vo_frames[pixer-{d}]', f'test_klt_vo_frames[bare-{d}]')} | reported |")

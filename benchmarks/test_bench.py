@@ -46,18 +46,22 @@ def test_featureness_half_scale(benchmark, frames, pixer, scale):
     _timed(benchmark, _model("default", pixer, inference_scale=scale).featureness, frames["1241x376"])
 
 
-@pytest.mark.parametrize("variant", ["bare", "wrapped", "wrapped-fp32", "wrapped-sequential",
-                                     "wrapped-torch"])
+@pytest.mark.parametrize("variant", ["bare", "wrapped", "wrapped-half", "wrapped-fp32",
+                                     "wrapped-sequential", "wrapped-torch"])
 @pytest.mark.parametrize("name", DETECTORS)
 def test_detect_and_compute(benchmark, frames, pixer, name, variant):
-    """``wrapped`` = the defaults of ``pixer_cv.wrap`` (shipped int8 graph on onnxruntime, auto
-    policy, network concurrent with the detector); ``-fp32``: the float graph on onnxruntime;
-    ``-sequential``: concurrent=False; ``-torch``: torch backend."""
+    """``wrapped`` = the defaults of ``pixer_cv.wrap`` (shipped int8 graph on onnxruntime, the
+    count-preserving auto policy — over-detection included —, network concurrent with the
+    detector); ``-half``: ``spread:0.5,pool=1`` (no over-detection, half the keypoints);
+    ``-fp32``: the float graph on onnxruntime; ``-sequential``: concurrent=False; ``-torch``:
+    torch backend."""
     benchmark.group = f"detectAndCompute-{name}-1241x376"
     det = features.create(name)
     if variant != "bare":
         backend = {"wrapped-torch": "torch", "wrapped-fp32": "onnxruntime"}.get(variant, "default")
-        det = pixer_cv.wrap(det, model=_model(backend, pixer), concurrent=variant != "wrapped-sequential")
+        policy = "spread:0.5,pool=1" if variant == "wrapped-half" else None
+        det = pixer_cv.wrap(det, model=_model(backend, pixer), policy=policy,
+                            concurrent=variant != "wrapped-sequential")
     _timed(benchmark, det.detectAndCompute, frames["1241x376"], None)
 
 
@@ -73,7 +77,7 @@ def test_single_throughput(benchmark, frames, pixer):
     benchmark(lambda: [pixer.featureness(b) for b in batch])
 
 
-@pytest.mark.parametrize("variant", ["bare", "pixer"])
+@pytest.mark.parametrize("variant", ["bare", "pixer", "pixer-half"])
 def test_vo_frames(benchmark, pixer, variant):
     """Whole VO run over the first 30 frames of the bundled sample (per-frame = total / 30)."""
     from pixer_cv.data.sequences import load_sequence, sample_path
@@ -85,8 +89,9 @@ def test_vo_frames(benchmark, pixer, variant):
 
     def run():  # wrap()'s defaults: the auto policy, network concurrent with the detector
         det = features.create("ORB")
-        if variant == "pixer":
-            det = pixer_cv.wrap(det, model=model)
+        if variant != "bare":
+            det = pixer_cv.wrap(det, model=model,
+                                policy="spread:0.5,pool=1" if variant == "pixer-half" else None)
         return run_vo(seq, det)
 
     benchmark.pedantic(run, rounds=3, iterations=1)

@@ -63,6 +63,8 @@ def main() -> int:
              "keyframe rule chosen on 7-Scenes). KLT seeds also move the start frame.", "",
              "| sequence | front-end | detector | ATE m bare / default | ratio | RPE rot ° bare / default | ratio | broken seeds | short frames bare / default | KP bare / default | ATE m random / response / spread | RPE rot ° random / response / spread | verdict |",
              "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    summary = ["| sequence | front-end | detector | ATE m: bare / default / `spread` | RPE rot °: bare / default / `spread` | verdict |",
+               "|---|---|---|---|---|---|"]
     n_rows = n_pass = 0
     kitti_lower = 0
     for s, label in SEQS:
@@ -89,6 +91,12 @@ def main() -> int:
                 c_ate = " / ".join(f"{_med(c, 'rmse_m'):.3f}" if c else "—" for c in ctrl)
                 c_rot = " / ".join(f"{_med(c, 'rpe_rot_deg'):.3f}" if c else "—" for c in ctrl)
                 short = f"{sb} / {sp}" if fe == "crosscheck300" else "—"
+                sp_runs = runs.get((det, "spread"))
+                sp_ate = f"{_med(sp_runs, 'rmse_m'):.3f}" if sp_runs else "—"
+                sp_rot = f"{_med(sp_runs, 'rpe_rot_deg'):.3f}" if sp_runs else "—"
+                summary.append(f"| {label} | {fe_label} | {det} | {_med(base, 'rmse_m'):.3f} / "
+                               f"{_med(pix, 'rmse_m'):.3f} / {sp_ate} | {_med(base, 'rpe_rot_deg'):.3f} / "
+                               f"{_med(pix, 'rpe_rot_deg'):.3f} / {sp_rot} | {'ok' if ok else '**miss**'} |")
                 lines.append(
                     f"| {label} | {fe_label} | {det} | {_med(base, 'rmse_m'):.3f} / {_med(pix, 'rmse_m'):.3f} | "
                     f"{ate_r:.2f} | {_med(base, 'rpe_rot_deg'):.3f} / {_med(pix, 'rpe_rot_deg'):.3f} | {rot_r:.2f} | "
@@ -102,6 +110,11 @@ def main() -> int:
         lines += ["", "Share of the default's keypoints that the bare detector did not return "
                   "(KITTI 00, every 10th frame): " + ", ".join(f"{k} {100 * v:.1f} %" for k, v in share.items()) + "."]
     (OUT / "report.md").write_text("\n".join(lines) + "\n", encoding="utf-8")
+    summary += ["", lines[-1] if lines[-1].startswith("Share") else "",
+                f"{n_pass} of {n_rows} rows within the bar (ATE ≤ 1.10 ×, RPE rotation ≤ 1.05 × bare, "
+                "no broken seed, never short of matches where bare is not); "
+                f"KITTI 00 matching rows with lower RPE rotation than bare: {kitti_lower} of 5."]
+    (OUT / "summary.md").write_text("\n".join(x for x in summary if x is not None) + "\n", encoding="utf-8")
     print("\n".join(lines))
     return 0
 

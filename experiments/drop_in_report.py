@@ -33,9 +33,7 @@ def _med(runs: List[dict], key: str) -> float:
 
 
 def report() -> Tuple[str, Dict[str, int]]:
-    from pixer_cv.policies import AUTO
-
-    lines = [f"## The current default: `{AUTO}` — drop-in safety", "",
+    lines = ["## The previous default: `spread-keep:0.5` (halving, retired) — drop-in safety", "",
              "Commands: `bash experiments/run_tables.sh default_matching default_klt` (both sequences, "
              "5 seeds, OpenCV USAC, every control; tables in `results/default_matching/` and "
              "`results/default_klt/`), then `python experiments/drop_in_report.py` (this section). "

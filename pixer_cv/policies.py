@@ -359,6 +359,21 @@ def policy_forms() -> str:
     return "auto, " + ", ".join(forms) + " (positional in that order, or name=value)"
 
 
+def apply_policy(policy: PolicyLike, featureness: Any) -> Any:
+    """``featureness`` (a :class:`pixer_cv.Featureness`, maps only) with the keep-mask F of
+    ``policy``: an area rule's ``mask(P, U)``; a keypoint rule keeps every pixel (it chooses
+    keypoints, not area). The policy layer's one entry for F — the runtime makes maps only.
+
+    Args:
+        policy: a :class:`Policy` or its text; None = :class:`Fixed` ``()`` (the paper's rule).
+        featureness: maps from :meth:`pixer_cv.Pixer.featureness`.
+    """
+    policy = resolve_policy(policy=policy)
+    if not policy.makes_mask():
+        return featureness.with_mask(np.full(featureness.mask.shape, 255, np.uint8), policy)
+    return featureness.with_mask(policy.mask(featureness.prob, featureness.uncertainty), policy)
+
+
 def parse_policy(text: str) -> Policy:
     """A policy from its text: ``"auto"``, ``"NAME"``, ``"NAME:v1,v2"`` (field order) or
     ``"NAME:field=value,..."`` — e.g. ``"fixed:0,0.1"``, ``"area-keep:0.5,score"``,

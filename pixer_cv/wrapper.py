@@ -29,7 +29,7 @@ import cv2
 import numpy as np
 
 from .registry import Registry
-from .policies import Policy, PolicyLike
+from .policies import Policy, PolicyLike, apply_policy
 from .runtime.pixer import NORMALIZERS, Featureness, Pixer
 from .overdetect import Candidates, over_detect
 from .runtime.preprocess import check_image, check_mask, pixel_index
@@ -204,7 +204,8 @@ class FeaturenessDetector:
         return feat
 
     def _compute_featureness(self, image: np.ndarray) -> Featureness:
-        return self._pixer.featureness(image, normalize=self._normalize, policy=self._policy)
+        """The network's maps with this wrapper's policy applied (the one caller of a policy)."""
+        return apply_policy(self._policy, self._pixer.featureness(image, normalize=self._normalize))
 
     def _detector_call(self, method: str, image: np.ndarray, det_mask: Optional[np.ndarray],
                        *args: Any, **extra: Any) -> Candidates:

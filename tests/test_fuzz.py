@@ -85,7 +85,9 @@ def test_wrapped_detectors_never_crash_or_escape(data, name, mode, p_t, sigma_t,
        sigma_t=st.one_of(st.floats(-1, 2), st.just(float("nan"))))
 def test_featureness_never_crashes(img, p_t, sigma_t, random_pixer):
     try:
-        f = random_pixer.featureness(img, p_t, sigma_t)
+        from pixer_cv.policies import Fixed, apply_policy
+
+        f = apply_policy(Fixed(p_t, sigma_t), random_pixer.featureness(img))
     except (ValueError, TypeError) as exc:
         assert any(n in str(exc) for n in NAMES), str(exc)
         return

@@ -6,15 +6,15 @@ import numpy as np
 import pytest
 
 import pixer_cv
-from pixer_cv.policies import AreaKeep, Fixed, Spread, parse_policy
+from pixer_cv.policies import AreaKeep, Fixed, Spread, apply_policy, parse_policy
 
 
 @pytest.mark.parametrize("keep", [0.3, 0.5, 0.9])
 def test_area_keep_ratio_keeps_that_fraction(keep, kitti_frame, random_pixer):
-    f = random_pixer.featureness(kitti_frame, policy=AreaKeep(keep))
+    f = apply_policy(AreaKeep(keep), random_pixer.featureness(kitti_frame))
     assert abs(f.keep_fraction - keep) < 0.02
     assert f.uncertainty[f.mask > 0].max() <= f.uncertainty[f.mask == 0].min() + 1e-6
-    g = random_pixer.featureness(kitti_frame, policy=AreaKeep(keep, by="score"))
+    g = apply_policy(AreaKeep(keep, by="score"), random_pixer.featureness(kitti_frame))
     s = g.prob * (1 - g.uncertainty)
     assert abs(g.keep_fraction - keep) < 0.02 and s[g.mask > 0].min() >= s[g.mask == 0].max() - 1e-6
 

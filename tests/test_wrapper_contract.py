@@ -111,7 +111,7 @@ def test_spread_veto_exact():
 def test_default_keeps_the_detector_order(kitti_frame, ramp_pixer):
     """wrap()'s default returns a subsequence of the over-detecting detector's output (what the
     detector returns at its raised cap), in its order."""
-    bare = cv2.ORB_create(4000).detect(kitti_frame)  # the default's pool = 2 × 2000
+    bare = cv2.ORB_create(3000).detect(kitti_frame)  # the default's pool = 1.5 × 2000
     kept = pixer_cv.wrap(cv2.ORB_create(2000), model=ramp_pixer).detect(kitti_frame)
     key = lambda k: (k.pt, k.octave, k.size, k.angle, k.response)  # noqa: E731
     pos = {key(k): i for i, k in enumerate(bare)}

@@ -41,7 +41,7 @@ def run(args: argparse.Namespace) -> int:
     import cv2
     import numpy as np
 
-    from ..policies import parse_policy
+    from ..policies import apply_policy, parse_policy
     from ..runtime.folder import ImageFiles, iter_featureness
     from ..runtime.pixer import Pixer
 
@@ -66,7 +66,8 @@ def run(args: argparse.Namespace) -> int:
     pixer = Pixer.load(args.weights, backend=args.backend)
     n = 0
     for path, feat in iter_featureness(pixer, root, batch_size=args.batch_size, num_workers=args.workers,
-                                       recursive=args.recursive, shard=shard, policy=policy):
+                                       recursive=args.recursive, shard=shard):
+        feat = apply_policy(policy, feat)
         p_png, u_png, f_png = targets(path)
         p_png.parent.mkdir(parents=True, exist_ok=True)
         for target, img in ((p_png, np.round(feat.prob * 65535).astype(np.uint16)),

@@ -83,8 +83,6 @@ def _batches(dataset: ImageFiles, batch_size: int, num_workers: int) -> Iterator
 
 def iter_featureness(pixer: Any, folder: Union[str, Path], *, batch_size: int = 8, num_workers: int = 0,
                      recursive: bool = False, shard: Tuple[int, int] = (0, 1),
-                     p_t: Optional[float] = None,
-                     sigma_t: Optional[float] = None, policy: Optional[Any] = None,
                      normalize: str = "none") -> Iterator[Tuple[str, Any]]:
     """Yield ``(path, Featureness)`` for every image of ``folder`` in sorted order.
 
@@ -93,7 +91,8 @@ def iter_featureness(pixer: Any, folder: Union[str, Path], *, batch_size: int = 
         folder: image folder (see :class:`ImageFiles` for ``recursive`` and ``shard``).
         batch_size: images per network call.
         num_workers: DataLoader decoding processes (0 = decode in this process).
-        p_t / sigma_t / policy / normalize: as :meth:`Pixer.featureness_batch`.
+        normalize: as :meth:`Pixer.featureness_batch` (maps only: apply a policy with
+            :func:`pixer_cv.policies.apply_policy`).
     """
     if isinstance(batch_size, bool) or int(batch_size) < 1:
         raise ValueError(f"batch_size must be >= 1, got {batch_size}")
@@ -102,6 +101,5 @@ def iter_featureness(pixer: Any, folder: Union[str, Path], *, batch_size: int = 
     dataset = ImageFiles(folder, recursive=recursive, shard=shard)
     for batch in _batches(dataset, int(batch_size), int(num_workers)):
         paths = [p for p, _ in batch]
-        feats = pixer.featureness_batch([img for _, img in batch], p_t, sigma_t, normalize=normalize,
-                                        policy=policy)
+        feats = pixer.featureness_batch([img for _, img in batch], normalize=normalize)
         yield from zip(paths, feats)

@@ -73,8 +73,10 @@ class Featureness:
     Attributes:
         prob: float32 P in [0, 1] (after the optional per-image normalisation).
         uncertainty: float32 U in [0, 1], 0 = certain.
-        mask: uint8 F, 255 keep / 0 drop.
-        policy: the :class:`pixer_cv.policies.Policy` that made ``mask``.
+        mask: uint8 F, 255 keep / 0 drop — set by a policy
+            (:func:`pixer_cv.policies.apply_policy`); the runtime makes maps only, so a
+            Featureness straight from :meth:`Pixer.featureness` keeps every pixel.
+        policy: the :class:`pixer_cv.policies.Policy` that made ``mask`` (None: none applied).
         p_t, sigma_t: its thresholds when it is the paper's :class:`~pixer_cv.policies.Fixed`
             rule, else None.
 
@@ -82,14 +84,29 @@ class Featureness:
     output); :meth:`at` then samples the coarse maps directly, with the same values (≤ 1e-5).
     """
 
-    __slots__ = ("_prob", "_unc", "mask", "policy", "_coarse")
+    __slots__ = ("_prob", "_unc", "_mask", "policy", "_coarse", "_hw")
 
-    def __init__(self, prob: Optional[np.ndarray], uncertainty: Optional[np.ndarray], mask: np.ndarray,
-                 policy: Any, *, coarse: Optional[CoarseMaps] = None) -> None:
+    def __init__(self, prob: Optional[np.ndarray], uncertainty: Optional[np.ndarray],
+                 mask: Optional[np.ndarray] = None, policy: Any = None, *,
+                 coarse: Optional[CoarseMaps] = None) -> None:
         if (prob is None or uncertainty is None) and coarse is None:
             raise ValueError("Featureness needs prob and uncertainty maps")
-        self._prob, self._unc, self.mask = prob, uncertainty, mask
+        self._prob, self._unc, self._mask = prob, uncertainty, mask
         self.policy, self._coarse = policy, coarse
+        self._hw = tuple(prob.shape[:2]) if prob is not None else tuple(coarse.hw)  # type: ignore[union-attr]
+
+    def with_mask(self, mask: np.ndarray, policy: Any) -> "Featureness":
+        """The same maps with the keep-mask F a policy made (uint8 H×W, 255 keep)."""
+        mask = np.asarray(mask)
+        if mask.shape != self._hw or mask.dtype != np.uint8:
+            raise ValueError(f"mask must be uint8 {self._hw}, got {mask.dtype} {mask.shape}")
+        return Featureness(self._prob, self._unc, mask, policy, coarse=self._coarse)
+
+    @property
+    def mask(self) -> np.ndarray:
+        if self._mask is None:
+            self._mask = np.full(self._hw, 255, np.uint8)
+        return self._mask
 
     @property
     def p_t(self) -> Optional[float]:
@@ -116,19 +133,21 @@ class Featureness:
     @property
     def keep_fraction(self) -> float:
         """Fraction of the image area where F keeps keypoints."""
-        return float(np.count_nonzero(self.mask)) / max(self.mask.size, 1)
+        if self._mask is None:
+            return 1.0
+        return float(np.count_nonzero(self._mask)) / max(self._mask.size, 1)
 
     def at(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(P, U, keep) sampled at (N, 2) float (x, y) points (nearest pixel, clipped to the image)."""
-        rows, cols = pixel_index(points, self.mask.shape)
-        keep = self.mask[rows, cols] > 0
+        rows, cols = pixel_index(points, self._hw)
+        keep = self._mask[rows, cols] > 0 if self._mask is not None else np.ones(len(rows), bool)
         if self._prob is None and self._coarse is not None and self._coarse.exact_sampling:
             prob, unc = self._coarse.at(rows, cols)
             return prob, unc, keep
         return self.prob[rows, cols], self.uncertainty[rows, cols], keep
 
     def __repr__(self) -> str:
-        return (f"Featureness({self.mask.shape[1]}x{self.mask.shape[0]}, policy={self.policy!r}, "
+        return (f"Featureness({self._hw[1]}x{self._hw[0]}, policy={self.policy!r}, "
                 f"keep_fraction={self.keep_fraction:.3f})")
 
 
@@ -366,39 +385,29 @@ class Pixer:
                                          functools.partial(self.to_image_size, net_hw=shape, hw=hw), exact)
         return results  # type: ignore[return-value]
 
-    def featureness(self, image: np.ndarray, p_t: Optional[float] = None,
-                    sigma_t: Optional[float] = None, *, normalize: str = "none",
-                    policy: Any = None) -> Featureness:
-        """P, U and the keep-mask F for one image (see the module docstring).
+    def featureness(self, image: np.ndarray, *, normalize: str = "none") -> Featureness:
+        """P and U for one image (see the module docstring). Maps only: no policy is applied
+        (F keeps every pixel) — :func:`pixer_cv.policies.apply_policy` makes F, and
+        :func:`pixer_cv.wrap` applies its policy itself.
 
         Args:
             image: H×W[×C] uint8/uint16/float image (see ``pixer_cv.runtime.preprocess``).
-            p_t, sigma_t: the paper's thresholds, F = (P ≥ p_t) ∧ (U ≤ σ_t), each in [0, 1]
-                (either given → :class:`~pixer_cv.policies.Fixed`; defaults 0 / 0.10).
-            normalize: per-image normalisation of P before thresholding ("none" or "minmax").
-            policy: instead of thresholds, a :class:`pixer_cv.policies.Policy` or its text
-                (e.g. ``"area-keep:0.7"``); giving both is an error. Neither: ``Fixed()``.
+            normalize: per-image normalisation of P (:data:`NORMALIZERS`: "none" or "minmax").
         """
-        return self.featureness_batch([image], p_t, sigma_t, normalize=normalize, policy=policy)[0]
+        return self.featureness_batch([image], normalize=normalize)[0]
 
-    def featureness_batch(self, images: Sequence[np.ndarray], p_t: Optional[float] = None,
-                          sigma_t: Optional[float] = None, *, normalize: str = "none",
-                          policy: Any = None) -> List[Featureness]:
-        """:meth:`featureness` for a list of images."""
-        from ..policies import resolve_policy
-
-        policy = resolve_policy(p_t, sigma_t, policy)
+    def featureness_batch(self, images: Sequence[np.ndarray], *,
+                          normalize: str = "none") -> List[Featureness]:
+        """:meth:`featureness` for a list of images. Without normalisation the full-size maps
+        are made on first access (a keypoint rule samples the coarse maps directly)."""
         norm = NORMALIZERS.get(normalize)
-        needs_maps = normalize != "none" or policy.makes_mask()
         out = []
         for coarse in self.coarse_maps_batch(images):
-            if needs_maps:
+            if normalize != "none":
                 prob, unc = coarse.full()
-                prob = norm(prob)
-                feat = Featureness(prob, unc, policy.mask(prob, unc), policy)
-            else:  # keypoint-level policy: F keeps the whole image, maps made on demand
-                feat = Featureness(None, None, np.full(coarse.hw, 255, np.uint8), policy, coarse=coarse)
-            out.append(feat)
+                out.append(Featureness(norm(prob), unc))
+            else:
+                out.append(Featureness(None, None, coarse=coarse))
         return out
 
     def __repr__(self) -> str:

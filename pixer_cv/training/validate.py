@@ -98,7 +98,9 @@ def stage3_metrics(pixer: Pixer, bayes_net: torch.nn.Module, v_ref: float, data:
 
 def heatmaps(pixer: Pixer, image: np.ndarray, path_prefix: str, sigma_t: float = 0.10) -> Dict[str, str]:
     """Write P, U and F overlays of ``image`` as PNGs; returns their paths."""
-    f = pixer.featureness(image, 0.0, sigma_t)
+    from ..policies import Fixed, apply_policy
+
+    f = apply_policy(Fixed(0.0, sigma_t), pixer.featureness(image))
     grey = image if image.ndim == 2 else cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
     out = {}
     for name, m in (("P", f.prob), ("U", f.uncertainty)):

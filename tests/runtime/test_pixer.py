@@ -10,6 +10,7 @@ import pytest
 import torch
 
 from pixer_cv.model import build_model
+from pixer_cv.policies import Fixed, Spread, apply_policy
 from pixer_cv.runtime import Pixer, save_weights
 from pixer_cv.runtime import weights as weights_mod
 
@@ -17,7 +18,7 @@ from pixer_cv.runtime import weights as weights_mod
 @pytest.mark.parametrize("shape", [(376, 1241), (480, 752), (33, 47), (1, 1), (512, 512)])
 def test_maps_have_image_size_dtype_and_range(shape, random_pixer):
     img = np.random.default_rng(0).integers(0, 255, shape, dtype=np.uint8)
-    f = random_pixer.featureness(img, p_t=0.0, sigma_t=0.5)
+    f = apply_policy(Fixed(0.0, 0.5), random_pixer.featureness(img))
     for m in (f.prob, f.uncertainty):
         assert m.shape == shape and m.dtype == np.float32
         assert m.min() >= 0 and m.max() <= 1
@@ -28,7 +29,7 @@ def test_maps_have_image_size_dtype_and_range(shape, random_pixer):
 
 
 def test_equation_one_thresholds(camera, ramp_pixer):
-    f = ramp_pixer.featureness(camera, p_t=0.5, sigma_t=0.25)
+    f = apply_policy(Fixed(0.5, 0.25), ramp_pixer.featureness(camera))
     h, w = camera.shape
     assert f.mask[:, : w // 2 - 1].max() == 0          # P < p_t on the left
     assert f.mask[h // 4 + 2 :, :].max() == 0           # U > σ_t below the first quarter
@@ -77,9 +78,11 @@ def test_bad_images_raise_clear_errors(bad, exc, match, random_pixer):
 def test_bad_thresholds_and_options(camera, random_pixer):
     for kw in ({"p_t": -0.1}, {"sigma_t": 1.1}, {"sigma_t": float("nan")}):
         with pytest.raises(ValueError):
-            random_pixer.featureness(camera, **kw)
+            Fixed(**kw)
     with pytest.raises(TypeError):
-        random_pixer.featureness(camera, p_t="0.1")
+        Fixed(p_t="0.1")
+    with pytest.raises(TypeError):  # the runtime takes no thresholds: it makes maps only
+        random_pixer.featureness(camera, 0.0, 0.1)
     with pytest.raises(ValueError, match="normalisation"):
         random_pixer.featureness(camera, normalize="zscore")
     with pytest.raises(ValueError, match="inference_scale"):
@@ -200,11 +203,10 @@ def test_bit_identical_across_processes(kitti_frame):
 def test_lazy_maps_sample_like_the_full_maps(kitti_frame, camera, random_pixer):
     """Keypoint-level policies skip the full-size maps; at() on the coarse maps gives the
     values of the full maps (and the maps themselves appear on first access)."""
-    from pixer_cv.policies import Spread
 
     rng = np.random.default_rng(0)
     for img in (kitti_frame, camera[:101, :77]):
-        lazy = random_pixer.featureness(img, policy=Spread(n=100, pool=1))
+        lazy = apply_policy(Spread(n=100, pool=1), random_pixer.featureness(img))
         full = random_pixer.featureness(img)
         h, w = img.shape[:2]
         pts = np.column_stack([rng.uniform(-3, w + 3, 500), rng.uniform(-3, h + 3, 500)])
