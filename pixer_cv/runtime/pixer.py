@@ -177,6 +177,9 @@ class Pixer:
             prefers the shipped int8 graph).
         inference_scale: run the network on the image resized by this factor (0 < s ≤ 1)
             and upsample P/U back: faster, coarser.
+        source / meta: a prepared :class:`ModelSource` (ONNX graph bytes; what
+            :meth:`from_pretrained` and :meth:`from_onnx` build) and its provenance, instead
+            of ``weights``.
 
     Building from ``weights`` needs PyTorch. Torch-free inference: :meth:`from_onnx`, or
     :meth:`from_pretrained` with an ONNX backend (the shipped ``.onnx`` graph is used).
@@ -184,9 +187,16 @@ class Pixer:
     """
 
     def __init__(self, preset: str = "lite", weights: Union[PathLike, Mapping[str, Any], None] = None,
-                 *, device: str = "cpu", backend: str = "auto", inference_scale: float = 1.0) -> None:
+                 *, device: str = "cpu", backend: str = "auto", inference_scale: float = 1.0,
+                 source: Optional[ModelSource] = None, meta: Optional[Dict[str, Any]] = None) -> None:
         config = PRESETS.get(preset)
-        meta: Dict[str, Any] = {}
+        if source is not None:  # a prepared model (the ONNX constructors): no torch needed
+            if weights is not None:
+                raise ValueError("give weights or a prepared source, not both")
+            self._setup(config, source, backend=backend, device=device,
+                        inference_scale=inference_scale, meta=dict(meta or {}), is_random=False)
+            return
+        meta = dict(meta or {})
         from .backends import require_torch
 
         require_torch()  # a clear error on a torch-free install
@@ -249,11 +259,8 @@ class Pixer:
             preset = info["preset"]
             source = ModelSource(onnx=onnx_path.read_bytes(), int8=int8,
                                  net_factory=lambda: cls(preset, weights=path, backend="torch").net)
-            self = cls.__new__(cls)
-            self._setup(PRESETS.get(preset), source, backend=resolved, meta=dict(info.get("meta", {})),
-                        is_random=False, device=kwargs.pop("device", "cpu"),
-                        inference_scale=kwargs.pop("inference_scale", 1.0), **kwargs)
-            return self
+            return cls(preset, source=source, backend=resolved, meta=dict(info.get("meta", {})),
+                       **kwargs)
         return cls(preset=info["preset"], weights=path, backend=resolved, **kwargs)
 
     @classmethod
@@ -274,7 +281,6 @@ class Pixer:
             backend = backend if backend in ONNX_BACKENDS else "cv2.dnn"
         if backend not in ONNX_BACKENDS:
             raise ValueError(f"from_onnx needs an ONNX backend {sorted(ONNX_BACKENDS)}, got {backend!r}")
-        config = PRESETS.get(preset)
         if isinstance(path, (bytes, bytearray)):
             data, where = bytes(path), "the given ONNX bytes"
         else:
@@ -287,11 +293,10 @@ class Pixer:
         quantized = is_quantized(data)
         if quantized and backend == "onnxruntime":
             backend = "onnxruntime-int8"
-        self = cls.__new__(cls)
         try:
-            self._setup(config, ModelSource(onnx=data, int8=data if quantized else None),
-                        backend=backend, device="cpu",
-                        inference_scale=inference_scale, meta={"onnx": where}, is_random=False)
+            self = cls(preset, source=ModelSource(onnx=data, int8=data if quantized else None),
+                       backend=backend, device="cpu", inference_scale=inference_scale,
+                       meta={"onnx": where})
         except (ImportError, ValueError):
             raise
         except Exception as exc:  # corrupt / foreign graph: the runtime's own error types
