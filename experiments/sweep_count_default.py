@@ -44,6 +44,8 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any, Dict, List, Tuple
 
+from _sweep import candidate_runs, med as _med
+
 CANDIDATES = (
     "spread:keep=1,pool=1.5",
     "spread:keep=1,pool=2",
@@ -58,33 +60,15 @@ ROWS = (("matching", "ORB"), ("matching", "SIFT"), ("matching", "BRISK"), ("matc
 
 def _block(seq_dir: str, step: int, frontend: str, det: str, seeds: int,
            candidates: Tuple[str, ...]) -> Dict[str, Any]:
-    import functools
-
     from pixer_cv.data.sequences import load_sequence
     from pixer_cv.eval.frontends import RunOptions
-    from pixer_cv.eval.table import default_make_detector, seed_runs
     from pixer_cv.eval.vo import VOConfig
 
-    seq = load_sequence(seq_dir).every(step)
     config = VOConfig(estimator="usac")
     if frontend == "crosscheck300":
         config = VOConfig(estimator="usac", matcher="crosscheck", best_n=300)
     opts = RunOptions("klt" if frontend == "klt" else "matching", config)
-    t0 = time.perf_counter()
-    base, _ = seed_runs(seq, det, default_make_detector, seeds, None, opts, "baseline", False)
-    out = {"baseline": [r.summary() for r in base], "pixer": {}}
-    for pol in candidates:
-        make = functools.partial(default_make_detector, policy=pol)
-        runs, _ = seed_runs(seq, det, make, seeds, None, opts, pol, True)
-        out["pixer"][pol] = [r.summary() for r in runs]
-    out["wall_s"] = time.perf_counter() - t0
-    return out
-
-
-def _med(runs: List[Dict[str, Any]], key: str) -> float:
-    from pixer_cv.eval.report import median_of
-
-    return median_of(runs, key)
+    return candidate_runs(load_sequence(seq_dir).every(step), det, opts, seeds, candidates)
 
 
 def row_verdict(base: List[Dict[str, Any]], pix: List[Dict[str, Any]]) -> Dict[str, Any]:

@@ -39,6 +39,7 @@ import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 import legacy_policies  # the retired policy texts these rounds measured
+from _sweep import candidate_runs, med as _med
 from typing import Any, Dict, List, Tuple
 
 legacy_policies.register()
@@ -62,30 +63,12 @@ ROWS = (("matching", "ORB"), ("matching", "SIFT"), ("matching", "BRISK"), ("matc
 
 def _block(seq_dir: str, frontend: str, det: str, seeds: int, estimator: str,
            candidates: Tuple[str, ...]) -> Dict[str, Any]:
-    import functools
-
     from pixer_cv.data.sequences import load_sequence
     from pixer_cv.eval.frontends import RunOptions
-    from pixer_cv.eval.table import default_make_detector, seed_runs
     from pixer_cv.eval.vo import VOConfig
 
-    seq = load_sequence(seq_dir)
-    opts = RunOptions(frontend, VOConfig(estimator=estimator))
-    t0 = time.perf_counter()
-    base, _ = seed_runs(seq, det, default_make_detector, seeds, None, opts, "baseline", False)
-    out = {"baseline": [r.summary() for r in base], "pixer": {}}
-    for pol in candidates:
-        make = functools.partial(default_make_detector, policy=pol)
-        runs, _ = seed_runs(seq, det, make, seeds, None, opts, pol, True)
-        out["pixer"][pol] = [r.summary() for r in runs]
-    out["wall_s"] = time.perf_counter() - t0
-    return out
-
-
-def _med(runs: List[Dict[str, Any]], key: str) -> float:
-    from pixer_cv.eval.report import median_of
-
-    return median_of(runs, key)
+    return candidate_runs(load_sequence(seq_dir), det, RunOptions(frontend, VOConfig(estimator=estimator)),
+                          seeds, candidates)
 
 
 def evaluate(blocks: Dict[Tuple[str, str], Dict[str, Any]],

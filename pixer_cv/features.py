@@ -62,6 +62,14 @@ class DetectWithDescribe:
         return False
 
 
+def detector_name(detector: Any) -> str:
+    """``detector.getDefaultName()``, or its type's name when it has none (or it fails)."""
+    try:
+        return str(detector.getDefaultName())
+    except (AttributeError, TypeError, cv2.error):
+        return type(detector).__name__
+
+
 def _need(attr: str) -> Callable[..., Any]:
     factory = getattr(cv2, attr, None)
     if factory is None:

@@ -33,6 +33,7 @@ from typing import Any, Callable, Optional, Sequence, Tuple
 import cv2
 import numpy as np
 
+from .features import detector_name
 from .registry import Registry
 
 
@@ -285,7 +286,4 @@ class CandidateDetector:
         return int(self.detector.defaultNorm())
 
     def getDefaultName(self) -> str:
-        try:
-            return str(self.detector.getDefaultName())
-        except AttributeError:
-            return type(self.detector).__name__
+        return detector_name(self.detector)

@@ -15,6 +15,8 @@ from typing import Any, Callable, List, Optional, Sequence, Tuple
 
 import numpy as np
 
+from ..features import detector_name
+
 
 def featureness_area_pct(detector: Any) -> Optional[float]:
     """Kept-area percentage of ``detector.last_featureness.mask`` (None when it has none):
@@ -69,10 +71,7 @@ class RecordingDetector:
         return int(self.detector.defaultNorm())
 
     def getDefaultName(self) -> str:
-        try:
-            return str(self.detector.getDefaultName())
-        except AttributeError:
-            return type(self.detector).__name__
+        return detector_name(self.detector)
 
     def replay(self) -> "ReplayDetector":
         """A detector that returns the recorded calls again, in the same order."""
@@ -180,7 +179,4 @@ class DetectionMemo:
         return self.detection_ms
 
     def getDefaultName(self) -> str:
-        try:
-            return str(self.detector.getDefaultName())
-        except AttributeError:
-            return type(self.detector).__name__
+        return detector_name(self.detector)

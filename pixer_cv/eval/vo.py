@@ -38,6 +38,7 @@ import cv2
 import numpy as np
 
 from ..runtime.preprocess import pixel_index
+from ..features import detector_name
 from .matching import ORDERS, crosscheck_best_n, ratio_test_match
 from .metrics import ate_rmse, rpe, trajectory_length
 from .selection import CONTROLS, select
@@ -516,13 +517,6 @@ def apply_control(
     idx = select(kind, pts, resp, n_keep, rng)
     kept = [keypoints[i] for i in idx]
     return kept, (descriptors[idx] if descriptors is not None else None)
-
-
-def detector_name(detector: Any) -> str:
-    try:
-        return str(detector.getDefaultName())
-    except (AttributeError, TypeError, cv2.error):
-        return type(detector).__name__
 
 
 def mask_area_pct(detector: Any) -> Optional[float]:
