@@ -17,6 +17,15 @@ import numpy as np
 from pixer_cv.policies import POLICIES, Policy, check_by, check_fraction, featureness_score, spread_select
 
 
+def _best_k(prob_at: np.ndarray, unc_at: np.ndarray, responses: np.ndarray, k: int,
+            by: str) -> np.ndarray:
+    """Indices (sorted) of the ``k`` keypoints with the highest S (``by="score"``) or the lowest
+    U (``by="uncertainty"``); ties broken by higher detector response."""
+    key = -featureness_score(prob_at, unc_at) if by == "score" else np.asarray(unc_at)
+    order = np.lexsort((-np.asarray(responses, np.float64), key))
+    return np.sort(order[:k])
+
+
 @dataclass(frozen=True)
 class KeypointKeepRatio(Policy):
     """Keep the fraction ``keep`` of detected keypoints with the highest S (or lowest U)."""

@@ -41,6 +41,11 @@ class Registry(Generic[T]):
                 f"unknown {self.kind} {name!r}; available: {', '.join(self.names())}"
             ) from None
 
+    def unregister(self, name: str) -> None:
+        """Remove ``name`` (a ValueError when it is not registered)."""
+        self.get(name)
+        del self._items[name.upper()]
+
     def names(self) -> list[str]:
         return sorted(self._items)
 

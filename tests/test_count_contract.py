@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import cv2
-import numpy as np
 import pytest
 
 import pixer_cv
@@ -99,7 +98,7 @@ def test_client_klt_loop_redetects_about_as_often_as_bare(model):
 def test_client_best_300_matches_never_short(model, frames):
     """Matching client code: cross-check, sort, take the 300 best — it indexes the 300th."""
     def n_matches(det):
-        (k1, d1), (k2, d2) = det.detectAndCompute(frames[0], None), det.detectAndCompute(frames[1], None)
+        (_, d1), (_, d2) = det.detectAndCompute(frames[0], None), det.detectAndCompute(frames[1], None)
         return len(cv2.BFMatcher(cv2.NORM_HAMMING, crossCheck=True).match(d1, d2))
 
     seq = load_sequence(sample_path())
