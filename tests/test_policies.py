@@ -130,3 +130,26 @@ def test_retired_policy_texts_live_on_in_experiments():
             if cls.name in POLICIES:
                 POLICIES.unregister(cls.name)
         sys.path.pop(0)
+
+
+def test_every_documented_policy_text_parses():
+    """Every concrete policy text in the README and docs parses (placeholders such as `K`, `N`
+    and the one text documented as invalid are skipped); bad ones raise naming the forms."""
+    import re
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    pages = [root / "README.md", *sorted((root / "docs").glob("*.md"))]
+    found = set()
+    for page in pages:
+        text = page.read_text(encoding="utf-8")
+        found |= set(re.findall(r"`((?:spread|fixed|area-keep)(?::[^`\s]*)?)`", text))
+        found |= set(re.findall(r'policy="((?:spread|fixed|area-keep|auto)[^"]*)"', text))
+    concrete = {t for t in found if not re.search(r"[A-Z]|\.\.\.|\||:$|:X", t)} - {"spread:1000.7"}
+    assert {"spread:keep=1,pool=1.5", "area-keep:0.5,score", "spread:0.5,pool=1"} <= concrete
+    for text in sorted(concrete):
+        assert isinstance(parse_policy(text), (Spread, Fixed, AreaKeep)), text
+    for bad in ("spread:1000.7", "spread:n=1000.7", "spread:keep=1.5", "spread:rank=random",
+                "budget:1000", "spread:0.5,pool=1,rank=score,veto=0.2,cell=32,floor=0,extra"):
+        with pytest.raises(ValueError, match="accepted: auto, area-keep"):
+            parse_policy(bad)
