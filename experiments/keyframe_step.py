@@ -21,6 +21,8 @@ def main() -> int:
     ap.add_argument("--out", required=True)
     ap.add_argument("--steps", default="1,5,10,15")
     ap.add_argument("--detector", default="SIFT")
+    ap.add_argument("--report-only", action="store_true",
+                    help="a held-out sequence: report the steps, choose nothing")
     args = ap.parse_args()
     from pixer_cv import features
     from pixer_cv.data.sequences import load_sequence
@@ -38,16 +40,20 @@ def main() -> int:
     best = min(rows, key=lambda r: r["ate_m"])
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    (out / "keyframe.json").write_text(json.dumps({"rows": rows, "chosen_step": best["step"]}, indent=1) + "\n")
-    lines = [f"Frame step chosen on {seq.name} (training sequence), bare {args.detector}, matching "
+    (out / "keyframe.json").write_text(json.dumps(
+        {"rows": rows, "chosen_step": None if args.report_only else best["step"]}, indent=1) + "\n")
+    what = "reported (held out, nothing chosen)" if args.report_only else "chosen"
+    flag = " --report-only" if args.report_only else ""
+    lines = [f"Frame step {what} on {seq.name}, bare {args.detector}, matching "
              "VO, USAC, seed 0. Command: `.venv/bin/python experiments/keyframe_step.py "
-             f"{args.seq_dir} --out {args.out}`.", "",
+             f"{args.seq_dir} --out {args.out} --steps {args.steps}{flag}`.", "",
              "| frame step | frames | ATE m | RPE rot ° | RPE trans. direction ° | GT length m |",
              "|---|---|---|---|---|---|"]
     for r in rows:
         lines.append(f"| {r['step']} | {r['frames']} | {r['ate_m']:.3f} | {r['rpe_rot_deg']:.3f} | "
                      f"{r['rpe_dir_deg']:.1f} | {r['length_m']:.2f} |")
-    lines += ["", f"Chosen: step {best['step']} (lowest ATE)."]
+    if not args.report_only:
+        lines += ["", f"Chosen: step {best['step']} (lowest ATE)."]
     (out / "keyframe.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
     return 0
