@@ -270,6 +270,27 @@ MUTATIONS: list[Mutation] = [
     M("ground-truth correspondences check view 1's validity in view 2",
       code("n12 = nearest(warp_points(H_12, c), ok2)"), "n12 = nearest(warp_points(H_12, c), ok1)",
       "test_mutual_correspondences_respect_each_views_validity"),
+    # ------------------------------------------------------------------ drop-in count contract
+    M("ORB bare count min(cap, candidates) instead of its per-level quotas",
+      code("return int(sum(min(q, int(c)) for q, c in zip(quotas, per_level)))"),
+      "return min(int(cap), len(candidates))",
+      "test_orb_bare_count_when_levels_run_short"),
+    M("ORB level quotas without the remainder on the last level",
+      code("quotas.append(max(int(nfeatures) - total, 0))"),
+      "quotas.append(int(np.floor(per + np.float32(0.5))))",
+      "test_orb_level_quotas_closed_form"),
+    M("wrapper does not report cv2.Feature2D as its class",
+      code("return _Feature2D if _Feature2D is not object else FeaturenessDetector"),
+      "return FeaturenessDetector",
+      "test_isinstance_feature2d_and_every_base_method_is_forwarded"),
+    M("getMaxFeatures reports the bare cap, not what the wrapped call returns",
+      code("return policy.target(n) if n > 0 else n"),
+      "return n",
+      "test_configured_count_getters_report_what_the_call_returns"),
+    M("policy parser truncates a non-integer count",
+      code("if not math.isfinite(value) or value != int(value):"),
+      "if not math.isfinite(value):",
+      "test_every_documented_policy_text_parses"),
 ]
 
 
