@@ -6,4 +6,5 @@ cd "$(dirname "$0")/.."
 python3 -m venv .venv-cv5
 .venv-cv5/bin/pip install -q torch==2.13.0
 .venv-cv5/bin/pip install -q "opencv-python-headless==5.1.0.95" ".[dev]"
-.venv-cv5/bin/python -m pytest -q tests/test_wrapper.py tests/test_policies.py tests/runtime/test_pixer.py
+.venv-cv5/bin/python -m pytest -q tests/test_wrapper.py tests/test_policies.py tests/runtime/test_pixer.py \
+  tests/test_overdetect.py tests/test_count_contract.py tests/test_no_escape_matrix.py
