@@ -26,6 +26,7 @@ def main() -> int:
     args = ap.parse_args()
     from pixer_cv import features
     from pixer_cv.data.sequences import load_sequence
+    from pixer_cv.eval.report import md_table
     from pixer_cv.eval.vo import run_vo
 
     seq = load_sequence(args.seq_dir)
@@ -46,16 +47,14 @@ def main() -> int:
     flag = " --report-only" if args.report_only else ""
     lines = [f"Frame step {what} on {seq.name}, bare {args.detector}, matching "
              "VO, USAC, seed 0. Command: `.venv/bin/python experiments/keyframe_step.py "
-             f"{args.seq_dir} --out {args.out} --steps {args.steps}{flag}`.", "",
-             "| frame step | frames | ATE m | RPE rot ° | RPE trans. direction ° | GT length m |",
-             "|---|---|---|---|---|---|"]
-    for r in rows:
-        lines.append(f"| {r['step']} | {r['frames']} | {r['ate_m']:.3f} | {r['rpe_rot_deg']:.3f} | "
-                     f"{r['rpe_dir_deg']:.1f} | {r['length_m']:.2f} |")
-    if not args.report_only:
-        lines += ["", f"Chosen: step {best['step']} (lowest ATE)."]
-    (out / "keyframe.md").write_text("\n".join(lines) + "\n")
-    print("\n".join(lines))
+             f"{args.seq_dir} --out {args.out} --steps {args.steps}{flag}`.", ""]
+    lines += md_table(("frame step", "frames", "ATE m", "RPE rot °", "RPE trans. direction °", "GT length m"),
+                      ((r["step"], r["frames"], f"{r['ate_m']:.3f}", f"{r['rpe_rot_deg']:.3f}",
+                        f"{r['rpe_dir_deg']:.1f}", f"{r['length_m']:.2f}") for r in rows))
+    chosen = [] if args.report_only else ["", f"Chosen: step {best['step']} (lowest ATE)."]
+    text = "\n".join(lines + chosen) + "\n"
+    (out / "keyframe.md").write_text(text)
+    print(text, end="")
     return 0
 
 

@@ -45,6 +45,7 @@ from pathlib import Path
 from typing import Any, Dict, List, Tuple
 
 from _sweep import candidate_runs, med as _med
+from pixer_cv.eval.report import md_table
 
 CANDIDATES = (
     "spread:keep=1,pool=1.5",
@@ -126,21 +127,19 @@ def write_md(blocks, verdicts, chosen, path: Path, meta: Dict[str, Any]) -> None
         lines.append(f"| `{v['policy']}` | {'yes' if v['eligible'] else 'no'} | "
                      f"{'; '.join(v['violations']) or '—'} | {v['matching_rpe_below_bare']} of {n_match} | "
                      f"{v['geo_rpe_ratio']:.3f} |")
-    lines += ["", f"**Chosen: `{chosen}`**", "",
-              "Per row (medians over seeds; ratio = pixer / bare):", "",
-              "| sequence | front-end | detector | policy | ATE m | ATE ratio | RPE rot deg | RPE ratio | KP | KP ratio | broken seeds |",
-              "|---|---|---|---|---|---|---|---|---|---|---|"]
+    lines += ["", f"**Chosen: `{chosen}`**", "", "Per row (medians over seeds; ratio = pixer / bare):", ""]
+    cells = []
     for (seq, fe, det), b in blocks.items():
         base = b["baseline"]
-        lines.append(f"| {seq} | {fe} | {det} | bare | {_med(base, 'rmse_m'):.3f} | 1 | "
-                     f"{_med(base, 'rpe_rot_deg'):.4f} | 1 | {_med(base, 'kp_mean'):.0f} | 1 | 0 |")
+        cells.append((seq, fe, det, "bare", f"{_med(base, 'rmse_m'):.3f}", 1, f"{_med(base, 'rpe_rot_deg'):.4f}",
+                      1, f"{_med(base, 'kp_mean'):.0f}", 1, 0))
         for pol in meta["candidates"]:
-            pix = b["pixer"][pol]
-            v = row_verdict(base, pix)
-            lines.append(
-                f"| {seq} | {fe} | {det} | `{pol}` | {_med(pix, 'rmse_m'):.3f} | {v['ate_ratio']:.3f} | "
-                f"{_med(pix, 'rpe_rot_deg'):.4f} | {v['rpe_ratio']:.3f} | {_med(pix, 'kp_mean'):.0f} | "
-                f"{v['kp_ratio']:.3f} | {v['broken']} |")
+            pix, v = b["pixer"][pol], row_verdict(base, b["pixer"][pol])
+            cells.append((seq, fe, det, f"`{pol}`", f"{_med(pix, 'rmse_m'):.3f}", f"{v['ate_ratio']:.3f}",
+                          f"{_med(pix, 'rpe_rot_deg'):.4f}", f"{v['rpe_ratio']:.3f}",
+                          f"{_med(pix, 'kp_mean'):.0f}", f"{v['kp_ratio']:.3f}", v["broken"]))
+    lines += md_table(("sequence", "front-end", "detector", "policy", "ATE m", "ATE ratio", "RPE rot deg",
+                       "RPE ratio", "KP", "KP ratio", "broken seeds"), cells)
     path.write_text("\n".join(lines) + "\n", encoding="utf-8")
 
 
