@@ -14,7 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pixer_cv.policies import POLICIES, Policy, check_by, check_fraction, featureness_score, spread_select
+from pixer_cv.policies import (POLICIES, AreaKeep, Policy, Spread, check_by, check_fraction,
+                               featureness_score, spread_select)
 
 
 def _best_k(prob_at: np.ndarray, unc_at: np.ndarray, responses: np.ndarray, k: int,
@@ -35,8 +36,7 @@ class KeypointKeepRatio(Policy):
     name = "keypoint-keep"
 
     def __post_init__(self) -> None:
-        check_fraction(self.keep, "keep")
-        check_by(self.by)
+        AreaKeep.__post_init__(self)  # the same checks of keep and by
 
     def select(self, points, prob_at, unc_at, responses, shape, n_bare=None):
         return _best_k(prob_at, unc_at, responses, int(round(self.keep * len(points))), self.by)
@@ -110,35 +110,26 @@ class CellVeto(Policy):
 
 
 @dataclass(frozen=True)
-class VetoSpread(Policy):
-    """PIXER as a veto, the detector as the ranker: the ⌈drop·N⌉ lowest-S keypoints are
-    excluded, then round(keep·N) of the rest are taken by *detector response*, spread
-    round-robin over ``cell``-px cells (the ``spread`` control, restricted to what PIXER does not
-    veto). No absolute cap; kept keypoints stay in the detector's order."""
+class VetoSpread(Spread):
+    """``veto-spread:KEEP,DROP[,CELL]``: PIXER vetoes the ⌈DROP·N⌉ lowest-S keypoints, the
+    detector's response ranks KEEP·N of the rest over the grid — exactly
+    ``spread:keep=KEEP,pool=1,rank=response,veto=DROP,cell=CELL`` (this class only keeps the old
+    text; the count rounds halves up now, where the retired class rounded them to even)."""
 
-    keep: float = 0.5
-    drop: float = 0.2
-    cell: int = 32
     name = "veto-spread"
 
     def __post_init__(self) -> None:
-        check_fraction(self.keep, "keep")
-        if not 0.0 <= float(self.drop) < 1.0 or float(self.keep) + float(self.drop) > 1.0 + 1e-9:
-            raise ValueError(f"drop must be in [0, 1) with keep + drop ≤ 1, got keep={self.keep}, drop={self.drop}")
-        if int(self.cell) <= 0:
-            raise ValueError(f"cell must be positive, got {self.cell}")
+        super().__post_init__()
+        if float(self.keep) + float(self.veto) > 1.0 + 1e-9:
+            raise ValueError(f"keep + drop must be ≤ 1, got keep={self.keep}, drop={self.veto}")
 
-    def select(self, points, prob_at, unc_at, responses, shape, n_bare=None):
-        n = len(points)
-        k = int(round(self.keep * n))
-        if k >= n:
-            return None
-        allowed = Veto(float(self.drop)).select(points, prob_at, unc_at, responses, shape)
-        allowed = np.arange(n) if allowed is None else allowed
-        pts = np.asarray(points, np.float64).reshape(-1, 2)
-        resp = np.asarray(responses, np.float64)
-        chosen = spread_select(pts[allowed], resp[allowed], k, int(self.cell))
-        return np.sort(allowed[chosen])
+    @classmethod
+    def positional(cls, values: list) -> dict:
+        if len(values) > 3:
+            raise ValueError("too many arguments")
+        out = dict(zip(("keep", "veto", "cell"), values))
+        out.update(pool=1.0, rank="response")
+        return out
 
 
 @dataclass(frozen=True)
