@@ -55,7 +55,7 @@ def _check(args: argparse.Namespace, dets: List[str]) -> None:
     policy = parse_policy(args.policy)
     if not policy.selects():
         raise ValueError(f"--policy {args.policy!r} works on image areas; give a keypoint-level policy "
-                         "(budget, keypoint-keep, spread-keep, auto)")
+                         "(spread:..., auto)")
     unknown = [d for d in dets if d.upper() not in features.available()]
     if unknown or not dets:
         raise ValueError(f"unknown feature type(s) {unknown or dets}; available: {', '.join(features.available())}")

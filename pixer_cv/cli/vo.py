@@ -26,7 +26,7 @@ def register(subparsers: Any) -> None:
     )
     p.add_argument("--p-t", type=float, default=None, help="PIXER probability threshold")
     p.add_argument("--sigma-t", type=float, default=None, help="PIXER uncertainty threshold")
-    p.add_argument("--policy", default=None, help="threshold policy, e.g. veto:0.3, budget:1000")
+    p.add_argument("--policy", default=None, help="policy, e.g. spread:0.5,pool=1 (half), spread:1000 (a budget), fixed:0,0.1, area-keep:0.5,score (default: auto)")
     p.add_argument(
         "--control", default=None,
         help="equal-count keypoint control 'random:K', 'response:K' or 'spread:K' (K in (0, 1])"
@@ -47,7 +47,7 @@ def register(subparsers: Any) -> None:
     t.add_argument("--detectors", default="ORB", help="comma-separated feature types, default ORB")
     t.add_argument("--p-t", type=float, default=None, help="PIXER probability threshold")
     t.add_argument("--sigma-t", type=float, default=None, help="PIXER uncertainty threshold")
-    t.add_argument("--policy", default=None, help="threshold policy, e.g. veto:0.3, budget:1000")
+    t.add_argument("--policy", default=None, help="policy, e.g. spread:0.5,pool=1 (half), spread:1000 (a budget), fixed:0,0.1, area-keep:0.5,score (default: auto)")
     _common(t)
     t.add_argument("--out", required=True, help="output folder for table.md / table.csv")
     t.add_argument("--jobs", type=int, default=1, help="worker processes (sequence × detector blocks)")

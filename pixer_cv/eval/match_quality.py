@@ -19,8 +19,11 @@ applied to both frames of a pair before matching, as in the VO:
 * ``response`` — the top-k by detector response;
 * ``random`` — a uniform random subset (median over draws is not needed: many pairs).
 
-When the policy keeps everything on a frame (fewer keypoints than its budget), ``keep`` (a
-fraction) sets the count instead, so sparse frames are measured too.
+When the policy over-detects (``pool`` > 1, the count-preserving default), ``all`` is the bare
+detector's own output and every other selection chooses the policy's target count (the bare
+count) from the same over-detected candidates. Without over-detection, when the policy keeps
+everything on a frame (fewer keypoints than its budget), ``keep`` (a fraction) sets the count
+instead, so sparse frames are measured too.
 """
 from __future__ import annotations
 

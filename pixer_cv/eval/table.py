@@ -8,10 +8,13 @@ median of every metric over seeds is reported:
 ``random``    the plain detector keeping a random fraction ``r`` of each frame's keypoints;
 ``response``  the plain detector keeping the top fraction ``r`` by response;
 ``spread``    the plain detector keeping a fraction ``r`` ranked by response and spread over a
-              32-px grid (the fair control for the spreading policies ``budget``/``spread-keep``);
+              32-px grid (the fair control for the ``spread`` policies: the same selection
+              without the network);
 
 where ``r = KP_mean(pixer) / KP_mean(baseline)`` (median over seeds, clipped to 1) so
-the controls match PIXER's keypoint count. Seeds drive RANSAC and the random control.
+the controls match PIXER's keypoint count. When PIXER's policy over-detects (``pool`` > 1, the
+count-preserving default), the controls choose from the same over-detected candidates
+(:class:`pixer_cv.overdetect.CandidateDetector`) and ``r`` is a fraction of the bare count. Seeds drive RANSAC and the random control.
 Detection is deterministic, so it runs once per detector and variant and is replayed for the
 other seeds and the controls (:mod:`pixer_cv.eval.replay`; frame times still include the
 recorded detection time).
