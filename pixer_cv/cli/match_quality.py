@@ -30,11 +30,15 @@ def register(sub) -> None:
     p.add_argument("--stride", type=int, default=1, help="take every N-th frame as a pair's first")
     p.add_argument("--threshold", type=float, default=1.0, help="Sampson distance (px) of a correct match")
     p.add_argument("--jobs", type=int, default=2, help="detectors in parallel processes")
+    p.add_argument("--position-prior", default=None,
+                   help="a PositionPrior JSON (experiments/fit_position_prior.py): adds the "
+                        "position-prior control")
     p.set_defaults(func=run)
 
 
 def _task(seq_dir: str, det: str, policy: str, weights: Optional[str], keep: float,
-          min_baseline: float, stride: int, threshold: float) -> Dict[str, Any]:
+          min_baseline: float, stride: int, threshold: float,
+          position_prior: Optional[str] = None) -> Dict[str, Any]:
     from .. import features
     from ..data.sequences import load_sequence
     from ..eval.match_quality import evaluate_selections, pairs_by_baseline
@@ -44,8 +48,13 @@ def _task(seq_dir: str, det: str, policy: str, weights: Optional[str], keep: flo
     seq = load_sequence(seq_dir)
     pixer = Pixer.load(weights)
     pairs = pairs_by_baseline(seq.centres, min_baseline, stride=stride)
+    prior = None
+    if position_prior is not None:
+        from ..eval.position_prior import PositionPrior
+
+        prior = PositionPrior.load(position_prior)
     return evaluate_selections(seq, features.create(det), pixer, parse_policy(policy), pairs,
-                               keep=keep, threshold_px=threshold)
+                               keep=keep, threshold_px=threshold, prior=prior)
 
 
 def _check(args: argparse.Namespace, dets: List[str]) -> None:
@@ -67,6 +76,10 @@ def _check(args: argparse.Namespace, dets: List[str]) -> None:
     load_sequence(args.seq_dir)  # any format error now, not in a worker
     if args.weights is not None and not Path(args.weights).is_file():
         raise FileNotFoundError(f"weight file not found: {args.weights}")
+    if args.position_prior is not None:
+        from ..eval.position_prior import PositionPrior
+
+        PositionPrior.load(args.position_prior)  # a missing or foreign file fails now
 
 
 def markdown(res: Dict[str, Dict[str, Any]], meta: Dict[str, Any]) -> str:
@@ -81,7 +94,7 @@ def markdown(res: Dict[str, Dict[str, Any]], meta: Dict[str, Any]) -> str:
              "| detector | selection | KP/frame | matches | correct | precision | cells |",
              "|---|---|---|---|---|---|---|"]
     for d in dets:
-        for name in SELECTIONS:
+        for name in [n for n in (*SELECTIONS, "position-prior") if n in res[d]]:
             r = res[d][name]
             lines.append(f"| {d} | {name} | {r['kp_per_frame']:.0f} | {r['matches_per_pair']:.1f} | "
                          f"{r['correct_per_pair']:.1f} | {r['precision']:.3f} | {r['cells_per_pair']:.1f} |")
@@ -104,7 +117,8 @@ def run(args: argparse.Namespace) -> int:
     _check(args, dets)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    task_args = (args.policy, args.weights, args.keep, args.min_baseline, args.stride, args.threshold)
+    task_args = (args.policy, args.weights, args.keep, args.min_baseline, args.stride, args.threshold,
+                 args.position_prior)
     if args.jobs == 1:
         res = {d: _task(args.seq_dir, d, *task_args) for d in dets}
     else:
@@ -112,7 +126,7 @@ def run(args: argparse.Namespace) -> int:
             futures = {d: pool.submit(_task, args.seq_dir, d, *task_args) for d in dets}
             res = {d: f.result() for d, f in futures.items()}
     meta = {k: getattr(args, k) for k in ("seq_dir", "policy", "weights", "keep", "min_baseline",
-                                          "stride", "threshold")}
+                                          "stride", "threshold", "position_prior")}
     (out / "match_quality.json").write_text(json.dumps({"meta": meta, "results": res}, indent=1) + "\n")
     text = markdown(res, meta)
     (out / "match_quality.md").write_text(text)

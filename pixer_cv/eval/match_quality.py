@@ -136,7 +136,7 @@ def detect_frame(detector: Any, pixer: Any, image: np.ndarray, factor: float = 1
 
 
 def select_all(frame: Frame, policy: Policy, keep: float, rng: np.random.Generator,
-               shape: Tuple[int, int], cell: int = 32) -> Dict[str, np.ndarray]:
+               shape: Tuple[int, int], cell: int = 32, prior: Optional[Any] = None) -> Dict[str, np.ndarray]:
     """Indices kept by every selection of :data:`SELECTIONS` (equal counts, see module doc)."""
     n = len(frame.points)
     idx_all = np.arange(n)
@@ -152,7 +152,7 @@ def select_all(frame: Frame, policy: Policy, keep: float, rng: np.random.Generat
         k = int(np.floor(keep * n + 0.5))  # halves up, as Spread.target
     pixer = np.sort(np.asarray(chosen)) if chosen is not None else spread_select(
         frame.points, s, k, cell, frame.responses)
-    return {
+    out = {
         "all": idx_all,
         "pixer": pixer,
         "score-top": np.sort(np.lexsort((-frame.responses, -s))[:k]),
@@ -160,6 +160,29 @@ def select_all(frame: Frame, policy: Policy, keep: float, rng: np.random.Generat
         "response": select("response", frame.points, frame.responses, k),
         "random": select("random", frame.points, frame.responses, k, rng),
     }
+    if prior is not None:
+        out["position-prior"] = prior_veto_select(frame, prior, k, shape, cell)
+    return out
+
+
+PRIOR_VETO = 0.2
+"""The position-prior control vetoes this fraction of the keypoints (lowest prior first), then
+the detector's response ranks the rest over the grid (the probe of issue #22)."""
+
+
+def prior_veto_select(frame: "Frame", prior: Any, k: int, shape: Tuple[int, int],
+                      cell: int = 32) -> np.ndarray:
+    """Indices (sorted) of ``k`` keypoints chosen knowing only where they are: the
+    ⌈PRIOR_VETO·N⌉ with the lowest position prior (never so many that fewer than ``k`` remain;
+    ties: the weaker response first) are vetoed, the rest ranked by response over the grid."""
+    m = len(frame.points)
+    if k >= m:
+        return np.arange(m)
+    score = prior.score(frame.points, shape)
+    n_veto = min(int(np.ceil(PRIOR_VETO * m - 1e-9)), m - k)
+    allowed = np.sort(np.lexsort((frame.responses, score))[n_veto:])
+    chosen = spread_select(frame.points[allowed], np.asarray(frame.responses, np.float64)[allowed], k, cell)
+    return np.sort(allowed[chosen])
 
 
 def match_ratio(matcher: Any, des_cur: Optional[np.ndarray], des_ref: Optional[np.ndarray],
@@ -206,6 +229,7 @@ def evaluate_selections(
     coverage_cell: int = 64,
     bins: int = 5,
     progress: Optional[Callable[[int], Any]] = None,
+    prior: Optional[Any] = None,
 ) -> Dict[str, Dict[str, float]]:
     """Per-selection match statistics over ``pairs`` of ``sequence``.
 
@@ -217,6 +241,8 @@ def evaluate_selections(
         pairs: (reference, current) frame indices, e.g. from :func:`pairs_by_baseline`.
         keep: fraction kept on frames the policy leaves untouched (see module doc).
         threshold_px: Sampson distance below which a match is correct.
+        prior: a :class:`~pixer_cv.eval.position_prior.PositionPrior`: adds the
+            ``position-prior`` selection (the same count and grid, ranked by where a keypoint is).
 
     Returns:
         ``{selection: SelectionStats.as_dict()}`` for every name in :data:`SELECTIONS`, and
@@ -244,7 +270,7 @@ def evaluate_selections(
         else:
             image = sequence.image(i)
             f = detect_frame(detector, pixer, image, factor)
-            f.selections = select_all(f, policy, keep, rng, image.shape[:2])
+            f.selections = select_all(f, policy, keep, rng, image.shape[:2], prior=prior)
             if factor > 1.0:  # the baseline is the bare detector's own output
                 f.bare = detect_frame(detector, pixer, image)
                 f.bare.selections = {"all": np.arange(len(f.bare.points))}
@@ -254,13 +280,14 @@ def evaluate_selections(
                 cache.popitem(last=False)
         return cache[i]
 
-    stats = {name: SelectionStats() for name in SELECTIONS}
+    names = SELECTIONS + (("position-prior",) if prior is not None else ())
+    stats = {name: SelectionStats() for name in names}
     rank_hits = {key: np.zeros((2, bins)) for key in RANK_KEYS}  # rows: matches, correct
     for i, j in pairs:
         ref0 = frame(i)
         cur0 = frame(j)
         F = gt_fundamental(sequence.poses[i], sequence.poses[j], sequence.K)
-        for name in SELECTIONS:
+        for name in names:
             ref, cur = (ref0.bare, cur0.bare) if name == "all" and cur0.bare is not None else (ref0, cur0)
             si, sj = ref.selections[name], cur.selections[name]
             st = stats[name]
