@@ -7,7 +7,7 @@ detector returns. Each detector type exposes one lever (a :class:`Knob`):
 
 * a **cap** (``ORB.nfeatures``, ``SIFT.nfeatures``, ``GFTT.maxCorners``, a learned adapter's
   ``max_keypoints``): raised to ``ceil(factor · cap)`` for the call and restored after; the bare
-  count is ``min(cap, candidates)``;
+  count is ``min(cap, candidates)`` (ORB: its per-level quotas, :func:`orb_bare_count`);
 * a **threshold** (FAST, AGAST, BRISK, AKAZE/KAZE, an uncapped SIFT): lowered to
   ``threshold / factor`` for the call and restored after; the candidates are then cut to the
   ``ceil(factor · N)`` strongest by response. The bare count N comes from the response where that
@@ -27,8 +27,9 @@ lock held by the caller) and always restored, also when the detector raises.
 from __future__ import annotations
 
 import math
+from contextlib import contextmanager
 from dataclasses import dataclass
-from typing import Any, Callable, Optional, Sequence, Tuple
+from typing import Any, Callable, Iterator, Optional, Sequence, Tuple
 
 import cv2
 import numpy as np
@@ -193,21 +194,14 @@ def over_detect(detector: Any, method: str, image: np.ndarray, mask: Optional[np
     target, knob = found
     if target is not detector and method == "detectAndCompute":
         return _over_detect_paired(detector, target, knob, image, mask, factor, invoke)
-    original = knob.value(target)
-    setter = getattr(target, knob.setter)
-    setter(knob.over_value(original, factor))
-    try:
+    with _moved(target, knob, factor) as original:
         kps, des = unpack(invoke(detector, method, image, mask, *args, **kwargs))
-    finally:
-        setter(original)
     if knob.kind == "cap":
         n_bare = (knob.bare_count(target, original, kps) if knob.bare_count is not None
                   else min(int(original), len(kps)))
         return Candidates(kps, des, n_bare, factor)
-    if knob.count_by_response:
-        n_bare = sum(1 for kp in kps if kp.response >= original)
-    else:  # second, bare pass (positions only) for the exact count
-        n_bare = len(tuple(invoke(target, "detect", image, mask) or ()))
+    n_bare = (sum(1 for kp in kps if kp.response >= original) if knob.count_by_response
+              else len(_bare_detect(target, image, mask, invoke)))
     limit = int(math.ceil(factor * n_bare))
     if len(kps) > limit:
         keep = _strongest(kps, limit)
@@ -216,8 +210,27 @@ def over_detect(detector: Any, method: str, image: np.ndarray, mask: Optional[np
     return Candidates(kps, des, n_bare, factor)
 
 
-def _positions(keypoints: Sequence[cv2.KeyPoint]) -> set:
-    return {(round(kp.pt[0], 3), round(kp.pt[1], 3)) for kp in keypoints}
+@contextmanager
+def _moved(target: Any, knob: Knob, factor: float) -> Iterator[float]:
+    """Move ``target``'s lever by ``factor`` for the ``with`` block (yields the original value)
+    and restore it after, also when the block raises."""
+    original = knob.value(target)
+    setter = getattr(target, knob.setter)
+    setter(knob.over_value(original, factor))
+    try:
+        yield original
+    finally:
+        setter(original)
+
+
+def _bare_detect(target: Any, image: np.ndarray, mask: Optional[np.ndarray], invoke: Any) -> tuple:
+    """A second, bare ``detect`` pass: the exact bare keypoints of a threshold detector whose
+    response does not reproduce its threshold test."""
+    return tuple(invoke(target, "detect", image, mask) or ())
+
+
+def _position(kp: cv2.KeyPoint) -> Tuple[float, float]:
+    return round(kp.pt[0], 3), round(kp.pt[1], 3)
 
 
 def _over_detect_paired(detector: Any, target: Any, knob: Knob, image: np.ndarray,
@@ -226,26 +239,21 @@ def _over_detect_paired(detector: Any, target: Any, knob: Knob, image: np.ndarra
     with the inner detector, find which candidates the bare inner detector returns, describe
     the candidates with the pair's ``compute`` (which may drop some, e.g. at the border) and
     count the bare ones among the survivors: the bare pair's ``detectAndCompute`` count."""
-    original = knob.value(target)
-    setter = getattr(target, knob.setter)
-    setter(knob.over_value(original, factor))
-    try:
-        raw = tuple(invoke(target, "detect", image, mask) or ())
-    finally:
-        setter(original)
+    with _moved(target, knob, factor) as original:
+        raw = _bare_detect(target, image, mask, invoke)  # at the moved lever: the candidates
     if knob.kind == "cap":  # GFTT accepts corners strongest first and stops at the cap
         bare = raw[: int(original)]
     elif knob.count_by_response:
         bare = tuple(kp for kp in raw if kp.response >= original)
     else:
-        bare = tuple(invoke(target, "detect", image, mask) or ())
+        bare = _bare_detect(target, image, mask, invoke)
     limit = int(math.ceil(factor * len(bare)))
     if len(raw) > limit:
         raw = tuple(raw[i] for i in _strongest(raw, limit))
     kps, des = invoke(detector, "compute", image, raw)
     kps = tuple(kps) if kps is not None else ()
-    bare_pos = _positions(bare)
-    n_bare = sum(1 for kp in kps if (round(kp.pt[0], 3), round(kp.pt[1], 3)) in bare_pos)
+    bare_pos = {_position(kp) for kp in bare}
+    n_bare = sum(1 for kp in kps if _position(kp) in bare_pos)
     return Candidates(kps, des, n_bare, factor)
 
 

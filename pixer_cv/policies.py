@@ -61,9 +61,10 @@ class Policy:
     def mask(self, prob: np.ndarray, unc: np.ndarray) -> np.ndarray:
         return np.full(prob.shape, 255, np.uint8)
 
-    pool: float = 1.0
-    """Over-detection factor the wrapper applies before :meth:`select` (1 = the bare detector's
-    keypoints; see :mod:`pixer_cv.overdetect`)."""
+    def over_detection(self) -> float:
+        """The over-detection factor applied before :meth:`select` (:mod:`pixer_cv.overdetect`):
+        1 = the bare detector's keypoints. Only a keypoint rule with a ``pool`` over-detects."""
+        return float(getattr(self, "pool", 1.0)) if self.selects() else 1.0
 
     def select(self, points: np.ndarray, prob_at: np.ndarray, unc_at: np.ndarray,
                responses: np.ndarray, shape: tuple, n_bare: Optional[int] = None) -> Optional[np.ndarray]:

@@ -210,8 +210,7 @@ class FeaturenessDetector:
     def _detector_call(self, method: str, image: np.ndarray, det_mask: Optional[np.ndarray],
                        *args: Any, **extra: Any) -> Candidates:
         """The wrapped detector's ``method``, over-detecting by the policy's pool factor."""
-        policy = self._policy
-        factor = float(getattr(policy, "pool", 1.0)) if policy.selects() else 1.0
+        factor = self._policy.over_detection()
         with self._lock:  # the lever is moved on the caller's detector for this call
             return over_detect(self._detector, method, image, det_mask, factor, *args,
                                call=_call, **extra)

@@ -119,9 +119,11 @@ class Frame:
     bare: Optional["Frame"] = None  # the bare detector's own frame (baseline ``all``)
 
 
-def detect_frame(detector: Any, pixer: Any, image: np.ndarray, factor: float = 1.0) -> Frame:
+def detect_frame(detector: Any, pixer: Any, image: np.ndarray, factor: float = 1.0,
+                 maps: Any = None) -> Frame:
     """Detect + describe ``image`` (over-detecting by ``factor``, :mod:`pixer_cv.overdetect`)
-    and sample PIXER's P and U at the keypoints."""
+    and sample PIXER's P and U at the keypoints (from ``maps``, ``pixer.featureness(image)``'s
+    result, when given: one network pass serves several detections of the frame)."""
     from ..overdetect import over_detect
 
     cands = over_detect(detector, "detectAndCompute", image, None, factor)
@@ -130,7 +132,7 @@ def detect_frame(detector: Any, pixer: Any, image: np.ndarray, factor: float = 1
     resp = np.asarray([kp.response for kp in kps], np.float32)
     prob, unc = np.zeros(0, np.float32), np.zeros(0, np.float32)
     if len(pts):
-        prob, unc, _ = pixer.featureness(image).at(pts)
+        prob, unc, _ = (maps if maps is not None else pixer.featureness(image)).at(pts)
     return Frame(pts, resp, des, np.asarray(prob, np.float32), np.asarray(unc, np.float32),
                  n_bare=cands.n_bare if factor > 1.0 else None)
 
@@ -258,7 +260,7 @@ def evaluate_selections(
         raise ValueError(f"bins must be >= 1, got {bins}")
     matcher = cv2.BFMatcher(int(detector.defaultNorm()), crossCheck=False)
     rng = np.random.default_rng(seed)
-    factor = float(getattr(policy, "pool", 1.0))
+    factor = policy.over_detection()
     cache: "OrderedDict[int, Frame]" = OrderedDict()
 
     # pairs come in frame order: keep the frames a later pair can still reference
@@ -269,10 +271,11 @@ def evaluate_selections(
             cache.move_to_end(i)
         else:
             image = sequence.image(i)
-            f = detect_frame(detector, pixer, image, factor)
+            maps = pixer.featureness(image)
+            f = detect_frame(detector, pixer, image, factor, maps)
             f.selections = select_all(f, policy, keep, rng, image.shape[:2], prior=prior)
             if factor > 1.0:  # the baseline is the bare detector's own output
-                f.bare = detect_frame(detector, pixer, image)
+                f.bare = detect_frame(detector, pixer, image, maps=maps)
                 f.bare.selections = {"all": np.arange(len(f.bare.points))}
             f.ranks = _rank_keys(f.bare if f.bare is not None else f)
             cache[i] = f

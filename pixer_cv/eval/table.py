@@ -317,9 +317,7 @@ def _run_blocks(seqs, detectors, make_detector, seeds, variants, progress,
 def pool_factor(make_detector: MakeDetector, name: str) -> float:
     """The over-detection factor of ``make_detector(name, True)``'s policy (1 without one)."""
     policy = getattr(make_detector(name, True), "policy", None)
-    if policy is None or not policy.selects():
-        return 1.0
-    return float(getattr(policy, "pool", 1.0))
+    return 1.0 if policy is None else policy.over_detection()
 
 
 def _candidates(make_detector: MakeDetector, factor: float, name: str, pixer: bool) -> Any:
