@@ -371,7 +371,7 @@ def apply_policy(policy: PolicyLike, featureness: Any) -> Any:
     """
     policy = resolve_policy(policy=policy)
     if not policy.makes_mask():
-        return featureness.with_mask(np.full(featureness.mask.shape, 255, np.uint8), policy)
+        return featureness.with_mask(None, policy)  # all-keep, made only if read
     return featureness.with_mask(policy.mask(featureness.prob, featureness.uncertainty), policy)
 
 

@@ -236,16 +236,14 @@ class FeaturenessDetector:
                 raise
             featureness = future.result()
             self._local.featureness = featureness
-            feat = featureness.mask
-            keeps_all = cv2.countNonZero(feat) == feat.size
-            return cands, user if keeps_all else self._keep_mask(user, feat)
+            return cands, user if featureness.keeps_all else self._keep_mask(user, featureness.mask)
         featureness = self.featureness(image)
-        feat = featureness.mask
         spec: Mode = self._spec
         extra = {} if spec.score_weight is None else {"score_weight": spec.score_weight(featureness)}
-        if cv2.countNonZero(feat) == feat.size or not spec.enforce_f:
+        if featureness.keeps_all or not spec.enforce_f:
             keep, det_mask = user, user  # F keeps everything: the detector's own path
         else:
+            feat = featureness.mask
             keep, det_mask = self._keep_mask(user, feat), spec.detector_mask(user, feat)
         return self._detector_call(method, image, det_mask, *args, **extra), keep
 

@@ -70,7 +70,7 @@ MUTATIONS: list[Mutation] = [
       'MODES.register("mask", Mode(lambda user, feat: user))',
       "test_mask_mode_refills_a_capped_detector_inside_f"),
     M("filter mode ignores F",
-      r"return (\w+), user if keeps_all else self\._keep_mask\(user, feat\)",
+      r"return (\w+), user if featureness\.keeps_all else self\._keep_mask\(user, featureness\.mask\)",
       r"return \1, user",
       "test_no_keypoint_escapes", "test_explicit_examples_never_escape_f"),
     M("mask mode trusts the detector to honour the mask",

@@ -22,7 +22,13 @@ def featureness_area_pct(detector: Any) -> Optional[float]:
     """Kept-area percentage of ``detector.last_featureness.mask`` (None when it has none):
     how much of the image the detector's last F kept."""
     feat = getattr(detector, "last_featureness", None)
-    mask = getattr(feat, "mask", None) if feat is not None else None
+    if feat is None:
+        return None
+    from ..runtime.pixer import Featureness
+
+    if isinstance(feat, Featureness):
+        return 100.0 * feat.keep_fraction  # a keypoint rule's all-keep F is never built
+    mask = getattr(feat, "mask", None)
     if mask is None or not np.asarray(mask).size:
         return None
     mask = np.asarray(mask)

@@ -95,12 +95,19 @@ class Featureness:
         self.policy, self._coarse = policy, coarse
         self._hw = tuple(prob.shape[:2]) if prob is not None else tuple(coarse.hw)  # type: ignore[union-attr]
 
-    def with_mask(self, mask: np.ndarray, policy: Any) -> "Featureness":
-        """The same maps with the keep-mask F a policy made (uint8 H×W, 255 keep)."""
-        mask = np.asarray(mask)
-        if mask.shape != self._hw or mask.dtype != np.uint8:
-            raise ValueError(f"mask must be uint8 {self._hw}, got {mask.dtype} {mask.shape}")
+    def with_mask(self, mask: Optional[np.ndarray], policy: Any) -> "Featureness":
+        """The same maps with the keep-mask F a policy made (uint8 H×W, 255 keep; None = keep
+        every pixel, made only if :attr:`mask` is read)."""
+        if mask is not None:
+            mask = np.asarray(mask)
+            if mask.shape != self._hw or mask.dtype != np.uint8:
+                raise ValueError(f"mask must be uint8 {self._hw}, got {mask.dtype} {mask.shape}")
         return Featureness(self._prob, self._unc, mask, policy, coarse=self._coarse)
+
+    @property
+    def keeps_all(self) -> bool:
+        """Whether F keeps every pixel (no mask made, or one without a zero)."""
+        return self._mask is None or cv2.countNonZero(self._mask) == self._mask.size
 
     @property
     def mask(self) -> np.ndarray:
