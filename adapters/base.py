@@ -121,6 +121,16 @@ class LearnedFeature2D:
         pts = cv2.KeyPoint_convert(list(kps)).reshape(-1, 2).astype(np.float32) if kps else np.zeros((0, 2), np.float32)
         return kps, np.ascontiguousarray(self._describe(grey, pts), dtype=np.float32)
 
+    def getMaxFeatures(self) -> int:
+        """The keypoint budget (``max_keypoints``): the over-detection lever of :func:`pixer_cv.wrap`."""
+        return self.max_keypoints
+
+    def setMaxFeatures(self, max_features: int) -> None:
+        """Set the keypoint budget (a positive int)."""
+        if isinstance(max_features, bool) or int(max_features) != max_features or max_features <= 0:
+            raise ValueError(f"max_features must be a positive integer, got {max_features!r}")
+        self.max_keypoints = int(max_features)
+
     def descriptorSize(self) -> int:
         return self.descriptor_dim
 

@@ -6,36 +6,38 @@ better*: PIXER can only choose better keypoints if it has more candidates than t
 detector returns. Each detector type exposes one lever (a :class:`Knob`):
 
 * a **cap** (``ORB.nfeatures``, ``SIFT.nfeatures``, ``GFTT.maxCorners``, a learned adapter's
-  ``max_keypoints``): raised to ``ceil(factor · cap)`` for the call and restored after; the bare
+  ``max_keypoints``): raised to ``ceil(factor · cap)`` (on a private twin, see below); the bare
   count is ``min(cap, candidates)`` (ORB: its per-level quotas, :func:`orb_bare_count`);
 * a **threshold** (FAST, AGAST, BRISK, AKAZE/KAZE, an uncapped SIFT): lowered to
-  ``threshold / factor`` for the call and restored after; the candidates are then cut to the
+  ``threshold / factor`` (on the twin); the candidates are then cut to the
   ``ceil(factor · N)`` strongest by response. The bare count N comes from the response where that
   is exact (FAST: ``response ≥ threshold`` selects exactly the bare detector's keypoints,
   measured on KITTI 06 and 7-Scenes frames) and from a second, bare ``detect`` pass otherwise
   (BRISK's and AGAST's responses do not reproduce their threshold test: up to +10 % / −28 %).
 
-Types with no known lever (MSER, a user's own class without ``getMaxFeatures``) are not
-over-detected: their candidates are their bare output (factor 1). Knobs are looked up by the
-detector's type name in :data:`KNOBS`, then duck-typed (``getMaxFeatures``/``setMaxFeatures``),
-then on an inner ``detector`` attribute (a detector paired with a separate extractor, such as
-``pixer_cv.create("FAST")``).
+Types with no known lever (MSER, a user's own class without ``getMaxFeatures``, a BRISK with
+a custom pattern that no twin reproduces) are not over-detected: their candidates are their
+bare output (factor 1). Knobs are looked up by the detector's type name in :data:`KNOBS`, then
+duck-typed (``getMaxFeatures``/``setMaxFeatures``); of composite objects only pixer_cv's own
+detector/extractor pair (``pixer_cv.create("FAST")``) is descended into.
 
-The lever is changed on the caller's detector object for the duration of one call (under a
-lock held by the caller) and always restored, also when the detector raises.
+The lever is never moved on the caller's object: an :class:`OverDetector` keeps a private twin
+(:mod:`pixer_cv.twin`) with the lever set, rebuilt when the original's parameters change. The
+caller's detector is only read (its getters, and a bare ``detect`` pass where one is needed).
 """
 from __future__ import annotations
 
 import math
-from contextlib import contextmanager
+import threading
 from dataclasses import dataclass
-from typing import Any, Callable, Iterator, Optional, Sequence, Tuple
+from typing import Any, Callable, Hashable, Optional, Sequence, Tuple
 
 import cv2
 import numpy as np
 
-from .features import detector_name
+from .features import DetectWithDescribe, detector_name
 from .registry import Registry
+from .twin import clone, state_key
 
 
 @dataclass(frozen=True)
@@ -121,8 +123,16 @@ KNOBS.register("AKAZE", (Knob("getMaxPoints", "setMaxPoints", "cap"),
 KNOBS.register("KAZE", (Knob("getThreshold", "setThreshold", "threshold", integer=False),))
 
 
-def find_knob(detector: Any, _depth: int = 0) -> Optional[Tuple[Any, Knob]]:
-    """(the object whose lever to move, its :class:`Knob`) for ``detector``, or None."""
+def find_knob(detector: Any) -> Optional[Tuple[Any, Knob]]:
+    """(the object whose lever a twin moves, its :class:`Knob`) for ``detector``, or None.
+
+    Looked up by type name in :data:`KNOBS`, then duck-typed (``getMaxFeatures`` and
+    ``setMaxFeatures``: learned adapters, a user's own capped class). Only pixer_cv's own
+    detector/extractor pair (:class:`pixer_cv.features.DetectWithDescribe`) is descended into:
+    any other object is one detector, whatever its attributes."""
+    if isinstance(detector, DetectWithDescribe):
+        found = find_knob(detector.detector)
+        return found if found is not None and found[0] is detector.detector else None
     name = type(detector).__name__
     if name in KNOBS:
         for knob in KNOBS.get(name):
@@ -132,9 +142,6 @@ def find_knob(detector: Any, _depth: int = 0) -> Optional[Tuple[Any, Knob]]:
     if callable(getattr(type(detector), "getMaxFeatures", None)) and callable(
             getattr(type(detector), "setMaxFeatures", None)) and CAP_MAX.active(detector):
         return detector, CAP_MAX
-    inner = getattr(detector, "detector", None)
-    if inner is not None and inner is not detector and _depth < 3:
-        return find_knob(inner, _depth + 1)
     return None
 
 
@@ -161,100 +168,168 @@ def _strongest(keypoints: Sequence[cv2.KeyPoint], n: int) -> np.ndarray:
     return np.sort(np.argsort(-resp, kind="stable")[:n])
 
 
-def over_detect(detector: Any, method: str, image: np.ndarray, mask: Optional[np.ndarray],
-                factor: float, *args: Any, call: Any = None, **kwargs: Any) -> Candidates:
-    """Run ``detector.<method>(image, mask, *args, **kwargs)`` over-detecting by ``factor``.
+@dataclass(frozen=True)
+class Lever:
+    """A detector's lever, moved on a private twin.
+
+    Attributes:
+        target: the caller's object the knob belongs to (only ever read).
+        knob: its :class:`Knob`.
+        twin: the private copy of ``target`` with the lever at its over-detecting value.
+        original: the lever's value on ``target`` when the twin was made.
+    """
+
+    target: Any
+    knob: Knob
+    twin: Any
+    original: float
+
+
+class OverDetector:
+    """Over-detects ``detector`` by ``factor`` on private twins: the caller's object is only
+    read, never changed (:mod:`pixer_cv.twin`). One per owner (a wrapper, a candidate
+    detector); safe to call from several threads (a twin is built under a lock when the
+    original's parameters changed, calls themselves take none).
 
     Args:
-        detector: the caller's detector (its lever is moved for this call, then restored).
-        method: ``"detect"`` or ``"detectAndCompute"``.
-        image / mask: as the detector takes them (mask None or uint8 H×W).
-        factor: ≥ 1; 1 runs the bare detector once.
-        call: ``call(obj, method, *args, **kwargs)`` to invoke a detector method (the wrapper
-            turns cv2 errors into clear ones); default plain ``getattr``.
+        detector: the caller's Feature2D-like detector.
+        factor: over-detection factor (≥ 1; 1 = the bare detector).
+    """
+
+    def __init__(self, detector: Any, factor: float) -> None:
+        factor = float(factor)
+        if not factor >= 1.0:
+            raise ValueError(f"over-detection factor must be ≥ 1, got {factor}")
+        self.detector, self.factor = detector, factor
+        self._lock = threading.Lock()
+        self._lever: Optional[Tuple[Hashable, Optional[Lever]]] = None
+
+    def lever(self) -> Optional[Lever]:
+        """The current :class:`Lever` (None when the detector has none, or factor is 1)."""
+        if self.factor == 1.0:
+            return None
+        found = find_knob(self.detector)
+        if found is None:
+            return None
+        target, knob = found
+        key = (id(target), state_key(target))
+        if key[1] is None:
+            return None
+        cached = self._lever
+        if cached is not None and cached[0] == key:
+            return cached[1]
+        with self._lock:
+            cached = self._lever
+            if cached is None or cached[0] != key:
+                self._lever = cached = (key, self._make_lever(target, knob))
+        return cached[1]
+
+    def _make_lever(self, target: Any, knob: Knob) -> Optional[Lever]:
+        twin = clone(target)
+        if twin is None:
+            return None
+        original = knob.value(target)
+        getattr(twin, knob.setter)(knob.over_value(original, self.factor))
+        if knob.value(target) != original:  # a copy that shares its state: not private
+            getattr(target, knob.setter)(original)
+            return None
+        return Lever(target, knob, twin, original)
+
+    def __call__(self, method: str, image: np.ndarray, mask: Optional[np.ndarray], *args: Any,
+                 call: Any = None, **kwargs: Any) -> Candidates:
+        """Run ``<detector>.<method>(image, mask, *args, **kwargs)`` over-detecting.
+
+        Args:
+            method: ``"detect"`` or ``"detectAndCompute"``.
+            image / mask: as the detector takes them (mask None or uint8 H×W).
+            call: ``call(obj, method, *args, **kwargs)`` to invoke a detector method (the
+                wrapper turns cv2 errors into clear ones); default plain ``getattr``.
+        """
+        invoke = call or (lambda obj, m, *a, **k: getattr(obj, m)(*a, **k))
+        lever = self.lever()
+
+        def unpack(result: Any) -> Tuple[Tuple[cv2.KeyPoint, ...], Optional[np.ndarray]]:
+            if method == "detectAndCompute":
+                kps, des = result
+                return tuple(kps) if kps is not None else (), des
+            return tuple(result) if result is not None else (), None
+
+        if lever is None:
+            kps, des = unpack(invoke(self.detector, method, image, mask, *args, **kwargs))
+            return Candidates(kps, des, len(kps), 1.0)
+        if lever.target is not self.detector:
+            if method == "detectAndCompute":
+                return self._paired(lever, image, mask, invoke)
+            kps = _bare_detect(lever.twin, image, mask, invoke)
+            return self._finish(lever, kps, None, image, mask, invoke)
+        kps, des = unpack(invoke(lever.twin, method, image, mask, *args, **kwargs))
+        return self._finish(lever, kps, des, image, mask, invoke)
+
+    def _finish(self, lever: Lever, kps: Tuple[cv2.KeyPoint, ...], des: Optional[np.ndarray],
+                image: np.ndarray, mask: Optional[np.ndarray], invoke: Any) -> Candidates:
+        knob, original = lever.knob, lever.original
+        if knob.kind == "cap":
+            n_bare = (knob.bare_count(lever.target, original, kps) if knob.bare_count is not None
+                      else min(int(original), len(kps)))
+            return Candidates(kps, des, n_bare, self.factor)
+        n_bare = (sum(1 for kp in kps if kp.response >= original) if knob.count_by_response
+                  else len(_bare_detect(lever.target, image, mask, invoke)))
+        limit = int(math.ceil(self.factor * n_bare))
+        if len(kps) > limit:
+            keep = _strongest(kps, limit)
+            kps = tuple(kps[i] for i in keep)
+            des = None if des is None else np.ascontiguousarray(des[keep])
+        return Candidates(kps, des, n_bare, self.factor)
+
+    def _paired(self, lever: Lever, image: np.ndarray, mask: Optional[np.ndarray],
+                invoke: Any) -> Candidates:
+        """:class:`~pixer_cv.features.DetectWithDescribe` (``pixer_cv.create("GFTT")``):
+        over-detect with the inner detector's twin, find which candidates the bare inner
+        detector returns, describe the candidates with the pair's ``compute`` (which may drop
+        some, e.g. at the border) and count the bare ones among the survivors: the bare
+        pair's ``detectAndCompute`` count."""
+        knob, original = lever.knob, lever.original
+        raw = _bare_detect(lever.twin, image, mask, invoke)  # the twin's lever is moved
+        if knob.kind == "cap":  # GFTT accepts corners strongest first and stops at the cap
+            bare = raw[: int(original)]
+        elif knob.count_by_response:
+            bare = tuple(kp for kp in raw if kp.response >= original)
+        else:
+            bare = _bare_detect(lever.target, image, mask, invoke)
+        limit = int(math.ceil(self.factor * len(bare)))
+        if len(raw) > limit:
+            raw = tuple(raw[i] for i in _strongest(raw, limit))
+        kps, des = invoke(self.detector, "compute", image, raw)
+        kps = tuple(kps) if kps is not None else ()
+        bare_pos = {_position(kp) for kp in bare}
+        n_bare = sum(1 for kp in kps if _position(kp) in bare_pos)
+        return Candidates(kps, des, n_bare, self.factor)
+
+
+def has_lever(detector: Any) -> bool:
+    """Whether ``detector`` can be over-detected (a known lever and a verified private twin)."""
+    return OverDetector(detector, 2.0).lever() is not None
+
+
+def over_detect(detector: Any, method: str, image: np.ndarray, mask: Optional[np.ndarray],
+                factor: float, *args: Any, call: Any = None, **kwargs: Any) -> Candidates:
+    """One over-detecting call (:class:`OverDetector`; builds its twin each time — owners
+    that call repeatedly keep an :class:`OverDetector`).
 
     Returns:
         :class:`Candidates`.
     """
-    invoke = call or (lambda obj, m, *a, **k: getattr(obj, m)(*a, **k))
-    factor = float(factor)
-    if not factor >= 1.0:
-        raise ValueError(f"over-detection factor must be ≥ 1, got {factor}")
-    found = find_knob(detector) if factor > 1.0 else None
-
-    def unpack(result: Any) -> Tuple[Tuple[cv2.KeyPoint, ...], Optional[np.ndarray]]:
-        if method == "detectAndCompute":
-            kps, des = result
-            return tuple(kps) if kps is not None else (), des
-        return tuple(result) if result is not None else (), None
-
-    if found is None:
-        kps, des = unpack(invoke(detector, method, image, mask, *args, **kwargs))
-        return Candidates(kps, des, len(kps), 1.0)
-    target, knob = found
-    if target is not detector and method == "detectAndCompute":
-        return _over_detect_paired(detector, target, knob, image, mask, factor, invoke)
-    with _moved(target, knob, factor) as original:
-        kps, des = unpack(invoke(detector, method, image, mask, *args, **kwargs))
-    if knob.kind == "cap":
-        n_bare = (knob.bare_count(target, original, kps) if knob.bare_count is not None
-                  else min(int(original), len(kps)))
-        return Candidates(kps, des, n_bare, factor)
-    n_bare = (sum(1 for kp in kps if kp.response >= original) if knob.count_by_response
-              else len(_bare_detect(target, image, mask, invoke)))
-    limit = int(math.ceil(factor * n_bare))
-    if len(kps) > limit:
-        keep = _strongest(kps, limit)
-        kps = tuple(kps[i] for i in keep)
-        des = None if des is None else np.ascontiguousarray(des[keep])
-    return Candidates(kps, des, n_bare, factor)
-
-
-@contextmanager
-def _moved(target: Any, knob: Knob, factor: float) -> Iterator[float]:
-    """Move ``target``'s lever by ``factor`` for the ``with`` block (yields the original value)
-    and restore it after, also when the block raises."""
-    original = knob.value(target)
-    setter = getattr(target, knob.setter)
-    setter(knob.over_value(original, factor))
-    try:
-        yield original
-    finally:
-        setter(original)
+    return OverDetector(detector, factor)(method, image, mask, *args, call=call, **kwargs)
 
 
 def _bare_detect(target: Any, image: np.ndarray, mask: Optional[np.ndarray], invoke: Any) -> tuple:
-    """A second, bare ``detect`` pass: the exact bare keypoints of a threshold detector whose
-    response does not reproduce its threshold test."""
+    """A ``detect`` pass (on a twin: the candidates; on the original: the exact bare keypoints
+    of a threshold detector whose response does not reproduce its threshold test)."""
     return tuple(invoke(target, "detect", image, mask) or ())
 
 
 def _position(kp: cv2.KeyPoint) -> Tuple[float, float]:
     return round(kp.pt[0], 3), round(kp.pt[1], 3)
-
-
-def _over_detect_paired(detector: Any, target: Any, knob: Knob, image: np.ndarray,
-                        mask: Optional[np.ndarray], factor: float, invoke: Any) -> Candidates:
-    """A detector paired with a separate extractor (``pixer_cv.create("GFTT")``): over-detect
-    with the inner detector, find which candidates the bare inner detector returns, describe
-    the candidates with the pair's ``compute`` (which may drop some, e.g. at the border) and
-    count the bare ones among the survivors: the bare pair's ``detectAndCompute`` count."""
-    with _moved(target, knob, factor) as original:
-        raw = _bare_detect(target, image, mask, invoke)  # at the moved lever: the candidates
-    if knob.kind == "cap":  # GFTT accepts corners strongest first and stops at the cap
-        bare = raw[: int(original)]
-    elif knob.count_by_response:
-        bare = tuple(kp for kp in raw if kp.response >= original)
-    else:
-        bare = _bare_detect(target, image, mask, invoke)
-    limit = int(math.ceil(factor * len(bare)))
-    if len(raw) > limit:
-        raw = tuple(raw[i] for i in _strongest(raw, limit))
-    kps, des = invoke(detector, "compute", image, raw)
-    kps = tuple(kps) if kps is not None else ()
-    bare_pos = {_position(kp) for kp in bare}
-    n_bare = sum(1 for kp in kps if _position(kp) in bare_pos)
-    return Candidates(kps, des, n_bare, factor)
 
 
 class CandidateDetector:
@@ -273,9 +348,10 @@ class CandidateDetector:
         self.detector = detector
         self.factor = float(factor)
         self.last_n_bare: Optional[int] = None
+        self._over = OverDetector(detector, self.factor)
 
     def detect(self, image: np.ndarray, mask: Any = None) -> Tuple[cv2.KeyPoint, ...]:
-        cands = over_detect(self.detector, "detect", image, mask, self.factor)
+        cands = self._over("detect", image, mask)
         self.last_n_bare = cands.n_bare
         return cands.keypoints
 
@@ -283,7 +359,7 @@ class CandidateDetector:
                          useProvidedKeypoints: bool = False):
         if useProvidedKeypoints:
             raise ValueError("CandidateDetector: use compute() with provided keypoints")
-        cands = over_detect(self.detector, "detectAndCompute", image, mask, self.factor)
+        cands = self._over("detectAndCompute", image, mask)
         self.last_n_bare = cands.n_bare
         return cands.keypoints, cands.descriptors
 

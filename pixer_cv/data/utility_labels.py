@@ -187,21 +187,31 @@ def load_labels(path: Union[str, Path]) -> Tuple[List[FrameLabels], Dict[str, An
 
 
 def labels_cached(seq_dir: Union[str, Path], detector_name: str, cache_dir: Union[str, Path],
-                  config: LabelConfig = LabelConfig(), **detector_kwargs: Any) -> List[FrameLabels]:
+                  config: LabelConfig = LabelConfig(), *, pool: float = 1.0,
+                  **detector_kwargs: Any) -> List[FrameLabels]:
     """Labels of ``pixer_cv.create(detector_name)`` on the sequence at ``seq_dir``, computed once
     and cached as ``cache_dir/<sequence>__<detector>__<settings>.npz`` (the settings digest
-    covers the label config and the detector's arguments)."""
+    covers the label config, the over-detection ``pool`` and the detector's arguments).
+
+    ``pool`` > 1 labels the over-detected candidates (:class:`pixer_cv.overdetect.CandidateDetector`):
+    the keypoints a count-preserving policy chooses from, weak ones included."""
     from ..features import create
+    from ..overdetect import CandidateDetector
     from .sequences import load_sequence
 
     seq = load_sequence(seq_dir)
-    settings = json.dumps({"config": asdict(config), "detector": detector_kwargs}, sort_keys=True)
+    extra = {} if float(pool) == 1.0 else {"pool": float(pool)}
+    settings = json.dumps({"config": asdict(config), "detector": detector_kwargs, **extra},
+                          sort_keys=True)
     digest = hashlib.blake2b(settings.encode(), digest_size=6).hexdigest()
     path = Path(cache_dir) / f"{seq.name}__{detector_name.upper()}__{digest}.npz"
     if path.is_file():
         frames, _ = load_labels(path)
         return frames
-    frames = label_sequence(seq, create(detector_name, **detector_kwargs), config)
+    detector = create(detector_name, **detector_kwargs)
+    if float(pool) != 1.0:
+        detector = CandidateDetector(detector, float(pool))
+    frames = label_sequence(seq, detector, config)
     save_labels(frames, path, {"sequence": seq.name, "detector": detector_name.upper(),
                                "settings": json.loads(settings)})
     return frames

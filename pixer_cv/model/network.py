@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Optional
 
 import torch
 import torch.nn.functional as F
@@ -66,6 +67,43 @@ class VGGBackbone(nn.Module):
 _BACKBONES = {"lite": LiteBackbone, "vgg": VGGBackbone}
 
 
+class UtilityHead(nn.Module):
+    """Keypoint utility (issue #27): the logit of "a keypoint here makes a geometrically
+    correct match to a later frame", trained on :mod:`pixer_cv.data.utility_labels`.
+
+    Inputs per output cell: the backbone features, P, a context of the features ±8 cells
+    around (a dilated 3×3 conv on an 8-channel projection) and the cell's normalised image
+    coordinates ((j + ½)/w, (i + ½)/h), so position is learnable and content can add to it.
+    1×1 convolutions after that: cheap at the network's output resolution.
+
+    Args:
+        channels: backbone feature channels.
+        hidden: hidden width.
+        context_channels / dilation: the context branch.
+    """
+
+    def __init__(self, channels: int, hidden: int = 16, context_channels: int = 8,
+                 dilation: int = 8) -> None:
+        super().__init__()
+        self.project = nn.Conv2d(channels, context_channels, 1)
+        self.context = nn.Conv2d(context_channels, context_channels, 3, padding=dilation,
+                                 dilation=dilation)
+        self.mlp = nn.Sequential(
+            nn.Conv2d(channels + context_channels + 3, hidden, 1), nn.ReLU(inplace=True),
+            nn.Conv2d(hidden, hidden, 1), nn.ReLU(inplace=True),
+            nn.Conv2d(hidden, 1, 1),
+        )
+
+    def forward(self, features: torch.Tensor, prob: torch.Tensor) -> torch.Tensor:
+        """features (B, C, h, w), P (B, 1, h, w) → utility logits (B, 1, h, w)."""
+        ctx = F.relu(self.context(F.relu(self.project(features))))
+        ones = torch.ones_like(prob)
+        # normalised coordinates from cumulative sums (static-shape ops, exportable)
+        xs = (torch.cumsum(ones, dim=3) - 0.5) / ones.sum(dim=3, keepdim=True)
+        ys = (torch.cumsum(ones, dim=2) - 0.5) / ones.sum(dim=2, keepdim=True)
+        return self.mlp(torch.cat([features, ctx, prob, xs, ys], dim=1))
+
+
 class PixerNet(nn.Module):
     """SiLK-style fully-convolutional network with a PIXER uncertainty head.
 
@@ -93,6 +131,12 @@ class PixerNet(nn.Module):
             nn.Conv2d(config.uncertainty_channels, 1, 1),
         )
         self._head_crop = (k - 1) // 2
+        self.utility_head: Optional[UtilityHead] = None  # added by add_utility_head()
+
+    def add_utility_head(self, **kwargs: int) -> UtilityHead:
+        """Attach a fresh :class:`UtilityHead` (weights with one load it automatically)."""
+        self.utility_head = UtilityHead(self.backbone.out_channels, **kwargs)
+        return self.utility_head
 
     def _crop(self, features: torch.Tensor) -> torch.Tensor:
         b = self._head_crop
@@ -111,11 +155,15 @@ class PixerNet(nn.Module):
         """U logits (B, 1, h, w) from features and P (B, 1, h, w); U = sigmoid(logits)."""
         return self.uncertainty_head(torch.cat([self._crop(features), prob], dim=1))
 
-    def predict(self, image: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """(P, U), each (B, 1, h, w) float32 in [0, 1], at the network's output resolution."""
+    def predict(self, image: torch.Tensor) -> tuple[torch.Tensor, ...]:
+        """(P, U), each (B, 1, h, w) float32 in [0, 1], at the network's output resolution;
+        (P, U, utility) when the network has a utility head."""
         out = self.forward(image)
         prob = torch.sigmoid(out.logits)
-        return prob, torch.sigmoid(self.uncertainty_logits(out.features, prob))
+        unc = torch.sigmoid(self.uncertainty_logits(out.features, prob))
+        if self.utility_head is None:
+            return prob, unc
+        return prob, unc, torch.sigmoid(self.utility_head(self._crop(out.features), prob))
 
     def silk_parameters(self) -> int:
         """Parameter count of backbone + keypoint + descriptor heads (the SiLK part)."""

@@ -221,6 +221,8 @@ class Pixer:
                 meta = dict(payload.get("meta", {}))
             else:
                 state, source = dict(weights), "the given state dict"
+            if any(k.startswith("utility_head.") for k in state):
+                net.add_utility_head(**dict((meta.get("utility_head") or {}).get("arch", {})))
             try:
                 net.load_state_dict(state, strict=True)
             except RuntimeError as exc:
