@@ -68,11 +68,24 @@ class LearnedFeature2D:
 
     # -- shared
     def _dense(self, grey: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+        # one cache per detector and its private over-detection twins (a shallow copy shares
+        # the box): the bare pass of pixer_cv.wrap() reuses the twin's network output
+        box = self.__dict__.setdefault("_cache_box", [self._cache])
         key = (grey.shape, hashlib.blake2b(grey.tobytes(), digest_size=16).digest())
-        if self._cache[0] != key:
+        cached = box[0]
+        if cached[0] != key:
             score, desc = self._compute_dense(grey)
-            self._cache = (key, np.ascontiguousarray(score, dtype=np.float32), desc)
-        return self._cache[1], self._cache[2]
+            cached = (key, np.ascontiguousarray(score, dtype=np.float32), desc)
+            box[0] = cached  # one assignment: other threads see the old or the new entry
+        return cached[1], cached[2]
+
+    def _prepare_over_detection(self, factor: float) -> None:
+        """Called on a private twin whose cap :func:`pixer_cv.wrap` raised by ``factor``: a
+        dense map has only so many peaks at the NMS radius, so the twin also suppresses over
+        a smaller radius (⌊r / factor⌋, ≥ 1; every peak at radius r is one at a smaller radius,
+        so the candidates hold the bare keypoints)."""
+        if self.nms_radius > 1:
+            self.nms_radius = max(1, int(self.nms_radius / float(factor)))
 
     def _score_map(self, grey: np.ndarray) -> np.ndarray:
         return self._dense(grey)[0]

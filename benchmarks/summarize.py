@@ -17,9 +17,15 @@ def main(path: str) -> str:
     groups = defaultdict(dict)
     for b in data["benchmarks"]:
         groups[b["group"]][b["name"]] = b["stats"]
+    from pixer_cv import Pixer
+    from pixer_cv.runtime.cpu import isa_summary
+
     lines = [f"Machine: {data['machine_info'].get('cpu', {}).get('brand_raw', '?')}, "
              f"{data['machine_info'].get('cpu', {}).get('count', '?')} cores; "
-             f"{data['datetime']}", "", "| group | benchmark | min ms | median ms |", "|---|---|---|---|"]
+             f"{data['datetime']}", "",
+             f"CPU instruction sets for int8: {isa_summary()}; backend the default model picked: "
+             f"`{Pixer.from_pretrained().backend_name}`", "",
+             "| group | benchmark | min ms | median ms |", "|---|---|---|---|"]
     for g in sorted(groups):
         for name, s in sorted(groups[g].items()):
             lines.append(f"| {g} | {name.replace('test_', '')} | {s['min'] * 1e3:.2f} | {s['median'] * 1e3:.2f} |")

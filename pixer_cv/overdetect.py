@@ -37,7 +37,7 @@ import numpy as np
 
 from .features import DetectWithDescribe, detector_name
 from .registry import Registry
-from .twin import clone, state_key
+from .twin import clone, is_opencv, state_key
 
 
 @dataclass(frozen=True)
@@ -53,6 +53,9 @@ class Knob:
         bare_count: cap knobs only: ``fn(detector, cap, candidates)`` → the bare count, for a
             detector whose cap is not simply ``min(cap, candidates)`` (ORB splits its cap over
             pyramid levels); default ``min(cap, len(candidates))``.
+        bare_pass: cap knobs: count the bare keypoints by a bare ``detect`` pass instead
+            (learned adapters, whose twin also suppresses over a smaller radius; the pass
+            reuses the twin's cached network output).
     """
 
     getter: str
@@ -61,6 +64,7 @@ class Knob:
     integer: bool = True
     count_by_response: bool = False
     bare_count: Optional[Callable[[Any, float, Sequence[cv2.KeyPoint]], int]] = None
+    bare_pass: bool = False
 
     def __post_init__(self) -> None:
         if self.kind not in ("cap", "threshold"):
@@ -108,6 +112,8 @@ def orb_bare_count(detector: Any, cap: float, candidates: Sequence[cv2.KeyPoint]
 
 
 CAP_MAX = Knob("getMaxFeatures", "setMaxFeatures", "cap")
+LEARNED_CAP = Knob("getMaxFeatures", "setMaxFeatures", "cap", bare_pass=True)
+"""A learned adapter's lever (``max_keypoints``, and a smaller NMS radius on the twin)."""
 
 KNOBS: Registry[Tuple[Knob, ...]] = Registry("over-detection knob")
 KNOBS.register("ORB", (Knob("getMaxFeatures", "setMaxFeatures", "cap", bare_count=orb_bare_count),))
@@ -141,7 +147,8 @@ def find_knob(detector: Any) -> Optional[Tuple[Any, Knob]]:
         return None
     if callable(getattr(type(detector), "getMaxFeatures", None)) and callable(
             getattr(type(detector), "setMaxFeatures", None)) and CAP_MAX.active(detector):
-        return detector, CAP_MAX
+        learned = callable(getattr(type(detector), "_prepare_over_detection", None))
+        return detector, LEARNED_CAP if learned else CAP_MAX
     return None
 
 
@@ -230,6 +237,9 @@ class OverDetector:
             return None
         original = knob.value(target)
         getattr(twin, knob.setter)(knob.over_value(original, self.factor))
+        prepare = getattr(twin, "_prepare_over_detection", None)
+        if callable(prepare) and not is_opencv(twin):
+            prepare(self.factor)
         if knob.value(target) != original:  # a copy that shares its state: not private
             getattr(target, knob.setter)(original)
             return None
@@ -269,8 +279,12 @@ class OverDetector:
                 image: np.ndarray, mask: Optional[np.ndarray], invoke: Any) -> Candidates:
         knob, original = lever.knob, lever.original
         if knob.kind == "cap":
-            n_bare = (knob.bare_count(lever.target, original, kps) if knob.bare_count is not None
-                      else min(int(original), len(kps)))
+            if knob.bare_pass:
+                n_bare = len(_bare_detect(lever.target, image, mask, invoke))
+            elif knob.bare_count is not None:
+                n_bare = knob.bare_count(lever.target, original, kps)
+            else:
+                n_bare = min(int(original), len(kps))
             return Candidates(kps, des, n_bare, self.factor)
         n_bare = (sum(1 for kp in kps if kp.response >= original) if knob.count_by_response
                   else len(_bare_detect(lever.target, image, mask, invoke)))

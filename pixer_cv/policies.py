@@ -46,6 +46,26 @@ def check_by(by: str) -> None:
         raise ValueError(f"by must be 'uncertainty' or 'score', got {by!r}")
 
 
+def check_field_types(policy: Any) -> None:
+    """TypeError unless every field of the dataclass ``policy`` has its default's type: an
+    int field an integer (``Spread(n=2.5)`` is refused), a float field a real number
+    (``AreaKeep(keep="0.5")`` is refused), a str field a str; bools are never numbers."""
+    for f in fields(policy):
+        value, default = getattr(policy, f.name), f.default
+        if isinstance(default, str):
+            ok = isinstance(value, str)
+        elif isinstance(default, bool):
+            ok = isinstance(value, (bool, np.bool_))
+        elif isinstance(default, int):
+            ok = isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_))
+        else:
+            ok = isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, (bool, np.bool_))
+        if not ok:
+            kind = {str: "str", bool: "bool", int: "an integer"}.get(type(default), "a number")
+            raise TypeError(f"{type(policy).__name__}.{f.name} must be {kind}, got "
+                            f"{type(value).__name__} {value!r}")
+
+
 def check_fraction(value: float, name: str) -> float:
     value = float(value)
     if not 0.0 < value <= 1.0:
@@ -60,6 +80,11 @@ class Policy:
 
     def mask(self, prob: np.ndarray, unc: np.ndarray) -> np.ndarray:
         return np.full(prob.shape, 255, np.uint8)
+
+    def keeps_bare_count(self) -> bool:
+        """Whether the policy returns the bare detector's count (nothing to choose without
+        over-detection)."""
+        return False
 
     def over_detection(self) -> float:
         """The over-detection factor applied before :meth:`select` (:mod:`pixer_cv.overdetect`):
@@ -124,6 +149,7 @@ class AreaKeep(Policy):
     name = "area-keep"
 
     def __post_init__(self) -> None:
+        check_field_types(self)
         check_fraction(self.keep, "keep")
         check_by(self.by)
 
@@ -209,6 +235,7 @@ class Spread(Policy):
     name = "spread"
 
     def __post_init__(self) -> None:
+        check_field_types(self)
         check_fraction(self.keep, "keep")
         if int(self.n) < 0 or int(self.cell) <= 0 or int(self.floor) < 0:
             raise ValueError(f"n and floor must be ≥ 0 and cell positive, got n={self.n}, "
@@ -230,6 +257,9 @@ class Spread(Policy):
 
     def needs_maps(self) -> bool:
         return self.rank == "score" or float(self.veto) > 0
+
+    def keeps_bare_count(self) -> bool:
+        return int(self.n) == 0 and float(self.keep) == 1.0
 
     def select(self, points, prob_at, unc_at, responses, shape, n_bare=None):
         m = len(points)
@@ -253,6 +283,10 @@ class Spread(Policy):
             key, tie = resp[allowed], (None if s is None else s[allowed])
         chosen = spread_select(pts[allowed], key, k, int(self.cell), tie)
         return np.sort(allowed[chosen])
+
+    positional_form = "keep|n,pool,rank,veto,cell,floor"
+    """The positional order of :meth:`positional` (error messages): the first value is ``keep``
+    (≤ 1) or ``n`` (an integer > 1)."""
 
     @classmethod
     def positional(cls, values: list) -> dict:
@@ -356,6 +390,7 @@ def policy_forms() -> str:
     for name in POLICIES.names():
         cls = POLICIES.get(name)
         args = ",".join(f.name for f in fields(cls))
+        args = getattr(cls, "positional_form", args)
         forms.append(f"{cls.name}:{args}")
     return "auto, " + ", ".join(forms) + " (positional in that order, or name=value)"
 
@@ -396,8 +431,12 @@ def parse_policy(text: str) -> Policy:
         raise ValueError(f"unknown policy {name!r}; accepted: {policy_forms()}") from None
     parts = [a.strip() for a in args.split(",")] if args.strip() else []
     positional = [p for p in parts if "=" not in p]
-    named = dict(p.split("=", 1) for p in parts if "=" in p)
     try:
+        named: dict = {}
+        for key, value in (p.split("=", 1) for p in parts if "=" in p):
+            if key.strip() in named:
+                raise ValueError(f"{key.strip()} given twice")
+            named[key.strip()] = value
         first_named = next((i for i, p in enumerate(parts) if "=" in p), len(parts))
         if len(positional) != first_named:
             raise ValueError("positional arguments must come before name=value ones")

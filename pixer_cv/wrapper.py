@@ -18,8 +18,10 @@ Contract (same as cv2's Feature2D unless stated):
 """
 from __future__ import annotations
 
+import copy
 import os
 import threading
+import warnings
 from operator import itemgetter
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
@@ -31,7 +33,7 @@ import numpy as np
 from .registry import Registry
 from .policies import Policy, PolicyLike, apply_policy
 from .runtime.pixer import NORMALIZERS, Featureness, Pixer
-from .overdetect import Candidates, over_detect
+from .overdetect import Candidates, OverDetector
 from .runtime.preprocess import check_image, check_mask, pixel_index
 
 @dataclass(frozen=True)
@@ -68,10 +70,49 @@ MODES.register("soft-score", Mode(lambda user, feat: user,
                                   lambda f: f.prob * (1.0 - f.uncertainty), enforce_f=False))
 
 _OWN = frozenset({"_detector", "_pixer", "_mode", "_spec", "_normalize", "_local",
-                  "_policy", "_concurrent", "_lock"})
+                  "_policy", "_concurrent", "_over"})
 
 _COUNT_GETTERS = frozenset({"getMaxFeatures", "getNFeatures", "getMaxPoints"})
 """Getters of a detector's configured count; the wrapper reports the count *it* returns."""
+
+_COUNT_SETTERS = frozenset({"setMaxFeatures", "setNFeatures", "setMaxPoints"})
+"""Their setters: a count given to the wrapper is the count it returns (the inverse of the
+getters, so ``w.setMaxFeatures(w.getMaxFeatures())`` changes nothing)."""
+
+_WARNED: set = set()  # detector types already warned about (one warning per type and process)
+
+
+def _warn_no_lever(detector: Any) -> None:
+    name = type(detector).__name__
+    if name in _WARNED:
+        return
+    _WARNED.add(name)
+    warnings.warn(
+        f"pixer_cv.wrap: {name} has no over-detection lever pixer_cv can move on a private copy "
+        "(no known cap/threshold, or a parameter without a getter), so PIXER cannot choose "
+        "among more candidates for it: with a count-preserving policy the wrapper returns the "
+        "detector's own keypoints and does not run the network", UserWarning, stacklevel=3)
+
+
+def source_cap(policy: Policy, count: int) -> int:
+    """The detector cap whose wrapped count (``policy.target``) is ``count``: the smallest
+    cap c with ``target(c) ≥ count`` (``count`` itself where the policy never reaches it, e.g.
+    a budget below it). 0 (unlimited) stays 0."""
+    count = int(count)
+    if count <= 0:
+        return count
+    lo, hi = 0, max(count, 1)
+    while policy.target(hi) < count and hi < (1 << 40):
+        hi *= 2
+    if policy.target(hi) < count:
+        return count
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if policy.target(mid) >= count:
+            hi = mid
+        else:
+            lo = mid + 1
+    return lo
 
 _Feature2D: type = getattr(cv2, "Feature2D", object)
 """What ``isinstance(wrapped, cv2.Feature2D)`` checks against. The wrapper cannot *subclass*
@@ -103,8 +144,9 @@ def _take(keypoints: Sequence[cv2.KeyPoint], ok: np.ndarray) -> Tuple[cv2.KeyPoi
 
 
 class DetectorInputError(ValueError):
-    """The wrapped detector rejected an input that pixer_cv itself accepts (e.g. ORB given a
-    uint16 or float image): raised instead of a bare ``cv2.error``."""
+    """The wrapped detector raised ``cv2.error`` on an input pixer_cv itself accepts (e.g. ORB
+    given a uint16 or float image): raised instead of the bare ``cv2.error`` (chained), with
+    the input's shape and dtype and OpenCV's own message."""
 
 
 def _call(detector: Any, method: str, *args: Any, **kwargs: Any) -> Any:
@@ -112,10 +154,10 @@ def _call(detector: Any, method: str, *args: Any, **kwargs: Any) -> Any:
         return getattr(detector, method)(*args, **kwargs)
     except cv2.error as exc:
         image = args[0] if args else None
-        desc = (f"image of shape {getattr(image, 'shape', '?')} and dtype {getattr(image, 'dtype', '?')}")
+        desc = (f"input image of shape {getattr(image, 'shape', '?')} and dtype {getattr(image, 'dtype', '?')}")
         first = str(exc).strip().splitlines()[-1] if str(exc).strip() else "cv2.error"
         raise DetectorInputError(
-            f"{type(detector).__name__}.{method} rejected the image ({desc}): {first}"
+            f"the wrapped detector's {type(detector).__name__}.{method} raised cv2.error ({desc}): {first}"
         ) from exc
 
 
@@ -134,7 +176,6 @@ class FeaturenessDetector:
         if not isinstance(pixer, Pixer):
             raise TypeError(f"model must be a pixer_cv.Pixer, got {type(pixer).__name__}")
         set_ = object.__setattr__
-        set_(self, "_lock", threading.Lock())
         set_(self, "_detector", detector)
         set_(self, "_pixer", pixer)
         set_(self, "_mode", mode)
@@ -153,6 +194,10 @@ class FeaturenessDetector:
         set_(self, "_policy", policy)
         set_(self, "_local", threading.local())
         set_(self, "_concurrent", bool(concurrent) and spec.concurrent)
+        over = OverDetector(detector, policy.over_detection())
+        set_(self, "_over", over)
+        if over.factor > 1.0 and over.lever() is None:
+            _warn_no_lever(detector)
 
     @property  # type: ignore[misc]
     def __class__(self) -> type:  # noqa: D105 - isinstance(w, cv2.Feature2D), see _Feature2D
@@ -190,6 +235,11 @@ class FeaturenessDetector:
         """
         feat = featureness if featureness is not None else self.last_featureness
         if feat is None:
+            if getattr(self._local, "called", False):
+                raise ValueError(
+                    "the last call computed no featureness: this wrapper's policy "
+                    f"({self._policy!r}) did not need the network (a response ranking, or a "
+                    "detector it cannot choose for); pass featureness=wrapper.featureness(image)")
             raise ValueError("no featureness computed yet: call detect()/detectAndCompute() first")
         pts = (cv2.KeyPoint_convert(list(keypoints)).reshape(-1, 2).astype(np.float64)
                if len(keypoints) else np.zeros((0, 2)))
@@ -210,10 +260,12 @@ class FeaturenessDetector:
     def _detector_call(self, method: str, image: np.ndarray, det_mask: Optional[np.ndarray],
                        *args: Any, **extra: Any) -> Candidates:
         """The wrapped detector's ``method``, over-detecting by the policy's pool factor."""
-        factor = self._policy.over_detection()
-        with self._lock:  # the lever is moved on the caller's detector for this call
-            return over_detect(self._detector, method, image, det_mask, factor, *args,
-                               call=_call, **extra)
+        return self._over(method, image, det_mask, *args, call=_call, **extra)
+
+    def _passes_through(self) -> bool:
+        """The policy keeps the bare count and the detector has no lever: nothing to choose
+        (the network is not run)."""
+        return self._policy.keeps_bare_count() and self._over.factor > 1.0 and self._over.lever() is None
 
     def _run_detector(self, method: str, image: np.ndarray, mask: Any,
                       *args: Any) -> Tuple[Candidates, Optional[np.ndarray]]:
@@ -224,7 +276,8 @@ class FeaturenessDetector:
         that reads neither P nor U (``spread`` ranked by response) does not run the network.
         """
         user = check_mask(mask, image)
-        if not self._policy.needs_maps():
+        self._local.called = True
+        if not self._policy.needs_maps() or self._passes_through():
             self._local.featureness = None
             return self._detector_call(method, image, user, *args), user
         if self._concurrent:
@@ -353,8 +406,32 @@ class FeaturenessDetector:
     def write(self, *args: Any) -> Any:
         return self._detector.write(*args)
 
+    # ---------------------------------------------------------------- copies
+    def __copy__(self) -> "FeaturenessDetector":
+        """An independent wrapper (own state, own twin) around the *same* detector and model."""
+        return self._rewrap(self._detector)
+
+    def __deepcopy__(self, memo: dict) -> "FeaturenessDetector":
+        """An independent wrapper around a copy of the detector (OpenCV detectors are rebuilt
+        from their parameters, :mod:`pixer_cv.twin`); the model is shared (read-only)."""
+        return self._rewrap(_deep_detector(self._detector, memo))
+
+    def __reduce_ex__(self, protocol: Any) -> Any:
+        raise TypeError(
+            "a pixer_cv wrapper cannot be pickled: OpenCV detectors are not picklable and the "
+            "model holds native inference sessions. Wrap the detector again in the other "
+            "process (pixer_cv.wrap(cv2.ORB_create(...), policy=...)); copy.copy and "
+            "copy.deepcopy work within a process")
+
+    def _rewrap(self, detector: Any) -> "FeaturenessDetector":
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            return FeaturenessDetector(detector, self._pixer, mode=self._mode,  # type: ignore[arg-type]
+                                       normalize=self._normalize, policy=self._policy,
+                                       concurrent=self._concurrent)
+
     def __getattr__(self, name: str) -> Any:
-        if name in _OWN:  # not yet initialised (e.g. during unpickling)
+        if name in _OWN or name.startswith("__"):  # not yet initialised, or a protocol probe
             raise AttributeError(name)
         value = getattr(self._detector, name)
         if name in _COUNT_GETTERS and callable(value) and self._policy.selects():
@@ -366,6 +443,18 @@ class FeaturenessDetector:
                 return policy.target(n) if n > 0 else n
 
             return configured_count
+        if name in _COUNT_SETTERS and callable(value) and self._policy.selects():
+            policy = self._policy
+            getter = getattr(self._detector, "g" + name[1:], None)
+
+            def set_count(count: int) -> None:
+                """Configure the count the wrapped call returns (the detector gets the cap
+                whose wrapped count it is: :func:`source_cap`; unchanged when it already is)."""
+                if callable(getter) and int(count) > 0 and policy.target(int(getter())) == int(count):
+                    return
+                value(source_cap(policy, count))
+
+            return set_count
         return value
 
     def __setattr__(self, name: str, value: Any) -> None:
@@ -377,6 +466,24 @@ class FeaturenessDetector:
     def __repr__(self) -> str:
         return (f"FeaturenessDetector({self._detector!r}, mode={self._mode!r}, "
                 f"policy={self._policy!r}, model={self._pixer!r})")
+
+
+def _deep_detector(detector: Any, memo: dict) -> Any:
+    """A deep copy of a detector: OpenCV objects rebuilt from their getters (and verified),
+    pixer_cv's detector/extractor pair member by member, Python objects by ``copy.deepcopy``."""
+    from .features import DetectWithDescribe
+    from .twin import clone, is_opencv
+
+    if is_opencv(detector):
+        twin = clone(detector)
+        if twin is None:
+            raise TypeError(f"cannot deep-copy {type(detector).__name__}: OpenCV objects are "
+                            "copied by their getters, and this one has parameters without one")
+        return twin
+    if isinstance(detector, DetectWithDescribe):
+        return DetectWithDescribe(_deep_detector(detector.detector, memo),
+                                  _deep_detector(detector.extractor, memo), detector.getDefaultName())
+    return copy.deepcopy(detector, memo)
 
 
 def wrap(detector: Any, *, mode: ModeName = "filter", p_t: Optional[float] = None,

@@ -24,7 +24,7 @@ class FastFeatureDetector:
         return self.threshold
 
     def setThreshold(self, value):
-        self.set_calls.append(value)
+        self.set_calls = self.set_calls + [value]  # per object: a twin records its own
         self.threshold = value
 
     def detect(self, image, mask=None):
@@ -64,13 +64,13 @@ def test_knob_over_values_at_the_boundaries():
 
 
 def test_threshold_knob_counts_the_bare_keypoints_by_response():
-    """Threshold 20, factor 1.5: the lever goes to ⌊20/1.5⌋ = 13 for the call (all 7 keypoints
-    pass 13), then back to 20. Bare count = responses ≥ 20 (20 itself included): 30, 20, 25 →
+    """Threshold 20, factor 1.5: a private twin's lever goes to ⌊20/1.5⌋ = 13 (all 7 keypoints
+    pass 13); the caller's detector is never set. Bare count = responses ≥ 20 (20 itself included): 30, 20, 25 →
     3. Candidates ⌈1.5·3⌉ = 5: the 5 strongest (drop 15 and 16, indices 0 and 2), in the
     detector's order: responses 30, 20, 17, 25, 18."""
     det = FastFeatureDetector(20)
     c = over_detect(det, "detect", IMG, None, 1.5)
-    assert det.set_calls == [13, 20] and det.getThreshold() == 20
+    assert det.set_calls == [] and det.getThreshold() == 20
     assert c.n_bare == 3 and c.factor == 1.5
     assert [kp.response for kp in c.keypoints] == [30.0, 20.0, 17.0, 25.0, 18.0]
 
@@ -100,7 +100,7 @@ def test_cap_knob_bare_count_is_the_cap_or_what_the_image_has():
     assert len(c.keypoints) == 2 and c.n_bare == 2
 
 
-def test_the_lever_is_restored_after_a_failing_call():
+def test_the_callers_lever_is_untouched_by_a_failing_call():
     class Boom(FastFeatureDetector):
         def detect(self, image, mask=None):
             raise RuntimeError("boom")
@@ -109,4 +109,4 @@ def test_the_lever_is_restored_after_a_failing_call():
     det = Boom(20)
     with pytest.raises(RuntimeError):
         over_detect(det, "detect", IMG, None, 2.0)
-    assert det.set_calls == [10, 20] and det.getThreshold() == 20
+    assert det.set_calls == [] and det.getThreshold() == 20

@@ -27,8 +27,17 @@ from .preprocess import pad_for_network, to_grey_float
 CALIBRATION_SIZE = (480, 640)
 """(H, W) calibration images are resized to (a multiple of every preset's ``pad_multiple``)."""
 
-FLOAT_NODES = ("/keypoint_head/keypoint_head.2/Conv", "/uncertainty_head/uncertainty_head.4/Conv")
-"""Graph nodes left in float32: the one-channel logit convolutions of the two heads."""
+FLOAT_NODES = ("/keypoint_head/keypoint_head.2/Conv", "/uncertainty_head/uncertainty_head.4/Conv",
+               "/utility_head/mlp/mlp.4/Conv")
+"""Graph nodes left in float32: the one-channel logit convolutions of the heads."""
+
+WEIGHT_RANGE = 64
+"""|int8 weight| ≤ this in a graph :func:`quantize_onnx` writes (``reduce_range``: 7-bit
+weights). Without VNNI, x86 CPUs multiply u8 activations by s8 weights with ``vpmaddubsw``,
+which adds two products into a saturating int16: 2 · 255 · 127 = 64 770 overflows it, while
+2 · 255 · 64 = 32 640 ≤ 32 767 does not. So a 7-bit graph computes the same integers on CPUs
+with and without VNNI (measured before the change: up to 0.112 error in P on an AVX2-only
+AMD EPYC)."""
 
 
 def calibration_images(folder: Union[str, Path], count: int = 40) -> List[np.ndarray]:
@@ -116,7 +125,7 @@ def quantize_onnx(onnx_model: bytes, images: Sequence[np.ndarray], *, preset: st
         quantization.quantize_static(
             str(pre), str(dst), _Reader(), quant_format=quantization.QuantFormat.QDQ,
             per_channel=True, activation_type=quantization.QuantType.QUInt8,
-            weight_type=quantization.QuantType.QInt8,
+            weight_type=quantization.QuantType.QInt8, reduce_range=True,
             calibrate_method=quantization.CalibrationMethod.MinMax,
             nodes_to_exclude=[n for n in FLOAT_NODES if n in present])
         model = onnx.load(str(dst))

@@ -112,7 +112,8 @@ def test_inference_runs_without_torch(tmp_path, kitti_frame):
     assert "PyTorch" in res["err"]  # a clear message when a torch-only path is asked for
     maps = np.load(tmp_path / "p.npy")
     ref = Pixer.from_pretrained(backend="torch").maps(kitti_frame)[0]
-    assert np.abs(maps[0] - ref).max() <= 0.05  # int8 (bounds in test_quantize.py)
+    err = np.abs(maps[0] - ref).max()
+    assert err <= 0.05, (err, __import__('pixer_cv.runtime.cpu', fromlist=['isa_summary']).isa_summary())  # int8 (bounds in test_quantize.py)
     assert np.abs(maps[1] - ref).max() <= 1e-4
 
 

@@ -9,6 +9,7 @@ import pytest
 import pixer_cv
 from pixer_cv.runtime import Pixer
 from pixer_cv.runtime.backends import ModelSource
+from pixer_cv.runtime.cpu import isa_summary
 
 pytest.importorskip("onnxruntime")
 
@@ -30,8 +31,8 @@ def test_int8_maps_close_to_float(pair, kitti_frame, camera):
         p8, u8 = int8.maps(img)
         p32, u32 = fp32.maps(img)
         dp, du = np.abs(p8 - p32), np.abs(u8 - u32)
-        assert dp.max() <= 0.10 and dp.mean() <= 0.005, (dp.max(), dp.mean())
-        assert du.max() <= 0.12 and du.mean() <= 0.012, (du.max(), du.mean())
+        assert dp.max() <= 0.10 and dp.mean() <= 0.005, (dp.max(), dp.mean(), isa_summary())
+        assert du.max() <= 0.12 and du.mean() <= 0.012, (du.max(), du.mean(), isa_summary())
         assert not np.allclose(p8, p32, atol=1e-6)  # really a different (quantised) graph
 
 
@@ -42,7 +43,24 @@ def test_int8_keeps_almost_the_same_keypoints(pair, kitti_frame):
     k32, _ = pixer_cv.wrap(cv2.ORB_create(2000), model=fp32, policy="spread:1000,pool=1").detectAndCompute(kitti_frame, None)
     assert len(k8) == len(k32) == 1000 and d8.shape == (1000, 32)
     same = {k.pt for k in k8} & {k.pt for k in k32}
-    assert len(same) >= 0.95 * len(k32)
+    assert len(same) >= 0.95 * len(k32), (len(same), isa_summary())
+
+
+def test_shipped_int8_weights_cannot_saturate_without_vnni():
+    """Every int8 weight of the shipped graph is 7-bit (|w| ≤ 64, reduce_range): the int16
+    pair sums of AVX2's u8×s8 multiply (2 · 255 · 64 = 32 640) cannot saturate, so CPUs with
+    and without VNNI compute the same integers."""
+    onnx = pytest.importorskip("onnx")
+    from onnx import numpy_helper
+
+    from pixer_cv.runtime.quantize import WEIGHT_RANGE
+    from pixer_cv.runtime.weights import pretrained_path
+
+    model = onnx.load(str(pretrained_path("default", kind="int8")[0]))
+    weights = [numpy_helper.to_array(t) for t in model.graph.initializer if t.data_type == onnx.TensorProto.INT8]
+    assert weights, "no int8 weights in the shipped graph"
+    assert max(int(np.abs(w.astype(np.int32)).max()) for w in weights) <= WEIGHT_RANGE
+    assert 2 * 255 * WEIGHT_RANGE <= 32767
 
 
 def test_quantize_another_model(tmp_path, camera, kitti_frame):
