@@ -153,3 +153,32 @@ def test_every_documented_policy_text_parses():
                 "budget:1000", "spread:0.5,pool=1,rank=score,veto=0.2,cell=32,floor=0,extra"):
         with pytest.raises(ValueError, match="accepted: auto, area-keep"):
             parse_policy(bad)
+
+
+def test_parser_defects_of_issue_26():
+    """The error names spread's real positional order; a repeated name=value is refused; a
+    directly built policy checks its field types."""
+    from pixer_cv.policies import AreaKeep, Spread, parse_policy
+
+    with pytest.raises(ValueError, match=r"spread:keep\|n,pool,rank,veto,cell,floor"):
+        parse_policy("spread:0.5,100")  # read as pool = 100: out of range
+    with pytest.raises(ValueError, match="keep given twice"):
+        parse_policy("spread:keep=1,keep=0.5")
+    with pytest.raises(TypeError, match="n must be an integer"):
+        Spread(n=2.5)
+    with pytest.raises(TypeError, match="keep must be a number"):
+        AreaKeep(keep="0.5")
+    with pytest.raises(TypeError):
+        Spread(pool=True)
+    assert parse_policy("spread:0.5,2").pool == 2.0
+
+
+def test_detector_input_error_names_the_detector_not_the_image(camera):
+    import cv2 as _cv2
+
+    import pixer_cv
+    from pixer_cv.wrapper import DetectorInputError
+
+    w = pixer_cv.wrap(_cv2.ORB_create(100))
+    with pytest.raises(DetectorInputError, match=r"ORB\.detect.* raised cv2\.error .*dtype float64"):
+        w.detect(camera.astype(np.float64) / 255.0)

@@ -215,3 +215,26 @@ def test_lazy_maps_sample_like_the_full_maps(kitti_frame, camera, random_pixer):
         assert keep.all() and lazy.mask.shape == (h, w)
         assert np.abs(p1 - p0).max() <= 1e-5 and np.abs(u1 - u0).max() <= 1e-5
         assert np.array_equal(lazy.prob, full.prob) and np.array_equal(lazy.uncertainty, full.uncertainty)
+
+
+def test_coarse_sampling_at_sub_pixel_keypoints_matches_an_independent_resize():
+    """CoarseMaps.at at the pixels of sub-pixel keypoints (the pixel-centre rule) equals the
+    full map made by cv2.resize (INTER_LINEAR, half-pixel centres) and cropped, looked up at
+    those pixels: a 10 × 15 map of a padded 40 × 60 input, image 37 × 58."""
+    import cv2 as _cv2
+
+    from pixer_cv.runtime.pixer import CoarseMaps
+    from pixer_cv.runtime.preprocess import pixel_index
+
+    rng = np.random.default_rng(3)
+    prob = rng.random((10, 15), dtype=np.float32)
+    unc = rng.random((10, 15), dtype=np.float32)
+    full = lambda m: _cv2.resize(m, (60, 40), interpolation=_cv2.INTER_LINEAR)[:37, :58]  # noqa: E731
+    coarse = CoarseMaps(prob, unc, (40, 60), (37, 58), full, True)
+    pts = np.column_stack([rng.uniform(-0.49, 57.49, 200), rng.uniform(-0.49, 36.49, 200)])
+    pts[:4] = [[0.5, 0.5], [-0.49, 36.49], [57.49, 0.0], [12.5, 7.5]]  # .5 rounds up, corners
+    rows, cols = pixel_index(pts, (37, 58))
+    assert rows.tolist()[:4] == [1, 36, 0, 8] and cols.tolist()[:4] == [1, 0, 57, 13]
+    p_at, u_at = coarse.at(rows, cols)
+    assert np.allclose(p_at, full(prob)[rows, cols], atol=1e-6)
+    assert np.allclose(u_at, full(unc)[rows, cols], atol=1e-6)

@@ -110,3 +110,23 @@ def test_silk_loss_without_correspondences_is_zero():
 def pytest_approx(x):
     """float32 precision: the target is a float32 tensor, so the BCE is computed in float32."""
     return pytest.approx(x, rel=1e-6, abs=1e-9)
+
+
+def _one_pair(view1, view2):
+    d1 = torch.tensor(view1, dtype=torch.float64).T.reshape(2, 1, 2)
+    d2 = torch.tensor(view2, dtype=torch.float64).T.reshape(2, 1, 2)
+    logit = torch.zeros((1, 1, 2), dtype=torch.float64)
+    corr = Correspondences(torch.tensor([0]), torch.tensor([0]))
+    return silk_loss(d1, d2, logit, logit.clone(), corr, tau=0.1).matched_fraction
+
+
+def test_silk_keypoint_target_fails_when_either_direction_fails():
+    """One true pair 0 ↔ 0. View 1: a = (1, 0), b = (−1, 0).
+    Forward fails: view 2 x0 = (0.6, 0.8), x1 = (0.8, 0.6): nn12[a] = x1 (0.8 > 0.6) ≠ x0,
+    while nn21[x0] = a (0.6 > −0.6) → target 0.
+    Backward fails (views swapped): nn12 holds, nn21 does not → target 0.
+    Both hold: x1 = (0.5, −0.866): nn12[a] = x0 (0.6 > 0.5), nn21[x0] = a → target 1."""
+    a_b = [[1.0, 0.0], [-1.0, 0.0]]
+    assert _one_pair(a_b, [[0.6, 0.8], [0.8, 0.6]]) == 0.0
+    assert _one_pair([[0.6, 0.8], [0.8, 0.6]], a_b) == 0.0
+    assert _one_pair(a_b, [[0.6, 0.8], [0.5, -0.866]]) == 1.0
