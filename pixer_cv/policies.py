@@ -91,8 +91,13 @@ class Policy:
         1 = the bare detector's keypoints. Only a keypoint rule with a ``pool`` over-detects."""
         return float(getattr(self, "pool", 1.0)) if self.selects() else 1.0
 
+    def needs_utility(self) -> bool:
+        """Whether :meth:`select` reads the utility map (``utility_at``)."""
+        return False
+
     def select(self, points: np.ndarray, prob_at: np.ndarray, unc_at: np.ndarray,
-               responses: np.ndarray, shape: tuple, n_bare: Optional[int] = None) -> Optional[np.ndarray]:
+               responses: np.ndarray, shape: tuple, n_bare: Optional[int] = None,
+               utility_at: Optional[np.ndarray] = None) -> Optional[np.ndarray]:
         """Indices (sorted ascending) of keypoints to keep, or None for all.
 
         Args:
@@ -100,6 +105,7 @@ class Policy:
                 there; responses: (M,) detector responses; shape: (H, W) of the image.
             n_bare: how many keypoints the bare detector returns on this image (M when the
                 candidates are its own output, more candidates when over-detected).
+            utility_at: (M,) keypoint utility (issue #27) when :meth:`needs_utility`.
         """
         return None
 
@@ -216,8 +222,10 @@ class Spread(Policy):
         rank: ``"score"`` (PIXER's S = P·(1−U), ties by response) or ``"response"`` (the
             detector's own, ties by S); with ``rank="response"`` and ``veto=0`` this is the
             no-learning ``spread`` control (the network is not run).
-        veto: fraction of the candidates with the lowest S excluded before ranking (never so
-            many that fewer than the target remain).
+        veto: fraction of the candidates with the lowest ``veto_by`` excluded before ranking
+            (never so many that fewer than the target remain).
+        veto_by: ``"score"`` (S) or ``"utility"`` (the utility head's map, issue #27: needs
+            weights with a utility head) — what the veto removes the lowest of.
         cell: grid cell size in pixels.
         floor: never return fewer than ``min(floor, n_bare)`` (a fewer-keypoints mode that
             leaves sparse frames alone); 0 = no floor.
@@ -232,6 +240,7 @@ class Spread(Policy):
     veto: float = 0.0
     cell: int = 32
     floor: int = 0
+    veto_by: str = "score"
     name = "spread"
 
     def __post_init__(self) -> None:
@@ -246,6 +255,8 @@ class Spread(Policy):
             raise ValueError(f"rank must be one of {RANK_KEYS}, got {self.rank!r}")
         if not 0.0 <= float(self.veto) < 1.0:
             raise ValueError(f"veto must be in [0, 1), got {self.veto}")
+        if self.veto_by not in VETO_KEYS:
+            raise ValueError(f"veto_by must be one of {VETO_KEYS}, got {self.veto_by!r}")
 
     def target(self, n_bare: int) -> int:
         n_bare = int(n_bare)
@@ -261,7 +272,10 @@ class Spread(Policy):
     def keeps_bare_count(self) -> bool:
         return int(self.n) == 0 and float(self.keep) == 1.0
 
-    def select(self, points, prob_at, unc_at, responses, shape, n_bare=None):
+    def needs_utility(self) -> bool:
+        return float(self.veto) > 0 and self.veto_by == "utility"
+
+    def select(self, points, prob_at, unc_at, responses, shape, n_bare=None, utility_at=None):
         m = len(points)
         k = min(self.target(m if n_bare is None else n_bare), m)
         if k >= m:
@@ -275,7 +289,13 @@ class Spread(Policy):
         if float(self.veto) > 0:
             n_veto = min(int(math.ceil(float(self.veto) * m - 1e-9)), m - k)
             if n_veto > 0:
-                worst_first = np.lexsort((resp, s))  # lowest S, ties: lowest response
+                if self.veto_by == "utility":
+                    if utility_at is None:
+                        raise ValueError("veto_by='utility' needs the utility map (weights with a utility head)")
+                    bad = np.asarray(utility_at, np.float64).reshape(-1)
+                else:
+                    bad = s
+                worst_first = np.lexsort((resp, bad))  # lowest first, ties: lowest response
                 allowed = np.sort(worst_first[n_veto:])
         if self.rank == "score":
             key, tie = s[allowed], resp[allowed]
@@ -284,7 +304,7 @@ class Spread(Policy):
         chosen = spread_select(pts[allowed], key, k, int(self.cell), tie)
         return np.sort(allowed[chosen])
 
-    positional_form = "keep|n,pool,rank,veto,cell,floor"
+    positional_form = "keep|n,pool,rank,veto,cell,floor,veto_by"
     """The positional order of :meth:`positional` (error messages): the first value is ``keep``
     (≤ 1) or ``n`` (an integer > 1)."""
 
@@ -300,14 +320,15 @@ class Spread(Policy):
                 out["n"] = int(first)
             else:
                 out["keep"] = first
-        for f, v in zip(("pool", "rank", "veto", "cell", "floor"), values[1:]):
+        for f, v in zip(("pool", "rank", "veto", "cell", "floor", "veto_by"), values[1:]):
             out[f] = v
-        if len(values) > 6:
+        if len(values) > 7:
             raise ValueError("too many arguments")
         return out
 
 
 RANK_KEYS = ("score", "response")
+VETO_KEYS = ("score", "utility")
 
 
 POLICIES: Registry[type] = Registry("policy")

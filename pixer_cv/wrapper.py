@@ -320,12 +320,16 @@ class FeaturenessDetector:
         if self._policy.selects() and ok.any():  # area-only policies skip it
             idx = np.nonzero(ok)[0]
             feat = self.last_featureness
+            utility = None
             if feat is not None:
                 prob, unc, _ = feat.at(pts[idx])
+                if self._policy.needs_utility():
+                    utility = feat.utility_at(pts[idx])
             else:  # a policy that reads neither P nor U
                 prob = unc = np.zeros(len(idx), np.float32)
             resp = np.asarray([keypoints[i].response for i in idx], np.float32)
-            chosen = self._policy.select(pts[idx], prob, unc, resp, shape, n_bare=cands.n_bare)
+            chosen = self._policy.select(pts[idx], prob, unc, resp, shape, n_bare=cands.n_bare,
+                                         utility_at=utility)
             if chosen is not None:
                 ok = np.zeros(len(keypoints), dtype=bool)
                 ok[idx[chosen]] = True

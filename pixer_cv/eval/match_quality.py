@@ -117,6 +117,7 @@ class Frame:
     ranks: Dict[str, np.ndarray] = field(default_factory=dict)
     n_bare: Optional[int] = None  # the bare detector's count when these are candidates
     bare: Optional["Frame"] = None  # the bare detector's own frame (baseline ``all``)
+    utility: Optional[np.ndarray] = None  # (N,) utility-head map at the keypoints, if any
 
 
 def detect_frame(detector: Any, pixer: Any, image: np.ndarray, factor: float = 1.0,
@@ -131,10 +132,14 @@ def detect_frame(detector: Any, pixer: Any, image: np.ndarray, factor: float = 1
     pts = cv2.KeyPoint_convert(list(kps)).reshape(-1, 2).astype(np.float64) if len(kps) else np.zeros((0, 2))
     resp = np.asarray([kp.response for kp in kps], np.float32)
     prob, unc = np.zeros(0, np.float32), np.zeros(0, np.float32)
+    feat = maps if maps is not None else pixer.featureness(image)
+    utility = np.zeros(0, np.float32) if feat.has_utility else None
     if len(pts):
-        prob, unc, _ = (maps if maps is not None else pixer.featureness(image)).at(pts)
+        prob, unc, _ = feat.at(pts)
+        if feat.has_utility:
+            utility = feat.utility_at(pts)
     return Frame(pts, resp, des, np.asarray(prob, np.float32), np.asarray(unc, np.float32),
-                 n_bare=cands.n_bare if factor > 1.0 else None)
+                 n_bare=cands.n_bare if factor > 1.0 else None, utility=utility)
 
 
 def select_all(frame: Frame, policy: Policy, keep: float, rng: np.random.Generator,
@@ -144,8 +149,8 @@ def select_all(frame: Frame, policy: Policy, keep: float, rng: np.random.Generat
     idx_all = np.arange(n)
     s = featureness_score(frame.prob, frame.unc)
     n_bare = n if frame.n_bare is None else frame.n_bare
-    chosen = (policy.select(frame.points, frame.prob, frame.unc, frame.responses, shape, n_bare=n_bare)
-              if n else None)
+    chosen = (policy.select(frame.points, frame.prob, frame.unc, frame.responses, shape, n_bare=n_bare,
+                            utility_at=frame.utility) if n else None)
     if chosen is not None:
         k = len(chosen)
     elif frame.n_bare is not None:  # over-detected candidates: the policy's target count

@@ -22,6 +22,10 @@ from .threads import num_threads
 
 BACKENDS: Registry[Callable[..., Any]] = Registry("backend")
 
+MAP_OUTPUTS = ("prob", "uncertainty", "utility")
+"""The network's map outputs, in the order backends return them (``utility`` only when the
+weights have a utility head, issue #27)."""
+
 
 def require_torch():
     try:
@@ -151,10 +155,10 @@ class TorchBackend:
             x = torch.from_numpy(batch).to(self.device).contiguous(memory_format=self.memory_format)
             if self.dtype == "bfloat16":
                 with torch.autocast(self.device.type, dtype=torch.bfloat16):
-                    prob, unc = self.model.predict(x)
+                    maps = self.model.predict(x)
             else:
-                prob, unc = self.model.predict(x)
-        return prob[:, 0].float().cpu().numpy(), unc[:, 0].float().cpu().numpy()
+                maps = self.model.predict(x)
+        return tuple(m[:, 0].float().cpu().numpy() for m in maps)
 
 
 BACKENDS.register("torch-channels-last",
@@ -188,10 +192,12 @@ class OnnxRuntimeBackend:
         graph = source.int8_bytes() if int8 else source.onnx_bytes()
         self.session = ort.InferenceSession(graph, opts,
                                             providers=["CPUExecutionProvider"])
+        names = {o.name for o in self.session.get_outputs()}
+        self.outputs = [n for n in MAP_OUTPUTS if n in names]
 
-    def __call__(self, batch: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
-        prob, unc = self.session.run(["prob", "uncertainty"], {"image": np.ascontiguousarray(batch)})
-        return prob[:, 0], unc[:, 0]
+    def __call__(self, batch: np.ndarray) -> Tuple[np.ndarray, ...]:
+        maps = self.session.run(self.outputs, {"image": np.ascontiguousarray(batch)})
+        return tuple(m[:, 0] for m in maps)
 
 
 BACKENDS.register("onnxruntime-int8",
@@ -215,13 +221,16 @@ class OpenCVDnnBackend:
 
         key = batch.shape[1:]
         with self.lock:
+            if b"utility_head" in self.source.onnx_bytes():
+                raise ValueError("backend='cv2.dnn' cannot run a graph with a utility head (OpenCV's "
+                                 "importer lacks CumSum): use backend='onnxruntime' or 'torch'")
             if key not in self.nets:
                 data = np.frombuffer(self.source.onnx_bytes(), np.uint8)
                 self.nets[key] = cv2.dnn.readNetFromONNX(data)
             net = self.nets[key]
+            names = list(MAP_OUTPUTS[:2])
             out = []
             for item in batch:
                 net.setInput(np.ascontiguousarray(item[None]))
-                prob, unc = net.forward(["prob", "uncertainty"])
-                out.append((prob[0, 0], unc[0, 0]))
-        return np.stack([o[0] for o in out]), np.stack([o[1] for o in out])
+                out.append([m[0, 0] for m in net.forward(names)])
+        return tuple(np.stack([o[k] for o in out]) for k in range(len(names)))

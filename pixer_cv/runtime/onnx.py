@@ -46,14 +46,14 @@ def export_onnx(net: PixerNet, out: Union[str, Path, io.BytesIO, None] = None, *
     module = _Predict(fold_batchnorm(net)).eval()
     m = max(net.config.pad_multiple, net.config.stride, 1)
     dummy = torch.zeros(1, 1, height or 8 * m, width or 12 * m)
+    outputs = ["prob", "uncertainty"] + (["utility"] if getattr(net, "utility_head", None) is not None else [])
     dynamic = None if (height and width) else {"image": {0: "batch", 2: "height", 3: "width"},
-                                                "prob": {0: "batch", 2: "h", 3: "w"},
-                                                "uncertainty": {0: "batch", 2: "h", 3: "w"}}
+                                                **{o: {0: "batch", 2: "h", 3: "w"} for o in outputs}}
     buf = io.BytesIO()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         torch.onnx.export(module, (dummy,), buf, input_names=["image"],
-                          output_names=["prob", "uncertainty"], dynamic_axes=dynamic,
+                          output_names=outputs, dynamic_axes=dynamic,
                           opset_version=opset, dynamo=False)
     data = _with_metadata(buf.getvalue(), {"pixer_cv.preset": net.config.name,
                                            "pixer_cv.stride": str(net.config.stride)})

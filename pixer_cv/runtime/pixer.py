@@ -55,10 +55,20 @@ class CoarseMaps:
     """
 
     def __init__(self, prob: np.ndarray, unc: np.ndarray, net_hw: tuple[int, int],
-                 hw: tuple[int, int], to_image: Callable[[np.ndarray], np.ndarray], exact_sampling: bool) -> None:
+                 hw: tuple[int, int], to_image: Callable[[np.ndarray], np.ndarray], exact_sampling: bool,
+                 utility: Optional[np.ndarray] = None) -> None:
         self.prob, self.unc, self.net_hw, self.hw = prob, unc, tuple(net_hw), tuple(hw)
+        self.utility = utility  # (h, w) float32 keypoint utility, or None (no utility head)
         self._to_image = to_image
         self.exact_sampling = exact_sampling  # True when sampling reproduces the full maps
+
+    def utility_at(self, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
+        """The utility map at integer pixels (rows, cols) of the image (bilinear, as ``at``)."""
+        if self.utility is None:
+            raise ValueError("this model has no utility head (weights without one)")
+        if self.exact_sampling:
+            return _linear_at(self.utility, rows, cols, self.net_hw)
+        return self._to_image(self.utility)[rows, cols]
 
     def full(self) -> tuple[np.ndarray, np.ndarray]:
         return self._to_image(self.prob), self._to_image(self.unc)
@@ -152,6 +162,19 @@ class Featureness:
             prob, unc = self._coarse.at(rows, cols)
             return prob, unc, keep
         return self.prob[rows, cols], self.uncertainty[rows, cols], keep
+
+    @property
+    def has_utility(self) -> bool:
+        """Whether the model that made these maps has a utility head."""
+        return self._coarse is not None and self._coarse.utility is not None
+
+    def utility_at(self, points: np.ndarray) -> np.ndarray:
+        """(N,) float32 keypoint utility (probability that a keypoint there makes a correct
+        match, issue #27) at (N, 2) (x, y) points (their pixels, as :meth:`at`)."""
+        if not self.has_utility:
+            raise ValueError("no utility map: the model has no utility head (weights without one)")
+        rows, cols = pixel_index(points, self._hw)
+        return self._coarse.utility_at(rows, cols).astype(np.float32)  # type: ignore[union-attr]
 
     def __repr__(self) -> str:
         return (f"Featureness({self._hw[1]}x{self._hw[0]}, policy={self.policy!r}, "
@@ -392,11 +415,14 @@ class Pixer:
                 batch = prepared[idx[0]][None, None]
             else:
                 batch = np.stack([prepared[i] for i in idx])[:, None]
-            probs, uncs = self._run(batch)
+            maps = self._run(batch)
+            probs, uncs = maps[0], maps[1]
+            utils = maps[2] if len(maps) > 2 else None
             for j, i in enumerate(idx):
                 hw = images[i].shape[:2]
                 results[i] = CoarseMaps(probs[j], uncs[j], shape, hw,
-                                         functools.partial(self.to_image_size, net_hw=shape, hw=hw), exact)
+                                         functools.partial(self.to_image_size, net_hw=shape, hw=hw), exact,
+                                         None if utils is None else utils[j])
         return results  # type: ignore[return-value]
 
     def featureness(self, image: np.ndarray, *, normalize: str = "none") -> Featureness:

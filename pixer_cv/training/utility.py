@@ -206,7 +206,7 @@ def train_head(net: Any, frames: Sequence[UtilityFrame], config: UtilityConfig,
         loss.backward()
         opt.step()
         sched.step()
-        loss_v = float(loss)
+        loss_v = float(loss.detach())
         if step % 50 == 0 or step == int(config.steps) - 1:
             curve.append((step, loss_v))
             if progress is not None:
