@@ -97,7 +97,7 @@ def test_aliked_on_kitti_frames():
     assert all(k.pt[0] < 600 for k in det.detect(a, user))
     wrapped = pixer_cv.wrap(det, policy="spread:keep=0.5,pool=1,veto=0.5")
     kw, dw = wrapped.detectAndCompute(a, None)
-    assert len(kw) == round(0.5 * len(ka)) and dw.shape == (len(kw), 128)
+    assert len(kw) == int(0.5 * len(ka) + 0.5) and dw.shape == (len(kw), 128)  # halves up, as Spread
     # parity: F keeping everything changes nothing; no keypoint escapes F in any mode
     same = pixer_cv.wrap(det, p_t=0.0, sigma_t=1.0)
     kp, dp = same.detectAndCompute(a, None)
