@@ -221,10 +221,10 @@ class OpenCVDnnBackend:
 
         key = batch.shape[1:]
         with self.lock:
-            if b"utility_head" in self.source.onnx_bytes():
-                raise ValueError("backend='cv2.dnn' cannot run a graph with a utility head (OpenCV's "
-                                 "importer lacks CumSum): use backend='onnxruntime' or 'torch'")
-            if key not in self.nets:
+            if key not in self.nets:  # the graph is read (and checked) once per input size
+                if b"utility_head" in self.source.onnx_bytes():
+                    raise ValueError("backend='cv2.dnn' cannot run a graph with a utility head (OpenCV's "
+                                     "importer lacks CumSum): use backend='onnxruntime' or 'torch'")
                 data = np.frombuffer(self.source.onnx_bytes(), np.uint8)
                 self.nets[key] = cv2.dnn.readNetFromONNX(data)
             net = self.nets[key]
