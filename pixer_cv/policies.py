@@ -356,13 +356,26 @@ client); 9 of 10 matching rows with lower RPE rotation than bare. Reported on th
 checkerboard-desk sequence in ``docs/results.md``. Fewer keypoints: ``spread:0.5,pool=1``."""
 
 
-def auto() -> Policy:
-    """The evidence-chosen default policy (see :data:`AUTO`)."""
+AUTO_UTILITY = "spread:keep=1,pool=1.5,rank=response,veto=0.2,veto_by=utility"
+"""What ``auto`` means for a model with a utility head (``pixer-cv calibrate``, issue #28) whose
+card names no policy: over-detect by 1.5 (as :data:`AUTO`), veto the fifth of the candidates
+with the lowest utility, rank the rest by the detector's own response over the 32-px grid,
+return the bare count — the paper's order (F vetoes, the detector ranks). The veto fraction is
+the ``position-prior`` control's (issue #22), the pool :data:`AUTO`'s: fixed before any
+calibrated model was measured, not swept."""
+
+
+def auto(model: Any = None) -> Policy:
+    """The default policy: :data:`AUTO`; for a ``model`` with a utility head, the policy its
+    card names (``meta["utility_head"]["policy"]``) or :data:`AUTO_UTILITY`."""
+    if model is not None and getattr(model, "has_utility", False):
+        card = (getattr(model, "meta", None) or {}).get("utility_head") or {}
+        return parse_policy(str(card.get("policy") or AUTO_UTILITY))
     return parse_policy(AUTO)
 
 
 def resolve_policy(p_t: Optional[float] = None, sigma_t: Optional[float] = None,
-                   policy: Any = None, *, default: Optional[Policy] = None) -> Policy:
+                   policy: Any = None, *, default: Optional[Policy] = None, model: Any = None) -> Policy:
     """The one place where thresholds and policies become a :class:`Policy`.
 
     Args:
@@ -370,12 +383,14 @@ def resolve_policy(p_t: Optional[float] = None, sigma_t: Optional[float] = None,
             takes its default, 0 / 0.10).
         policy: a :class:`Policy` or its text (:func:`parse_policy`).
         default: used when neither is given (:class:`Fixed` ``()`` when None).
+        model: the :class:`~pixer_cv.Pixer` the policy runs with: the text ``"auto"`` means
+            :func:`auto` of it (a calibrated model vetoes by its utility).
 
     Raises:
         ValueError: both thresholds and a policy, or bad values; TypeError: wrong types.
     """
     if isinstance(policy, str):
-        policy = parse_policy(policy)
+        policy = auto(model) if policy.strip().lower() == "auto" else parse_policy(policy)
     if policy is not None and not isinstance(policy, Policy):
         raise TypeError(f"policy must be a pixer_cv.policies.Policy or its text, got {type(policy).__name__}")
     thresholds = p_t is not None or sigma_t is not None

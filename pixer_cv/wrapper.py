@@ -25,7 +25,7 @@ import warnings
 from operator import itemgetter
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
-from typing import Any, Callable, Literal, Optional, Sequence, Tuple
+from typing import Any, Callable, Literal, Optional, Sequence, Tuple, Union
 
 import cv2
 import numpy as np
@@ -190,7 +190,7 @@ class FeaturenessDetector:
         set_(self, "_normalize", normalize)
         from .policies import auto, resolve_policy
 
-        policy = resolve_policy(p_t, sigma_t, policy, default=auto())
+        policy = resolve_policy(p_t, sigma_t, policy, default=auto(pixer), model=pixer)
         set_(self, "_policy", policy)
         set_(self, "_local", threading.local())
         set_(self, "_concurrent", bool(concurrent) and spec.concurrent)
@@ -492,7 +492,8 @@ def _deep_detector(detector: Any, memo: dict) -> Any:
 
 def wrap(detector: Any, *, mode: ModeName = "filter", p_t: Optional[float] = None,
          sigma_t: Optional[float] = None, model: Optional[Pixer] = None, normalize: str = "none",
-         policy: PolicyLike = None, concurrent: bool = True) -> FeaturenessDetector:
+         policy: PolicyLike = None, concurrent: bool = True,
+         weights: Optional[Union[str, "os.PathLike[str]"]] = None) -> FeaturenessDetector:
     """Wrap any cv2 Feature2D (or Feature2D-like adapter) with PIXER featureness.
 
     Args:
@@ -506,6 +507,9 @@ def wrap(detector: Any, *, mode: ModeName = "filter", p_t: Optional[float] = Non
         sigma_t: uncertainty threshold in [0, 1] (paper, KITTI: 0.10; with the shipped U
             scale it keeps only ~1 % of keypoints, see docs/policies.md).
         model: a :class:`~pixer_cv.Pixer`; default: the shipped pretrained weights.
+        weights: instead of ``model``, a weight file (``.pt``/``.onnx``), e.g. from
+            ``pixer-cv calibrate``: with a utility head, ``auto`` vetoes by its utility
+            (:data:`pixer_cv.policies.AUTO_UTILITY`).
         normalize: per-image normalisation of P ("none" or "minmax").
         policy: a :mod:`pixer_cv.policies` policy or its text — ``"fixed:0,0.1"`` (the
             paper's area rule), ``"area-keep:0.5,score"``, ``"spread:..."`` (the grid
@@ -518,7 +522,9 @@ def wrap(detector: Any, *, mode: ModeName = "filter", p_t: Optional[float] = Non
             runs (same results; lower latency when a second core is free). False runs them
             one after the other in the calling thread.
     """
+    if model is not None and weights is not None:
+        raise ValueError("give model= or weights=, not both")
     if model is None:
-        model = Pixer.from_pretrained()
+        model = Pixer.from_pretrained() if weights is None else Pixer.load(weights)
     return FeaturenessDetector(detector, model, mode=mode, p_t=p_t, sigma_t=sigma_t,
                                normalize=normalize, policy=policy, concurrent=concurrent)

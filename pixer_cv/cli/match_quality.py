@@ -42,7 +42,7 @@ def _task(seq_dir: str, det: str, policy: str, weights: Optional[str], keep: flo
     from .. import features
     from ..data.sequences import load_sequence
     from ..eval.match_quality import evaluate_selections, pairs_by_baseline
-    from ..policies import parse_policy
+    from ..policies import resolve_policy
     from ..runtime.pixer import Pixer
 
     seq = load_sequence(seq_dir)
@@ -53,7 +53,7 @@ def _task(seq_dir: str, det: str, policy: str, weights: Optional[str], keep: flo
         from ..eval.position_prior import PositionPrior
 
         prior = PositionPrior.load(position_prior)
-    return evaluate_selections(seq, features.create(det), pixer, parse_policy(policy), pairs,
+    return evaluate_selections(seq, features.create(det), pixer, resolve_policy(policy=policy, model=pixer), pairs,
                                keep=keep, threshold_px=threshold, prior=prior)
 
 
@@ -127,6 +127,11 @@ def run(args: argparse.Namespace) -> int:
             res = {d: f.result() for d, f in futures.items()}
     meta = {k: getattr(args, k) for k in ("seq_dir", "policy", "weights", "keep", "min_baseline",
                                           "stride", "threshold", "position_prior")}
+    if args.policy.strip().lower() == "auto":  # what "auto" meant with these weights
+        from ..policies import resolve_policy
+        from ..runtime.pixer import Pixer
+
+        meta["policy"] = f"auto = {resolve_policy(policy='auto', model=Pixer.load(args.weights))!r}"
     (out / "match_quality.json").write_text(json.dumps({"meta": meta, "results": res}, indent=1) + "\n")
     text = markdown(res, meta)
     (out / "match_quality.md").write_text(text)

@@ -87,9 +87,7 @@ def default_make_detector(
     if sigma_t is not None:
         kwargs["sigma_t"] = sigma_t
     if policy is not None:
-        from ..policies import parse_policy
-
-        kwargs["policy"] = parse_policy(policy)
+        kwargs["policy"] = policy  # text: wrap() reads "auto" with the model (a calibrated one vetoes by utility)
     if model is None:
         model = pixer_cv.Pixer.load(weights, backend=backend)
     return pixer_cv.wrap(det, model=model, **kwargs)

@@ -83,8 +83,9 @@ class UtilityHead(nn.Module):
     """
 
     def __init__(self, channels: int, hidden: int = 16, context_channels: int = 8,
-                 dilation: int = 8) -> None:
+                 dilation: int = 8, grid_rows: int = 0, grid_cols: int = 0) -> None:
         super().__init__()
+        self.position = PositionGrid(grid_rows, grid_cols) if grid_rows > 0 and grid_cols > 0 else None
         self.project = nn.Conv2d(channels, context_channels, 1)
         self.context = nn.Conv2d(context_channels, context_channels, 3, padding=dilation,
                                  dilation=dilation)
@@ -101,7 +102,42 @@ class UtilityHead(nn.Module):
         # normalised coordinates from cumulative sums (static-shape ops, exportable)
         xs = (torch.cumsum(ones, dim=3) - 0.5) / ones.sum(dim=3, keepdim=True)
         ys = (torch.cumsum(ones, dim=2) - 0.5) / ones.sum(dim=2, keepdim=True)
-        return self.mlp(torch.cat([features, ctx, prob, xs, ys], dim=1))
+        logits = self.mlp(torch.cat([features, ctx, prob, xs, ys], dim=1))
+        if self.position is not None:
+            logits = logits + self.position(xs, ys)
+        return logits
+
+
+class PositionGrid(nn.Module):
+    """A learnable (rows × cols) logit table over normalised image coordinates, read
+    bilinearly (cell centres at ((c + ½)/cols, (r + ½)/rows), edge-clamped) and added to the
+    utility logit (issue #28): position gets capacity of its own — a small MLP on raw x, y
+    learns it worse than a table does (issue #27) — and a rig's calibration can fit it.
+
+    The read is a sum of tent functions (Abs, ReLU, a 1×1 conv, a product, a sum): static
+    ops that export to ONNX without a Resize. Zero-initialised: a fresh grid adds nothing.
+    """
+
+    def __init__(self, rows: int, cols: int) -> None:
+        super().__init__()
+        self.table = nn.Parameter(torch.zeros(int(rows), int(cols)))
+        self.register_buffer("_col_centres", torch.arange(int(cols), dtype=torch.float32).view(1, -1, 1, 1),
+                             persistent=False)
+        self.register_buffer("_row_centres", torch.arange(int(rows), dtype=torch.float32).view(1, -1, 1, 1),
+                             persistent=False)
+
+    @staticmethod
+    def _tents(coord: torch.Tensor, centres: torch.Tensor) -> torch.Tensor:
+        n = centres.shape[1]
+        u = torch.clamp(coord * n - 0.5, 0.0, float(n - 1))
+        return F.relu(1.0 - torch.abs(u - centres))  # (B, n, h, w), sums to 1 per pixel
+
+    def forward(self, xs: torch.Tensor, ys: torch.Tensor) -> torch.Tensor:
+        """xs, ys (B, 1, h, w) normalised coordinates in (0, 1) → (B, 1, h, w) table logits."""
+        tx = self._tents(xs, self._col_centres)
+        ty = self._tents(ys, self._row_centres)
+        along_x = F.conv2d(tx, self.table.view(self.table.shape[0], self.table.shape[1], 1, 1))
+        return (along_x * ty).sum(dim=1, keepdim=True)
 
 
 class PixerNet(nn.Module):

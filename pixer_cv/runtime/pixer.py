@@ -245,7 +245,12 @@ class Pixer:
             else:
                 state, source = dict(weights), "the given state dict"
             if any(k.startswith("utility_head.") for k in state):
-                net.add_utility_head(**dict((meta.get("utility_head") or {}).get("arch", {})))
+                arch = dict((meta.get("utility_head") or {}).get("arch", {}))
+                table = state.get("utility_head.position.table")
+                if table is not None:  # a state dict alone still says the table's size
+                    arch.setdefault("grid_rows", int(table.shape[0]))
+                    arch.setdefault("grid_cols", int(table.shape[1]))
+                net.add_utility_head(**arch)
             try:
                 net.load_state_dict(state, strict=True)
             except RuntimeError as exc:
@@ -360,6 +365,18 @@ class Pixer:
     def net(self) -> Any:
         """The torch ``PixerNet`` (needs torch; loaded on first access for ONNX-built models)."""
         return self._source.network()
+
+    @property
+    def has_utility(self) -> bool:
+        """Whether this model has a utility head (issue #27; ``pixer-cv calibrate`` writes
+        one): its maps then include a utility map, and the ``auto`` policy vetoes by it."""
+        src = self._source
+        if src._net is not None:
+            return getattr(src._net, "utility_head", None) is not None
+        if "utility_head" in self.meta:
+            return True
+        graph = src._int8 if src._int8 is not None else src._onnx
+        return graph is not None and b"utility_head" in graph
 
     # ------------------------------------------------------------------ inference
     def pad_to_network(self, grey: np.ndarray) -> np.ndarray:

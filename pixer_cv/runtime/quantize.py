@@ -28,8 +28,9 @@ CALIBRATION_SIZE = (480, 640)
 """(H, W) calibration images are resized to (a multiple of every preset's ``pad_multiple``)."""
 
 FLOAT_NODES = ("/keypoint_head/keypoint_head.2/Conv", "/uncertainty_head/uncertainty_head.4/Conv",
-               "/utility_head/mlp/mlp.4/Conv")
-"""Graph nodes left in float32: the one-channel logit convolutions of the heads."""
+               "/utility_head/mlp/mlp.4/Conv", "/utility_head/position/Conv")
+"""Graph nodes left in float32: the one-channel logit convolutions of the heads and the
+utility head's position table (issue #28: its values are logits, read as they are)."""
 
 WEIGHT_RANGE = 64
 """|int8 weight| ≤ this in a graph :func:`quantize_onnx` writes (``reduce_range``: 7-bit

@@ -158,7 +158,10 @@ class UtilityConfig:
     Attributes:
         steps: optimiser steps; batch: frames per step; lr / weight_decay: AdamW.
         hidden / context_channels / dilation: :class:`~pixer_cv.model.network.UtilityHead`.
-        seed: torch seed.
+        grid_rows / grid_cols: its learnable position table
+            (:class:`~pixer_cv.model.network.PositionGrid`; 0 = none). Trained without weight decay.
+        seed: torch seed (batches: ``numpy.random.default_rng([seed, step])``, so a resumed run
+            draws what an uninterrupted one would).
     """
 
     steps: int = 1500
@@ -168,20 +171,35 @@ class UtilityConfig:
     hidden: int = 16
     context_channels: int = 8
     dilation: int = 8
+    grid_rows: int = 0
+    grid_cols: int = 0
     seed: int = 0
     log: List[Dict[str, float]] = field(default_factory=list)
 
     def arch(self) -> Dict[str, int]:
-        return {"hidden": int(self.hidden), "context_channels": int(self.context_channels),
+        arch = {"hidden": int(self.hidden), "context_channels": int(self.context_channels),
                 "dilation": int(self.dilation)}
+        if self.grid_rows > 0 and self.grid_cols > 0:
+            arch.update(grid_rows=int(self.grid_rows), grid_cols=int(self.grid_cols))
+        return arch
 
 
 def train_head(net: Any, frames: Sequence[UtilityFrame], config: UtilityConfig,
-               progress: Optional[Callable[[int, float], None]] = None) -> Dict[str, Any]:
+               progress: Optional[Callable[[int, float], None]] = None, *,
+               resume: Optional[Dict[str, Any]] = None,
+               checkpoint: Optional[Callable[[Dict[str, Any]], None]] = None,
+               checkpoint_every: int = 100, max_seconds: Optional[float] = None) -> Dict[str, Any]:
     """Attach a fresh utility head to ``net`` and train it on ``frames`` (backbone frozen).
 
+    Args:
+        resume: a state ``checkpoint`` was called with: training goes on from it.
+        checkpoint: called with the training state (head, optimiser, scheduler, step, curve)
+            every ``checkpoint_every`` steps and when the run stops early.
+        max_seconds: stop after this much training time (the record says so).
+
     Returns:
-        {"steps", "wall_s", "pos_weight", "last_loss", "loss_curve"} (the head stays on ``net``).
+        {"steps", "wall_s", "pos_weight", "last_loss", "loss_curve", "stopped_early"} (the
+        head stays on ``net``).
     """
     torch.manual_seed(int(config.seed))
     head = net.add_utility_head(**config.arch())
@@ -190,11 +208,29 @@ def train_head(net: Any, frames: Sequence[UtilityFrame], config: UtilityConfig,
     pos = float(targets.sum())
     neg = float(len(targets) - pos)
     pos_weight = torch.tensor(neg / max(pos, 1.0))
-    opt = torch.optim.AdamW(head.parameters(), lr=config.lr, weight_decay=config.weight_decay)
+    table = [p for n, p in head.named_parameters() if n.startswith("position.")]
+    rest = [p for n, p in head.named_parameters() if not n.startswith("position.")]
+    groups = [{"params": rest}] + ([{"params": table, "weight_decay": 0.0}] if table else [])
+    opt = torch.optim.AdamW(groups, lr=config.lr, weight_decay=config.weight_decay)
     sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=max(1, int(config.steps)))
-    rng = np.random.default_rng(int(config.seed))
-    t0, curve, loss_v = time.time(), [], float("nan")
-    for step in range(int(config.steps)):
+    start, curve, wall0 = 0, [], 0.0
+    if resume is not None:
+        head.load_state_dict(resume["head"])
+        opt.load_state_dict(resume["optimizer"])
+        sched.load_state_dict(resume["scheduler"])
+        start, curve, wall0 = int(resume["step"]), [tuple(c) for c in resume["curve"]], float(resume["wall_s"])
+    t0, loss_v, stopped = time.time(), float("nan"), False
+
+    def state(step: int) -> Dict[str, Any]:
+        return {"head": head.state_dict(), "optimizer": opt.state_dict(), "scheduler": sched.state_dict(),
+                "step": step, "curve": [list(c) for c in curve], "wall_s": wall0 + time.time() - t0}
+
+    step = start
+    for step in range(start, int(config.steps)):
+        if max_seconds is not None and wall0 + time.time() - t0 > float(max_seconds):
+            stopped = True
+            break
+        rng = np.random.default_rng([int(config.seed), step])
         idx = rng.choice(len(frames), size=min(int(config.batch), len(frames)), replace=False)
         loss = torch.zeros(())
         for i in idx:
@@ -211,6 +247,13 @@ def train_head(net: Any, frames: Sequence[UtilityFrame], config: UtilityConfig,
             curve.append((step, loss_v))
             if progress is not None:
                 progress(step, loss_v)
+        if checkpoint is not None and (step + 1) % int(checkpoint_every) == 0:
+            checkpoint(state(step + 1))
+    else:
+        step = int(config.steps)
+    if stopped and checkpoint is not None:
+        checkpoint(state(step))
     head.eval()
-    return {"steps": int(config.steps), "wall_s": round(time.time() - t0, 1),
-            "pos_weight": round(float(pos_weight), 4), "last_loss": loss_v, "loss_curve": curve}
+    return {"steps": int(step), "wall_s": round(wall0 + time.time() - t0, 1),
+            "pos_weight": round(float(pos_weight), 4), "last_loss": loss_v, "loss_curve": curve,
+            "stopped_early": stopped}

@@ -1,0 +1,285 @@
+"""``pixer-cv calibrate`` (issue #28): a rig learns its own keypoint utility from its own
+unposed footage, in minutes on a CPU.
+
+1. **Labels** (:mod:`pixer_cv.data.ransac_labels`): the over-detected candidates of the chosen
+   detector(s) — what the count-preserving policy chooses from — labelled by whether their
+   ratio-test match to a later frame is an inlier of the RANSAC two-view geometry, at frame
+   offsets chosen from the footage's motion. No pose is read, ever.
+2. **Head**: the shipped backbone, P and U stay frozen (the paper's maps); a fresh
+   :class:`~pixer_cv.model.network.UtilityHead` with a learnable position table
+   (:class:`~pixer_cv.model.network.PositionGrid`) is trained on the labels with balanced BCE
+   (:func:`pixer_cv.training.utility.train_head`). The last ``held_out`` fraction of the frames
+   (in time) is held out for the label AUC, beside a position-only table fitted on the same
+   held-in labels (the ``position-prior`` control's statistic).
+3. **Weights**: the shipped P/U with the head, and a model card in their meta
+   (``meta["utility_head"]``): footage, frames, offsets, labels, positive rate, steps, wall
+   time, loss, held-in / held-out AUC, and the policy ``auto`` uses with them
+   (:data:`CALIBRATED_POLICY`).
+
+Work in progress lives in ``<out>.calib/`` (labels per detector, the training checkpoint): a
+killed or interrupted run started again with the same settings resumes there.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple, Union
+
+import numpy as np
+
+from ..data.ransac_labels import FootageError, RansacLabelConfig, label_footage
+from ..data.utility_labels import FrameLabels, load_labels, save_labels
+from ..policies import AUTO_UTILITY
+
+PathLike = Union[str, Path]
+
+CALIBRATED_POLICY = AUTO_UTILITY
+"""What ``auto`` means with calibrated weights (:data:`pixer_cv.policies.AUTO_UTILITY`),
+written into their card."""
+
+MIN_LABELLED = 2000
+"""Fewer labelled keypoints (with a verdict) than this: refused, too little to learn from."""
+
+
+@dataclass
+class CalibrateConfig:
+    """Settings of one calibration.
+
+    Attributes:
+        detectors: feature types whose candidates are labelled (``pixer_cv.features`` names).
+        pool: over-detection factor of the labelled candidates (the policy's).
+        labels: :class:`~pixer_cv.data.ransac_labels.RansacLabelConfig`.
+        max_labelled_frames: label every k-th frame so that at most this many are labelled.
+        steps / minutes: training stops at whichever comes first.
+        held_out: the last fraction of the labelled frames, held out for the AUC.
+        grid: (rows, cols) of the position table.
+        seed: training seed (labels: ``labels.seed``).
+    """
+
+    detectors: Tuple[str, ...] = ("ORB",)
+    pool: float = 1.5
+    labels: RansacLabelConfig = field(default_factory=RansacLabelConfig)
+    max_labelled_frames: int = 300
+    steps: int = 1500
+    minutes: float = 6.0
+    held_out: float = 0.2
+    grid: Tuple[int, int] = (8, 16)
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if not self.detectors:
+            raise ValueError("name at least one detector")
+        if not float(self.pool) >= 1.0:
+            raise ValueError(f"pool must be >= 1, got {self.pool}")
+        if int(self.max_labelled_frames) < 2 or int(self.steps) < 1 or not float(self.minutes) > 0:
+            raise ValueError("need max_labelled_frames >= 2, steps >= 1, minutes > 0")
+        if not 0.0 < float(self.held_out) < 1.0:
+            raise ValueError(f"held_out must be in (0, 1), got {self.held_out}")
+        if len(self.grid) != 2 or min(int(g) for g in self.grid) < 1:
+            raise ValueError(f"grid must be (rows, cols) >= 1, got {self.grid}")
+
+
+def _digest(obj: Any) -> str:
+    return hashlib.blake2b(json.dumps(obj, sort_keys=True, default=str).encode(), digest_size=6).hexdigest()
+
+
+def label_stride(n_frames: int, config: CalibrateConfig) -> int:
+    """The labelling stride: the configured one, raised so at most ``max_labelled_frames``
+    frames are labelled."""
+    need = int(np.ceil(max(n_frames - 1, 1) / int(config.max_labelled_frames)))
+    return max(int(config.labels.stride), need)
+
+
+def build_labels(footage: Any, config: CalibrateConfig, work: Path,
+                 progress: Optional[Callable[[str, int, int], None]] = None
+                 ) -> Tuple[List[FrameLabels], Dict[str, Any]]:
+    """Label every detector's candidates on ``footage`` (cached per detector in ``work``).
+
+    Returns:
+        (frames of all detectors, {detector: label info}).
+    """
+    from .. import features
+    from ..overdetect import CandidateDetector
+
+    stride = label_stride(len(footage), config)
+    cfg = RansacLabelConfig(**{**asdict(config.labels), "stride": stride})
+    frames: List[FrameLabels] = []
+    infos: Dict[str, Any] = {}
+    for name in config.detectors:
+        key = _digest({"labels": asdict(cfg), "pool": config.pool, "detector": name.upper(),
+                       "frames": list(footage.frame_ids), "source": footage.source})
+        path = work / f"labels_{name.upper()}_{key}.npz"
+        if path.is_file():
+            mine, meta = load_labels(path)
+            info = meta["info"]
+        else:
+            det = features.create(name)
+            if float(config.pool) > 1.0:
+                det = CandidateDetector(det, float(config.pool))
+            total = len(range(0, len(footage) - 1, stride))
+            done = [0]
+
+            def tick(k: int) -> None:
+                done[0] += k
+                if progress is not None:
+                    progress(name.upper(), done[0], total)
+
+            mine, info = label_footage(footage, det, cfg, progress=tick)
+            save_labels(mine, path, {"info": info, "detector": name.upper()})
+        infos[name.upper()] = {**info, "labelled_frames": len(mine), **label_stats(mine)}
+        frames += mine
+    return frames, infos
+
+
+def label_stats(frames: Sequence[FrameLabels]) -> Dict[str, Any]:
+    """{"keypoints", "labelled", "positive_rate"} of labelled frames (a keypoint is labelled
+    when at least one offset gave a verdict)."""
+    if not frames:
+        return {"keypoints": 0, "labelled": 0, "positive_rate": float("nan")}
+    lab = np.concatenate([f.labels for f in frames])
+    valid = lab >= 0
+    has = valid.any(axis=1)
+    rate = float((lab[valid] == 1).mean()) if valid.any() else float("nan")
+    return {"keypoints": int(len(lab)), "labelled": int(has.sum()), "positive_rate": round(rate, 4)}
+
+
+def _position_auc(held_in: Sequence[FrameLabels], held_out: Sequence[FrameLabels],
+                  grid: Tuple[int, int]) -> float:
+    """Held-out label AUC of a position-only table fitted on the held-in labels."""
+    from ..eval.position_prior import PositionPrior
+    from .utility import auc, frame_target
+
+    tables = []
+    for col in range(held_in[0].labels.shape[1]):
+        try:
+            tables.append(PositionPrior.fit(held_in, bins=(grid[1], grid[0]), column=col))
+        except ValueError:
+            continue
+    scores, targets = [], []
+    for f in held_out:
+        t, has = frame_target(f.labels)
+        if not has.any():
+            continue
+        s = np.mean([p.score(np.asarray(f.points)[has], f.shape) for p in tables], axis=0)
+        scores.append(s)
+        targets.append(t)
+    if not scores:
+        return float("nan")
+    return auc(np.concatenate(scores), np.concatenate(targets))
+
+
+def split_labels(frames: Sequence[FrameLabels], held_out: float) -> Tuple[List[FrameLabels], List[FrameLabels]]:
+    """(held-in, held-out) by frame index: the last ``held_out`` of the labelled frame indices
+    (all detectors' labels of a frame fall on the same side)."""
+    ids = sorted({int(f.frame) for f in frames})
+    cut = ids[int(round(len(ids) * (1.0 - float(held_out))))] if len(ids) > 1 else ids[-1] + 1
+    return [f for f in frames if f.frame < cut], [f for f in frames if f.frame >= cut]
+
+
+def calibrate(footage: Any, out: PathLike, config: CalibrateConfig = CalibrateConfig(), *,
+              base_weights: Optional[PathLike] = None,
+              log: Callable[[str], None] = print,
+              progress: Optional[Callable[[str, int, int], None]] = None) -> Dict[str, Any]:
+    """Calibrate the utility head on ``footage`` and write weights to ``out``.
+
+    Args:
+        footage: :class:`pixer_cv.data.footage.Footage` (images and intrinsics only).
+        out: the weight file (``.pt``) to write; ``<out>.calib/`` holds work in progress.
+        config: :class:`CalibrateConfig`.
+        base_weights: the P/U weights to keep (default: the shipped ones).
+        log: one line per stage; progress: ``(stage, done, total)`` during labels / training.
+
+    Returns:
+        The model card (also in the weights' ``meta["utility_head"]`` and ``<out>.json``).
+
+    Raises:
+        FootageError: too short, too static, or too few labels; KeyboardInterrupt: after
+        saving a checkpoint (start again to resume).
+    """
+    import torch
+
+    from ..runtime.pixer import Pixer
+    from ..runtime.weights import pretrained_path, read_weights, save_weights
+    from .checkpoint import load_checkpoint, save_checkpoint, write_json
+    from .utility import UtilityConfig, evaluate, prepare_frames, split_held_out, train_head
+
+    t_start = time.time()
+    out = Path(out)
+    if out.suffix.lower() != ".pt":
+        raise ValueError(f"--out must be a .pt weight file, got {out} (export it to ONNX afterwards)")
+    work = out.with_name(out.name + ".calib")
+    work.mkdir(parents=True, exist_ok=True)
+    base = Path(base_weights) if base_weights is not None else pretrained_path("default")[0]
+    log(f"footage: {footage.source} ({len(footage)} frames, intrinsics: {footage.intrinsics_from})")
+    t0 = time.time()
+    labelled, infos = build_labels(footage, config, work, progress)
+    label_s = time.time() - t0
+    for det, info in infos.items():
+        log(f"labels {det}: offsets {info['offsets']} frames, {info['labelled']} of {info['keypoints']} "
+            f"candidates labelled, positive rate {info['positive_rate']:.3f} ({info['geometry']})")
+    stats = label_stats(labelled)
+    if stats["labelled"] < MIN_LABELLED:
+        raise FootageError(f"only {stats['labelled']} keypoints got a verdict (at least {MIN_LABELLED} "
+                           "needed): longer or more textured footage, or more detectors")
+    in_labels, out_labels = split_labels(labelled, config.held_out)
+    t0 = time.time()
+    torch.set_num_threads(max(1, torch.get_num_threads()))
+    net = Pixer.load(base, backend="torch").net.eval()
+    if getattr(net, "utility_head", None) is not None:
+        net.utility_head = None  # a fresh head: this rig's labels only
+    frames = prepare_frames(net, footage, labelled, footage.name)
+    held_in, held_out = split_held_out(frames, config.held_out)
+    prep_s = time.time() - t0
+    log(f"network features of {len(frames)} frames ({prep_s:.0f} s); training {len(held_in)}, "
+        f"holding out {len(held_out)}")
+    ucfg = UtilityConfig(steps=int(config.steps), grid_rows=int(config.grid[0]),
+                         grid_cols=int(config.grid[1]), seed=int(config.seed))
+    settings_key = _digest({"config": asdict(config), "frames": list(footage.frame_ids),
+                            "source": footage.source, "base": str(base)})
+    ckpt_path = work / f"train_{settings_key}.pt"
+    resume = load_checkpoint(ckpt_path)["state"] if ckpt_path.is_file() else None
+    if resume is not None:
+        log(f"resuming training at step {resume['step']} ({ckpt_path})")
+    try:
+        record = train_head(net, held_in, ucfg,
+                            progress=(lambda s, l: progress("train", s + 1, ucfg.steps)) if progress else None,
+                            resume=resume, checkpoint=lambda st: save_checkpoint(ckpt_path, {"state": st}),
+                            max_seconds=60.0 * float(config.minutes))
+    except KeyboardInterrupt:
+        log(f"interrupted: run the same command again to resume ({work})")
+        raise
+    head = net.utility_head
+    ev_in, ev_out = evaluate(head, held_in), evaluate(head, held_out)
+    card = {
+        "issue": 28, "kind": "calibrated", "arch": ucfg.arch(), "policy": CALIBRATED_POLICY,
+        "backbone": f"frozen ({base.name}: P/U unchanged)",
+        "footage": {"source": footage.source, "frames": len(footage),
+                    "frame_range": [int(footage.frame_ids[0]), int(footage.frame_ids[-1]) + 1],
+                    "intrinsics": footage.intrinsics_from},
+        "label": "1 = the ratio-test (0.8) match to the frame `offset` later is an inlier of the "
+                 "RANSAC two-view fit (1 px); mean over offsets; no poses read",
+        "detectors": list(infos), "pool": float(config.pool), "labels": infos,
+        "labels_total": stats, "labels_wall_s": round(label_s, 1),
+        "split": f"last {config.held_out:g} of the labelled frames (in time) held out",
+        "steps": record["steps"], "steps_planned": int(config.steps), "minutes_cap": float(config.minutes),
+        "stopped_early": record["stopped_early"], "batch_frames": ucfg.batch, "lr": ucfg.lr,
+        "seed": int(config.seed), "train_wall_s": record["wall_s"], "prepare_wall_s": round(prep_s, 1),
+        "pos_weight": record["pos_weight"], "last_loss": record["last_loss"],
+        "loss_curve": record["loss_curve"][:: max(1, len(record["loss_curve"]) // 10)],
+        "held_in": ev_in, "held_out": ev_out,
+        "held_out_position_table_auc": round(_position_auc(in_labels, out_labels, config.grid), 4),
+        "wall_s": round(time.time() - t_start, 1),
+    }
+    payload = read_weights(base)
+    meta = {k: v for k, v in dict(payload.get("meta", {})).items() if k != "utility_head"}
+    meta["utility_head"] = card
+    save_weights(out, payload["preset"], net.state_dict(), meta)
+    write_json(out.with_name(out.name + ".json"), card)
+    if ckpt_path.is_file():
+        ckpt_path.unlink()  # done: a later run with these settings starts fresh (labels stay cached)
+    log(f"held-out label AUC {ev_out['auc']:.3f} (position table alone {card['held_out_position_table_auc']:.3f}); "
+        f"wrote {out} ({card['wall_s']:.0f} s)")
+    return card
