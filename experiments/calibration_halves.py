@@ -88,7 +88,9 @@ def position_controls(weights: Path, out_dir: Path) -> tuple:
     card = payload["meta"]["utility_head"]
     work = Path(str(weights) + ".calib")
     frames = []
-    for f in sorted(work.glob("labels_*.npz")):
+    files = [info.get("file") for info in card["labels"].values()]
+    paths = [work / f for f in files] if all(files) else sorted(work.glob("labels_*.npz"))
+    for f in paths:
         frames += load_labels(f)[0]
     rows, cols = card["arch"]["grid_rows"], card["arch"]["grid_cols"]
     # the calibration's held-in split only (what its head trained on)

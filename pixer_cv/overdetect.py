@@ -56,6 +56,12 @@ class Knob:
         bare_pass: cap knobs: count the bare keypoints by a bare ``detect`` pass instead
             (learned adapters, whose twin also suppresses over a smaller radius; the pass
             reuses the twin's cached network output).
+        short: cap knobs: a threshold knob of the same detector, lowered (on a second twin,
+            cap raised too) when the raised cap is not reached — the image has fewer
+            keypoints above the threshold than the cap (SIFT's contrast, GFTT's quality on a
+            low-texture indoor frame), so a cap alone adds no candidate. The bare count is
+            still the first twin's (every keypoint above the threshold); the second twin's
+            candidates are cut to the ``ceil(factor · N)`` strongest.
     """
 
     getter: str
@@ -65,6 +71,7 @@ class Knob:
     count_by_response: bool = False
     bare_count: Optional[Callable[[Any, float, Sequence[cv2.KeyPoint]], int]] = None
     bare_pass: bool = False
+    short: Optional["Knob"] = None
 
     def __post_init__(self) -> None:
         if self.kind not in ("cap", "threshold"):
@@ -117,9 +124,10 @@ LEARNED_CAP = Knob("getMaxFeatures", "setMaxFeatures", "cap", bare_pass=True)
 
 KNOBS: Registry[Tuple[Knob, ...]] = Registry("over-detection knob")
 KNOBS.register("ORB", (Knob("getMaxFeatures", "setMaxFeatures", "cap", bare_count=orb_bare_count),))
-KNOBS.register("GFTTDetector", (CAP_MAX,))
-KNOBS.register("SIFT", (Knob("getNFeatures", "setNFeatures", "cap"),
-                        Knob("getContrastThreshold", "setContrastThreshold", "threshold", integer=False)))
+_GFTT_QUALITY = Knob("getQualityLevel", "setQualityLevel", "threshold", integer=False)
+_SIFT_CONTRAST = Knob("getContrastThreshold", "setContrastThreshold", "threshold", integer=False)
+KNOBS.register("GFTTDetector", (Knob("getMaxFeatures", "setMaxFeatures", "cap", short=_GFTT_QUALITY),))
+KNOBS.register("SIFT", (Knob("getNFeatures", "setNFeatures", "cap", short=_SIFT_CONTRAST), _SIFT_CONTRAST))
 KNOBS.register("FastFeatureDetector", (Knob("getThreshold", "setThreshold", "threshold",
                                             count_by_response=True),))
 KNOBS.register("AgastFeatureDetector", (Knob("getThreshold", "setThreshold", "threshold"),))
@@ -184,12 +192,15 @@ class Lever:
         knob: its :class:`Knob`.
         twin: the private copy of ``target`` with the lever at its over-detecting value.
         original: the lever's value on ``target`` when the twin was made.
+        short_twin: a second copy with the knob's ``short`` threshold lowered as well (None
+            without one): used when ``twin`` does not reach its raised cap.
     """
 
     target: Any
     knob: Knob
     twin: Any
     original: float
+    short_twin: Any = None
 
 
 class OverDetector:
@@ -243,7 +254,17 @@ class OverDetector:
         if knob.value(target) != original:  # a copy that shares its state: not private
             getattr(target, knob.setter)(original)
             return None
-        return Lever(target, knob, twin, original)
+        short_twin = None
+        if knob.short is not None and knob.kind == "cap":
+            short_twin = clone(target)
+            if short_twin is not None:
+                low = knob.short.value(target)
+                getattr(short_twin, knob.setter)(knob.over_value(original, self.factor))
+                getattr(short_twin, knob.short.setter)(knob.short.over_value(low, self.factor))
+                if knob.short.value(target) != low:
+                    getattr(target, knob.short.setter)(low)
+                    short_twin = None
+        return Lever(target, knob, twin, original, short_twin)
 
     def __call__(self, method: str, image: np.ndarray, mask: Optional[np.ndarray], *args: Any,
                  call: Any = None, **kwargs: Any) -> Candidates:
@@ -273,7 +294,16 @@ class OverDetector:
             kps = _bare_detect(lever.twin, image, mask, invoke)
             return self._finish(lever, kps, None, image, mask, invoke)
         kps, des = unpack(invoke(lever.twin, method, image, mask, *args, **kwargs))
-        return self._finish(lever, kps, des, image, mask, invoke)
+        cands = self._finish(lever, kps, des, image, mask, invoke)
+        limit = int(math.ceil(self.factor * cands.n_bare))
+        if lever.short_twin is not None and len(kps) < limit:  # the raised cap was not reached
+            kps, des = unpack(invoke(lever.short_twin, method, image, mask, *args, **kwargs))
+            if len(kps) > limit:
+                keep = _strongest(kps, limit)
+                kps = tuple(kps[i] for i in keep)
+                des = None if des is None else np.ascontiguousarray(des[keep])
+            cands = Candidates(kps, des, cands.n_bare, self.factor)
+        return cands
 
     def _finish(self, lever: Lever, kps: Tuple[cv2.KeyPoint, ...], des: Optional[np.ndarray],
                 image: np.ndarray, mask: Optional[np.ndarray], invoke: Any) -> Candidates:
@@ -311,6 +341,8 @@ class OverDetector:
         else:
             bare = _bare_detect(lever.target, image, mask, invoke)
         limit = int(math.ceil(self.factor * len(bare)))
+        if lever.short_twin is not None and knob.kind == "cap" and len(raw) < limit:
+            raw = _bare_detect(lever.short_twin, image, mask, invoke)  # the cap was not reached
         if len(raw) > limit:
             raw = tuple(raw[i] for i in _strongest(raw, limit))
         kps, des = invoke(self.detector, "compute", image, raw)

@@ -107,3 +107,25 @@ def test_orb_bare_count_when_levels_run_short(kitti_frame):
     cands = over_detect(orb, "detect", img, None, 1.5)
     assert bare < 2000 and cands.n_bare == bare
     assert min(2000, len(cands.keypoints)) > bare  # the naive count would overshoot
+
+
+@pytest.mark.parametrize("name,method", [("SIFT", "detectAndCompute"), ("GFTT", "detectAndCompute"),
+                                         ("GFTT_RAW", "detect")])
+def test_a_cap_not_reached_lowers_the_threshold_on_a_second_twin(kitti_frame, name, method):
+    """A cap of 5000 on a KITTI frame is never reached (fewer keypoints pass the threshold):
+    the cap alone would add no candidate; the second twin's lowered threshold does. The bare
+    count stays exact, every bare keypoint is a candidate, the caller's detector unchanged."""
+    det = features.create(name, nfeatures=5000)
+    target, knob = find_knob(det)
+    assert knob.kind == "cap" and knob.short is not None
+    low = knob.short.value(target)
+    bare = getattr(det, method)(kitti_frame, None)
+    bare_kps = bare[0] if method == "detectAndCompute" else bare
+    assert len(bare_kps) < 5000
+    cands = over_detect(det, method, kitti_frame, None, 1.5)
+    assert cands.n_bare == len(bare_kps)
+    assert len(bare_kps) < len(cands.keypoints) <= int(np.ceil(1.5 * len(bare_kps)))
+    assert _positions(bare_kps) <= _positions(cands.keypoints)
+    assert knob.short.value(target) == low and knob.value(target) == 5000
+    if method == "detectAndCompute":
+        assert cands.descriptors.shape[0] == len(cands.keypoints)

@@ -182,3 +182,22 @@ def test_detector_input_error_names_the_detector_not_the_image(camera):
     w = pixer_cv.wrap(_cv2.ORB_create(100))
     with pytest.raises(DetectorInputError, match=r"ORB\.detect.* raised cv2\.error .*dtype float64"):
         w.detect(camera.astype(np.float64) / 255.0)
+
+
+def test_auto_follows_the_models_utility_head():
+    """``auto`` = AUTO without a utility head; with one, the card's policy (or AUTO_UTILITY);
+    the text "auto" given to resolve_policy means the same with the model."""
+    from types import SimpleNamespace
+
+    from pixer_cv.policies import AUTO, AUTO_UTILITY, auto, parse_policy, resolve_policy
+
+    plain = SimpleNamespace(has_utility=False, meta={})
+    headed = SimpleNamespace(has_utility=True, meta={})
+    carded = SimpleNamespace(has_utility=True, meta={"utility_head": {"policy": "spread:keep=1,pool=2,rank=response,veto=0.3,veto_by=utility"}})
+    assert auto() == auto(plain) == parse_policy(AUTO)
+    assert auto(headed) == parse_policy(AUTO_UTILITY)
+    assert auto(headed).veto_by == "utility" and auto(headed).veto == 0.2 and auto(headed).rank == "response"
+    assert auto(carded).pool == 2.0 and auto(carded).veto == 0.3
+    assert resolve_policy(policy="auto", model=headed) == auto(headed)
+    assert resolve_policy(policy=" AUTO ", model=plain) == parse_policy(AUTO)
+    assert resolve_policy(policy="spread:0.5", model=headed) == parse_policy("spread:0.5")

@@ -9,8 +9,9 @@ unposed footage, in minutes on a CPU.
    :class:`~pixer_cv.model.network.UtilityHead` with a learnable position table
    (:class:`~pixer_cv.model.network.PositionGrid`) is trained on the labels with balanced BCE
    (:func:`pixer_cv.training.utility.train_head`). The last ``held_out`` fraction of the frames
-   (in time) is held out for the label AUC, beside a position-only table fitted on the same
-   held-in labels (the ``position-prior`` control's statistic).
+   (in time) is held out: the head kept is the step with the best held-out label AUC (early
+   stopping; so that AUC is optimistic), reported beside a position-only table fitted on the
+   same held-in labels (the ``position-prior`` control's statistic).
 3. **Weights**: the shipped P/U with the head, and a model card in their meta
    (``meta["utility_head"]``): footage, frames, offsets, labels, positive rate, steps, wall
    time, loss, held-in / held-out AUC, and the policy ``auto`` uses with them
@@ -96,7 +97,8 @@ def label_stride(n_frames: int, config: CalibrateConfig) -> int:
 def build_labels(footage: Any, config: CalibrateConfig, work: Path,
                  progress: Optional[Callable[[str, int, int], None]] = None
                  ) -> Tuple[List[FrameLabels], Dict[str, Any]]:
-    """Label every detector's candidates on ``footage`` (cached per detector in ``work``).
+    """Label every detector's candidates on ``footage`` (cached per detector in ``work``). The
+    offsets are chosen from the first detector's matches and used for every detector.
 
     Returns:
         (frames of all detectors, {detector: label info}).
@@ -108,7 +110,9 @@ def build_labels(footage: Any, config: CalibrateConfig, work: Path,
     cfg = RansacLabelConfig(**{**asdict(config.labels), "stride": stride})
     frames: List[FrameLabels] = []
     infos: Dict[str, Any] = {}
-    for name in config.detectors:
+    for n, name in enumerate(config.detectors):
+        if n == 1 and cfg.offsets is None:  # the footage's motion, measured once (first detector)
+            cfg = RansacLabelConfig(**{**asdict(cfg), "offsets": tuple(infos[config.detectors[0].upper()]["offsets"])})
         key = _digest({"labels": asdict(cfg), "pool": config.pool, "detector": name.upper(),
                        "frames": list(footage.frame_ids), "source": footage.source})
         path = work / f"labels_{name.upper()}_{key}.npz"
@@ -129,7 +133,7 @@ def build_labels(footage: Any, config: CalibrateConfig, work: Path,
 
             mine, info = label_footage(footage, det, cfg, progress=tick)
             save_labels(mine, path, {"info": info, "detector": name.upper()})
-        infos[name.upper()] = {**info, "labelled_frames": len(mine), **label_stats(mine)}
+        infos[name.upper()] = {**info, "labelled_frames": len(mine), **label_stats(mine), "file": path.name}
         frames += mine
     return frames, infos
 
@@ -238,7 +242,8 @@ def calibrate(footage: Any, out: PathLike, config: CalibrateConfig = CalibrateCo
     ucfg = UtilityConfig(steps=int(config.steps), grid_rows=int(config.grid[0]),
                          grid_cols=int(config.grid[1]), seed=int(config.seed))
     settings_key = _digest({"config": asdict(config), "frames": list(footage.frame_ids),
-                            "source": footage.source, "base": str(base)})
+                            "source": footage.source, "base": str(base),
+                            "labels": sorted(info["file"] for info in infos.values())})
     ckpt_path = work / f"train_{settings_key}.pt"
     resume = load_checkpoint(ckpt_path)["state"] if ckpt_path.is_file() else None
     if resume is not None:
@@ -247,7 +252,7 @@ def calibrate(footage: Any, out: PathLike, config: CalibrateConfig = CalibrateCo
         record = train_head(net, held_in, ucfg,
                             progress=(lambda s, l: progress("train", s + 1, ucfg.steps)) if progress else None,
                             resume=resume, checkpoint=lambda st: save_checkpoint(ckpt_path, {"state": st}),
-                            max_seconds=60.0 * float(config.minutes))
+                            max_seconds=60.0 * float(config.minutes), select_on=held_out)
     except KeyboardInterrupt:
         log(f"interrupted: run the same command again to resume ({work})")
         raise
@@ -265,7 +270,9 @@ def calibrate(footage: Any, out: PathLike, config: CalibrateConfig = CalibrateCo
         "labels_total": stats, "labels_wall_s": round(label_s, 1),
         "split": f"last {config.held_out:g} of the labelled frames (in time) held out",
         "steps": record["steps"], "steps_planned": int(config.steps), "minutes_cap": float(config.minutes),
-        "stopped_early": record["stopped_early"], "batch_frames": ucfg.batch, "lr": ucfg.lr,
+        "stopped_early": record["stopped_early"], "selected_step": record["selected_step"],
+        "selection": "the step with the best held-out label AUC (checked every 100 steps)",
+        "selection_curve": record["selection_curve"], "batch_frames": ucfg.batch, "lr": ucfg.lr,
         "seed": int(config.seed), "train_wall_s": record["wall_s"], "prepare_wall_s": round(prep_s, 1),
         "pos_weight": record["pos_weight"], "last_loss": record["last_loss"],
         "loss_curve": record["loss_curve"][:: max(1, len(record["loss_curve"]) // 10)],

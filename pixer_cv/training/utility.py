@@ -188,7 +188,8 @@ def train_head(net: Any, frames: Sequence[UtilityFrame], config: UtilityConfig,
                progress: Optional[Callable[[int, float], None]] = None, *,
                resume: Optional[Dict[str, Any]] = None,
                checkpoint: Optional[Callable[[Dict[str, Any]], None]] = None,
-               checkpoint_every: int = 100, max_seconds: Optional[float] = None) -> Dict[str, Any]:
+               checkpoint_every: int = 100, max_seconds: Optional[float] = None,
+               select_on: Optional[Sequence[UtilityFrame]] = None) -> Dict[str, Any]:
     """Attach a fresh utility head to ``net`` and train it on ``frames`` (backbone frozen).
 
     Args:
@@ -196,10 +197,12 @@ def train_head(net: Any, frames: Sequence[UtilityFrame], config: UtilityConfig,
         checkpoint: called with the training state (head, optimiser, scheduler, step, curve)
             every ``checkpoint_every`` steps and when the run stops early.
         max_seconds: stop after this much training time (the record says so).
+        select_on: frames (held out) whose label AUC is measured every ``checkpoint_every``
+            steps and at the end: the head kept is the one with the best (early stopping).
 
     Returns:
-        {"steps", "wall_s", "pos_weight", "last_loss", "loss_curve", "stopped_early"} (the
-        head stays on ``net``).
+        {"steps", "wall_s", "pos_weight", "last_loss", "loss_curve", "stopped_early",
+        "selected_step", "selection_curve"} (the head stays on ``net``).
     """
     torch.manual_seed(int(config.seed))
     head = net.add_utility_head(**config.arch())
@@ -221,9 +224,25 @@ def train_head(net: Any, frames: Sequence[UtilityFrame], config: UtilityConfig,
         start, curve, wall0 = int(resume["step"]), [tuple(c) for c in resume["curve"]], float(resume["wall_s"])
     t0, loss_v, stopped = time.time(), float("nan"), False
 
+    best: Dict[str, Any] = {"auc": -1.0, "step": None, "head": None, "curve": []}
+    if resume is not None and resume.get("best") is not None:
+        best = dict(resume["best"])
+
     def state(step: int) -> Dict[str, Any]:
         return {"head": head.state_dict(), "optimizer": opt.state_dict(), "scheduler": sched.state_dict(),
-                "step": step, "curve": [list(c) for c in curve], "wall_s": wall0 + time.time() - t0}
+                "step": step, "curve": [list(c) for c in curve], "wall_s": wall0 + time.time() - t0,
+                "best": best}
+
+    def consider(step: int) -> None:
+        if not select_on:
+            return
+        head.eval()
+        score = evaluate(head, select_on)["auc"]
+        head.train()
+        best["curve"] = list(best["curve"]) + [[step, round(float(score), 4)]]
+        if score > best["auc"]:
+            best.update(auc=float(score), step=step,
+                        head={k: v.detach().clone() for k, v in head.state_dict().items()})
 
     step = start
     for step in range(start, int(config.steps)):
@@ -247,13 +266,19 @@ def train_head(net: Any, frames: Sequence[UtilityFrame], config: UtilityConfig,
             curve.append((step, loss_v))
             if progress is not None:
                 progress(step, loss_v)
-        if checkpoint is not None and (step + 1) % int(checkpoint_every) == 0:
-            checkpoint(state(step + 1))
+        if (step + 1) % int(checkpoint_every) == 0:
+            consider(step + 1)
+            if checkpoint is not None:
+                checkpoint(state(step + 1))
     else:
         step = int(config.steps)
+    if step % int(checkpoint_every) != 0 or step == start:
+        consider(step)
     if stopped and checkpoint is not None:
         checkpoint(state(step))
+    if best["head"] is not None:
+        head.load_state_dict(best["head"])
     head.eval()
     return {"steps": int(step), "wall_s": round(wall0 + time.time() - t0, 1),
             "pos_weight": round(float(pos_weight), 4), "last_loss": loss_v, "loss_curve": curve,
-            "stopped_early": stopped}
+            "stopped_early": stopped, "selected_step": best["step"], "selection_curve": best["curve"]}

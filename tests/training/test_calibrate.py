@@ -12,6 +12,7 @@ import pytest
 import torch
 
 import pixer_cv
+import pixer_cv.runtime.cpu
 from pixer_cv.data.footage import open_footage
 from pixer_cv.data.ransac_labels import FootageError, RansacLabelConfig
 from pixer_cv.runtime.weights import read_weights
@@ -39,7 +40,8 @@ def test_calibrate_reads_no_pose_file(calibrated):
     sa, sb = read_weights(root / "a.pt")["state_dict"], read_weights(root / "b.pt")["state_dict"]
     assert set(sa) == set(sb) and any(k.startswith("utility_head.position") for k in sa)
     assert all(torch.equal(sa[k], sb[k]) for k in sa)
-    assert a["held_out"] == b["held_out"] and a["labels"] == b["labels"]
+    strip = lambda labels: {d: {k: v for k, v in i.items() if k != "file"} for d, i in labels.items()}  # noqa: E731
+    assert a["held_out"] == b["held_out"] and strip(a["labels"]) == strip(b["labels"])
 
 
 def test_the_card_records_what_was_done(calibrated):
@@ -132,3 +134,29 @@ def test_cli_refuses_static_footage_in_one_line(tmp_path, kitti_frame, capsys):
     assert rc == 2 and "too static to label" in err and "gap 1: 0.0 px" in err
     assert main(["calibrate", str(tmp_path), "--out", str(tmp_path / "w.pt"), "--detector", "NOPE"]) == 2
     assert "unknown feature type" in capsys.readouterr().err
+
+
+def test_calibrated_weights_in_match_quality_and_int8_export(calibrated, kitti_frame, tmp_path):
+    """--weights W with --policy auto measures the utility veto (the meta says what auto meant);
+    `export --int8` writes a graph that keeps the utility output, close to float."""
+    import json
+
+    from pixer_cv import Pixer
+    from pixer_cv.cli import main
+
+    root, _, _ = calibrated
+    out = tmp_path / "mq"
+    assert main(["match-quality", "sample", "--min-baseline", "0.5", "--stride", "8", "--detectors", "ORB",
+                 "--weights", str(root / "a.pt"), "--jobs", "1", "--out", str(out)]) == 0
+    meta = json.loads((out / "match_quality.json").read_text())["meta"]
+    assert meta["policy"].startswith("auto = Spread(") and "veto_by='utility'" in meta["policy"]
+    onnx = tmp_path / "cal.int8.onnx"
+    assert main(["export", "--weights", str(root / "a.pt"), "--onnx", str(onnx), "--int8",
+                 "--calib", str(SAMPLE / "images"), "--calib-count", "4"]) == 0
+    q = Pixer.from_onnx(onnx)
+    assert q.backend_name == "onnxruntime-int8" and q.has_utility
+    ref = Pixer.load(root / "a.pt", backend="torch")
+    pts = np.random.default_rng(0).uniform([0, 0], [1240, 375], (300, 2))
+    err = np.abs(q.featureness(kitti_frame).utility_at(pts) - ref.featureness(kitti_frame).utility_at(pts))
+    assert err.max() < 0.15, f"int8 utility error {err.max():.3f} ({pixer_cv.runtime.cpu.isa_summary()})"
+    assert pixer_cv.wrap(cv2.ORB_create(500), model=q).policy.veto_by == "utility"
