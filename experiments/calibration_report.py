@@ -96,6 +96,21 @@ def section(name: str, root: Path) -> list:
     return out
 
 
+def summary(root: Path) -> list:
+    """One compact table: calibrated / control ratios of GT-correct matches per pair."""
+    out = ["| second half of | detector | calibrated / `spread` | / position-prior (same labels) | / uncalibrated default |",
+           "|---|---|---|---|---|"]
+    for name, title in (("kitti", "KITTI 00"), ("desk", "desk")):
+        cal, unc = _mq(root / name / "match_quality_calibrated"), _mq(root / name / "match_quality_uncalibrated")
+        if cal is None:
+            continue
+        for d in DETECTORS:
+            c = _c(cal, d, "pixer")
+            out.append(f"| {title} | {d} | {c / _c(cal, d, 'spread'):.3f} | {c / _c(cal, d, 'position-prior'):.3f} | "
+                       f"{c / _c(unc, d, 'pixer'):.3f} |")
+    return out
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default="results/calibration")
@@ -109,6 +124,7 @@ def main(argv=None) -> int:
             lines += section(title, root / name)
     text = "\n".join(lines) + "\n"
     (root / "report.md").write_text(text)
+    (root / "summary.md").write_text("\n".join(summary(root)) + "\n")
     print(text)
     return 0
 
