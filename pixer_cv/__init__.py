@@ -34,14 +34,34 @@ __all__ = sorted(_EXPORTS) + ["__version__"]
 
 # A source checkout (``python -m pytest`` from the repo root imports this folder, not the
 # installed package): ``pixer_cv.adapters`` is the top-level ``adapters/`` folder, mapped there
-# at install time; map it the same way here so both runs import the same modules.
-_here = os.path.dirname(os.path.abspath(__file__))
-_root = os.path.dirname(_here)
-if (not os.path.isdir(os.path.join(_here, "adapters"))
-        and os.path.isfile(os.path.join(_root, "adapters", "__init__.py"))
-        and os.path.isfile(os.path.join(_root, "pyproject.toml"))):
-    __path__.append(_root)
-del _here, _root
+# at install time. Map that one name the same way here (a finder for exactly
+# ``pixer_cv.adapters``): the package path itself is left alone, so ``pixer_cv.tests`` or
+# ``pixer_cv.experiments`` do not import.
+def _map_source_adapters() -> None:
+    import importlib.abc
+    import importlib.util
+    import sys
+
+    here = os.path.dirname(os.path.abspath(__file__))
+    root = os.path.dirname(here)
+    folder = os.path.join(root, "adapters")
+    if (os.path.isdir(os.path.join(here, "adapters")) or not os.path.isfile(os.path.join(folder, "__init__.py"))
+            or not os.path.isfile(os.path.join(root, "pyproject.toml"))):
+        return
+
+    class _SourceAdapters(importlib.abc.MetaPathFinder):
+        def find_spec(self, name, path=None, target=None):  # noqa: D401 - importlib protocol
+            if name != "pixer_cv.adapters":
+                return None
+            return importlib.util.spec_from_file_location(
+                name, os.path.join(folder, "__init__.py"), submodule_search_locations=[folder])
+
+    if not any(type(f).__name__ == "_SourceAdapters" for f in sys.meta_path):
+        sys.meta_path.insert(0, _SourceAdapters())
+
+
+_map_source_adapters()
+del _map_source_adapters
 
 
 def __getattr__(name: str) -> Any:
