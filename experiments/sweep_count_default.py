@@ -63,7 +63,7 @@ def _block(seq_dir: str, step: int, frontend: str, det: str, seeds: int,
            candidates: Tuple[str, ...]) -> Dict[str, Any]:
     from pixer_cv.data.sequences import load_sequence
     from pixer_cv.eval.frontends import RunOptions
-    from pixer_cv.eval.vo import VOConfig
+    from pixer_cv.eval.core import VOConfig
 
     config = VOConfig(estimator="usac")
     if frontend == "crosscheck300":

@@ -65,7 +65,7 @@ def _block(seq_dir: str, frontend: str, det: str, seeds: int, estimator: str,
            candidates: Tuple[str, ...]) -> Dict[str, Any]:
     from pixer_cv.data.sequences import load_sequence
     from pixer_cv.eval.frontends import RunOptions
-    from pixer_cv.eval.vo import VOConfig
+    from pixer_cv.eval.core import VOConfig
 
     return candidate_runs(load_sequence(seq_dir), det, RunOptions(frontend, VOConfig(estimator=estimator)),
                           seeds, candidates)

@@ -63,7 +63,7 @@ def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--camera", default=None, help="TUM camera fr1/fr2/fr3 without calib.txt")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     from ..eval.matching import ORDERS
-    from ..eval.vo import ESTIMATORS
+    from ..eval.core import ESTIMATORS
 
     p.add_argument("--estimator", default="ransac", choices=ESTIMATORS,
                    help="essential-matrix estimator: cv2.RANSAC (default), USAC, or USAC with "
@@ -81,7 +81,7 @@ def _common(p: argparse.ArgumentParser) -> None:
                    help="KLT: forward-backward check of every track (1 px)")
     p.add_argument("--start-step", type=int, default=3,
                    help="KLT: seed s starts at frame s*STEP (default %(default)s)")
-    from ..eval.vo import MATCHERS
+    from ..eval.core import MATCHERS
 
     p.add_argument("--matcher", default="ratio", choices=MATCHERS,
                    help="matching front-end: kNN + ratio test (default) or brute-force "
@@ -139,7 +139,7 @@ def cmd_vo(args: argparse.Namespace) -> int:
     seq = _load(args.seq_dir, args)
     make = _maker(args)
     from ..eval.frontends import FRONTENDS, RunOptions
-    from ..eval.vo import VOConfig
+    from ..eval.core import VOConfig
 
     options = RunOptions(args.frontend, VOConfig(estimator=args.estimator, order=args.order,
                                                  matcher=args.matcher, best_n=args.best_n), klt)

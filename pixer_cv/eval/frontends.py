@@ -3,7 +3,7 @@ one detector share detection (the table's seeds and controls).
 
 A :class:`FrontEnd` has two jobs:
 
-* ``run(sequence, detector, options, *, seed, control, shared)`` → :class:`~pixer_cv.eval.vo.VOResult`;
+* ``run(sequence, detector, options, *, seed, control, shared)`` → :class:`~pixer_cv.eval.core.VOResult`;
 * ``recorder(make, recording)`` → (the detector for one more run, the recording): detection
   is deterministic, so it runs once per detector and variant and is replayed after.
 
@@ -20,7 +20,8 @@ from typing import Any, Callable, Literal, Optional, Tuple
 from ..registry import Registry
 from .klt import KLTOptions, run_klt_vo
 from .replay import DetectionMemo, record_or_replay
-from .vo import Control, MatchCache, VOConfig, VOResult, run_vo
+from .core import Control, VOConfig, VOResult
+from .vo import MatchCache, run_vo
 
 FrontEndName = Literal["matching", "klt"]
 
@@ -31,7 +32,7 @@ class RunOptions:
 
     Attributes:
         frontend: a registered :data:`FRONTENDS` name.
-        config: the pose core and matcher (:class:`~pixer_cv.eval.vo.VOConfig`).
+        config: the pose core and matcher (:class:`~pixer_cv.eval.core.VOConfig`).
         klt: the KLT tracker's settings (used by ``klt`` only).
     """
 

@@ -26,14 +26,14 @@ detections.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Callable, List, Optional, Tuple
 
 import cv2
 import numpy as np
 
-from .vo import Control, VOConfig, VOResult, check_control, detector_name, finish_result, mask_area_pct
-from .vo import Tracker, apply_control, charged_ms
+from .core import Control, FrameLog, Tracker, VOConfig, VOResult, control_rng, open_sequence
+from .vo import apply_control, charged_ms, check_control, detector_name
 
 
 @dataclass(frozen=True)
@@ -98,6 +98,58 @@ def track(ref_img: np.ndarray, cur_img: np.ndarray, pts: np.ndarray,
     return pts[good], cur[good]
 
 
+@dataclass
+class _KLTRun:
+    """One KLT-front-end run's state: the per-frame step of :func:`run_klt_vo`."""
+
+    detector: Any
+    options: KLTOptions
+    tracker: Tracker
+    control: Optional[Control]
+    rng: np.random.Generator
+    log: FrameLog = field(default_factory=FrameLog)
+    detections: List[int] = field(default_factory=list)
+    ref_img: Optional[np.ndarray] = None
+    ref_pts: np.ndarray = field(default_factory=lambda: np.zeros((0, 2), np.float32))
+
+    def detect(self, image: np.ndarray) -> float:
+        """Detect on ``image`` (the new reference points); returns the charged cost in ms."""
+        t0 = time.perf_counter()
+        kps = list(self.detector.detect(image, None) or ())
+        ms = charged_ms(self.detector, t0)
+        if self.control is not None:
+            kps, _ = apply_control(kps, None, self.control, self.rng, getattr(self.detector, "last_n_bare", None))
+        self.ref_pts = (cv2.KeyPoint_convert(kps).reshape(-1, 2).astype(np.float32) if kps
+                        else np.zeros((0, 2), np.float32))
+        self.detections.append(len(self.ref_pts))
+        return ms
+
+    def start(self, image: np.ndarray) -> None:
+        """Frame 0: the first detection (its cost is the frame's)."""
+        self.ref_img = image
+        ms = self.detect(image)
+        self.log.add(len(self.ref_pts), 0, 0, ms, True)
+        self.log.note_mask(self.detector)
+
+    def step(self, k: int, image: np.ndarray) -> None:
+        """Track the reference points into frame ``k``, estimate its pose, re-detect when the
+        tracks run low (and after losing them), log the frame."""
+        t0 = time.perf_counter()
+        p_ref, p_cur = track(self.ref_img, image, self.ref_pts, self.options)
+        inl, ok = self.tracker.step(k, p_ref.astype(np.float64), p_cur.astype(np.float64))
+        charged = 0.0
+        lost = not ok and len(p_cur) < 5
+        if ok or lost:  # lost: nothing left to track from the reference: restart from this frame
+            self.tracker.set_reference(k)
+            self.ref_img, self.ref_pts = image, (p_cur if ok else np.zeros((0, 2), np.float32))
+        if (ok or lost) and len(self.ref_pts) < self.options.min_tracks:
+            t_d = time.perf_counter()
+            det_ms = self.detect(image)
+            charged = det_ms - (time.perf_counter() - t_d) * 1e3  # recorded minus measured
+            self.log.note_mask(self.detector)
+        self.log.add(len(p_cur), len(p_cur), inl, (time.perf_counter() - t0) * 1e3 + charged, ok)
+
+
 def run_klt_vo(
     sequence: Any,
     detector: Any,
@@ -110,25 +162,22 @@ def run_klt_vo(
     progress: Optional[Callable[[int], Any]] = None,
     **config_options: Any,
 ) -> VOResult:
-    """Monocular VO of ``sequence`` tracking ``detector``'s keypoints with KLT.
+    """Monocular VO of ``sequence`` (a Sequence or a path) tracking ``detector``'s keypoints
+    (``detect(image, mask)``; a :class:`~pixer_cv.eval.replay.DetectionMemo` is charged its
+    recorded time) with KLT.
 
     Args:
-        sequence: a :class:`pixer_cv.data.sequences.Sequence` or a path.
-        detector: anything with ``detect(image, mask)`` returning ``cv2.KeyPoint`` s (a cv2
-            detector, a ``pixer_cv.features`` entry, a ``pixer_cv.wrap(...)`` detector, or a
-            :class:`~pixer_cv.eval.replay.DetectionMemo`, whose recorded time is charged).
         seed: RANSAC shuffle (seed ≥ 1), random control, and the start frame
             ``seed · options.start_step``.
-        control: optional equal-count control, applied to every detection.
+        control: an equal-count control, applied to every detection.
         options: :class:`KLTOptions`.
-        config: the pose core's :class:`~pixer_cv.eval.vo.VOConfig` (skip rule, RANSAC,
-            estimator; its matcher fields are unused here); ``**config_options`` replace single
-            fields (``estimator="usac"``), as in :func:`pixer_cv.eval.vo.run_vo`.
-        max_frames: use only the first frames (before the start offset).
-        progress: called with 1 after every frame.
+        config: the pose core's :class:`~pixer_cv.eval.core.VOConfig` (its matcher fields
+            are unused); ``**config_options`` replace single fields, as in ``run_vo``.
+        max_frames: use only the first frames (before the start offset); progress: called
+            with 1 after every frame.
 
     Returns:
-        :class:`~pixer_cv.eval.vo.VOResult` over frames ``start … N−1`` (``kp_mean`` = mean
+        :class:`~pixer_cv.eval.core.VOResult` over frames ``start … N−1`` (``kp_mean`` = mean
         keypoints per detection; ``extra["detections"]`` = how many detections ran).
     """
     config = (config or VOConfig()).with_options(**config_options)
@@ -138,72 +187,21 @@ def run_klt_vo(
         raise TypeError(f"options must be KLTOptions, got {type(options).__name__}")
     if not callable(getattr(detector, "detect", None)):
         raise TypeError(f"the KLT front-end needs a detector with detect(), got {type(detector).__name__}")
-    if not hasattr(sequence, "image"):
-        from ..data.sequences import load_sequence
-
-        sequence = load_sequence(sequence)
-    sequence = sequence.head(max_frames)
+    sequence = open_sequence(sequence, max_frames)
     start = int(seed) * int(options.start_step)
     if start > len(sequence) - 2:
         raise ValueError(f"seed {seed} starts at frame {start}, but the sequence has only "
                          f"{len(sequence)} frames (lower the seeds or start_step)")
     sequence = sequence.skip(start)
-    if control is not None:
-        control = check_control(control)
-    rng = np.random.default_rng(np.random.SeedSequence([int(seed) & 0xFFFFFFFF, 0x5EED]))
-    tr = Tracker(sequence.K, sequence.poses, seed, config)
-    detections: List[int] = []
-
-    def detect(image: np.ndarray) -> Tuple[np.ndarray, float]:
-        t0 = time.perf_counter()
-        kps = list(detector.detect(image, None) or ())
-        ms = charged_ms(detector, t0)
-        if control is not None:
-            kps, _ = apply_control(kps, None, control, rng, getattr(detector, "last_n_bare", None))
-        pts = cv2.KeyPoint_convert(kps).reshape(-1, 2).astype(np.float32) if kps else np.zeros((0, 2), np.float32)
-        detections.append(len(pts))
-        return pts, ms
-
-    ref_img = sequence.image(0)
-    ref_pts, det_ms = detect(ref_img)
-    times = [det_ms]
-    n_kp, n_match, n_inl, upd = [len(ref_pts)], [0], [0], [True]
-    mask_pct: List[float] = []
-
-    def note_mask() -> None:
-        pct = mask_area_pct(detector)
-        if pct is not None:
-            mask_pct.append(float(pct))
-
-    note_mask()
+    control = check_control(control) if control is not None else None
+    run = _KLTRun(detector, options, Tracker(sequence.K, sequence.poses, seed, config), control,
+                  control_rng(seed))
+    run.start(sequence.image(0))
     for k in range(1, len(sequence)):
-        image = sequence.image(k)
-        t0 = time.perf_counter()
-        p_ref, p_cur = track(ref_img, image, ref_pts, options)
-        inl, ok = tr.step(k, p_ref.astype(np.float64), p_cur.astype(np.float64))
-        charged = 0.0
-        lost = not ok and len(p_cur) < 5
-        if ok:
-            tr.set_reference(k)
-            ref_img, ref_pts = image, p_cur
-        elif lost:  # nothing left to track from the reference: restart from this frame
-            tr.set_reference(k)
-            ref_img, ref_pts = image, np.zeros((0, 2), np.float32)
-        if (ok or lost) and len(ref_pts) < options.min_tracks:
-            t_d = time.perf_counter()
-            ref_pts, det_ms = detect(image)
-            charged = det_ms - (time.perf_counter() - t_d) * 1e3  # recorded minus measured
-            note_mask()
-        times.append((time.perf_counter() - t0) * 1e3 + charged)
-        n_kp.append(len(p_cur))
-        n_match.append(len(p_cur))
-        n_inl.append(inl)
-        upd.append(ok)
+        run.step(k, sequence.image(k))
         if progress is not None:
             progress(1)
-
-    res = finish_result(tr, sequence.name, detector_name(detector), seed, n_kp, n_match, n_inl, times,
-                  upd, control, mask_pct)
-    res.kp_mean = float(np.mean(detections)) if detections else 0.0
-    res.extra.update({"frontend": "klt", "detections": len(detections), "start_frame": start})
+    res = run.log.result(run.tracker, sequence.name, detector_name(detector), seed, control)
+    res.kp_mean = float(np.mean(run.detections)) if run.detections else 0.0
+    res.extra.update({"frontend": "klt", "detections": len(run.detections), "start_frame": start})
     return res

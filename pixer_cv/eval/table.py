@@ -31,7 +31,8 @@ from typing import Any, Callable, Dict, List, Optional, Tuple, Union
 from .frontends import FRONTENDS, RunOptions
 from .klt import KLTOptions
 from .report import md_table, median
-from .vo import MatchCache, VOConfig, VOResult
+from .core import VOConfig, VOResult
+from .vo import MatchCache
 
 MakeDetector = Callable[[str, bool], Any]
 
@@ -203,7 +204,7 @@ def run_table(
             start frame; ``order`` must then be ``none``).
         klt: :class:`~pixer_cv.eval.klt.KLTOptions` for the KLT front-end (default settings
             when None).
-        matcher / best_n: the matching front-end's matcher (:class:`~pixer_cv.eval.vo.VOConfig`).
+        matcher / best_n: the matching front-end's matcher (:class:`~pixer_cv.eval.core.VOConfig`).
 
     Returns:
         The rows, in output order.

@@ -12,447 +12,27 @@ When the median pixel shift of the matches is below 1.5 px, or RANSAC keeps fewe
 5 inliers, the frame's update is skipped: its pose is that of the reference frame and
 the next frame is matched against the same reference.
 
-Pose convention. ``cv2.recoverPose(E, points1=cur, points2=ref)`` returns ``(R, t)`` with
-``X_ref = R · X_cur + t`` (OpenCV: the change of basis from the first camera's
-coordinates, here ``cur``, to the second's, ``ref``); i.e. ``[R|t]`` is the pose of the
-current camera in the reference camera's frame, ``T_ref_cur``. The camera-to-world pose
-is therefore ``T_wc_cur = T_wc_ref · [R | s·t]`` (see :func:`compose_pose`;
-``tests/eval/test_vo.py`` checks this against exact synthetic projections, and that the
-inverse composition fails).
-
-Seeds. OpenCV's ``cv2.RANSAC`` essential-matrix estimator uses a fixed internal RNG,
-so ``cv2.setRNGSeed`` alone does not change its result. Seed 0 is the plain, deterministic
-OpenCV run (correspondences in matcher order). For seeds ≥ 1 the correspondences are
-shuffled with a generator seeded from ``(seed, frame)`` before each call, which draws other
-RANSAC sample sets: on KITTI 00 the ATE of one detector varies 2–4× across seeds, so compare
-medians over seeds, and prefer RPE for small differences.
+The pose core (relative pose, the tracker, the per-frame log and the result) is in
+:mod:`pixer_cv.eval.core`, shared with the KLT front-end (:mod:`pixer_cv.eval.klt`).
 """
 from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from typing import Any, Callable, Dict, List, Optional, Tuple
 
 import cv2
 import numpy as np
 
-from ..runtime.preprocess import pixel_index
 from ..features import detector_name
-from .matching import ORDERS, crosscheck_best_n, ratio_test_match
-from .metrics import ate_rmse, rpe, trajectory_length
+from ..runtime.preprocess import pixel_index
+from .core import (Control, FrameLog, Tracker, VOConfig, VOResult, control_rng, open_sequence)
+from .matching import crosscheck_best_n, ratio_test_match
 from .selection import CONTROLS, select
-
-Control = Tuple[str, float]
-"""``("random", fraction)`` or ``("response", fraction)``."""
 
 KeepMaskFn = Callable[[int, np.ndarray], Optional[np.ndarray]]
 """``fn(frame_index, image) -> (H, W) mask`` (non-zero = keep) or None for "keep all"."""
-
-
-MATCHERS = ("ratio", "crosscheck")
-"""Matchers of the matching front-end (:class:`VOConfig` ``matcher``)."""
-
-ESTIMATORS = ("ransac", "usac", "prosac")
-"""Essential-matrix estimators: ``ransac`` = ``cv2.RANSAC`` (the pySLAM-style default);
-``usac`` = OpenCV's USAC (uniform sampling, MSAC score, local optimisation); ``prosac`` = the
-same USAC with PROSAC sampling, which draws early samples from the top of the correspondence
-order (so order them best-first, e.g. ``order="featureness"``). Comparing ``prosac`` with
-``usac`` isolates the effect of the ordering."""
-
-
-
-@dataclass
-class RelativePose:
-    """Two-view relative pose from an essential matrix.
-
-    Attributes:
-        R: (3, 3) float64 rotation and ``t``: (3,) float64 unit translation with
-            ``X_ref = R · X_cur + t`` (the pose of the current camera in the reference one).
-        inliers: (M,) bool RANSAC inlier flags, in the order of the input points.
-        n_inliers: number of RANSAC inliers.
-    """
-
-    R: np.ndarray
-    t: np.ndarray
-    inliers: np.ndarray
-    n_inliers: int
-
-    @property
-    def T_ref_cur(self) -> np.ndarray:
-        """(4, 4) float64 ``[R | t]`` (unit-norm translation)."""
-        T = np.eye(4)
-        T[:3, :3] = self.R
-        T[:3, 3] = self.t
-        return T
-
-
-@dataclass(frozen=True)
-class VOConfig:
-    """Settings of the pose core and the matching front-end (validated once, here).
-
-    Attributes:
-        ratio: Lowe ratio-test threshold of the matcher.
-        min_shift_px / min_inliers: skip rule (median match shift below it, or fewer RANSAC
-            inliers → the frame keeps the reference pose).
-        prob / threshold_px: RANSAC confidence and pixel threshold.
-        estimator: one of :data:`ESTIMATORS`.
-        order: correspondence order handed to the estimator, one of :data:`ORDERS`.
-        matcher: ``"ratio"`` (kNN + Lowe ratio test) or ``"crosscheck"`` (brute force with
-            cross-check, the ``best_n`` smallest distances: how much client code matches;
-            frames with fewer than ``best_n`` matches are counted in ``extra["short_frames"]``
-            — where such code indexes the N-th match, it would crash there).
-        best_n: matches kept by the ``crosscheck`` matcher (0 = all).
-    """
-
-    ratio: float = 0.8
-    min_shift_px: float = 1.5
-    min_inliers: int = 5
-    prob: float = 0.999
-    threshold_px: float = 1.0
-    estimator: str = "ransac"
-    order: str = "none"
-    matcher: str = "ratio"
-    best_n: int = 0
-    norm: int = cv2.NORM_HAMMING  # the crosscheck matcher's norm (run_vo sets the detector's)
-
-    def __post_init__(self) -> None:
-        if self.matcher not in MATCHERS:
-            raise ValueError(f"unknown matcher {self.matcher!r}; choose from {MATCHERS}")
-        if int(self.best_n) < 0 or (self.matcher == "ratio" and int(self.best_n) != 0):
-            raise ValueError("best_n must be ≥ 0, and is only used by the crosscheck matcher")
-        if self.matcher == "crosscheck" and self.order != "none":
-            raise ValueError("the crosscheck matcher keeps its distance order: use order='none'")
-        if self.estimator not in ESTIMATORS:
-            raise ValueError(f"unknown estimator {self.estimator!r}; choose from {ESTIMATORS}")
-        if self.order not in ORDERS:
-            raise ValueError(f"unknown order {self.order!r}; choose from {ORDERS}")
-        if not 0.0 < float(self.ratio) <= 1.0 or not 0.0 < float(self.prob) < 1.0:
-            raise ValueError(f"ratio must be in (0, 1] and prob in (0, 1), got {self.ratio}, {self.prob}")
-        if float(self.threshold_px) <= 0 or int(self.min_inliers) < 5 or float(self.min_shift_px) < 0:
-            raise ValueError("threshold_px must be > 0, min_inliers ≥ 5, min_shift_px ≥ 0")
-
-    def with_options(self, **options: Any) -> "VOConfig":
-        """A copy with some fields replaced (unknown names raise TypeError)."""
-        return replace(self, **options) if options else self
-
-
-def frame_seed(seed: int, frame: int) -> int:
-    """Deterministic 31-bit seed for one RANSAC call of run ``seed`` at ``frame``."""
-    state = np.random.SeedSequence([int(seed) & 0xFFFFFFFF, int(frame)]).generate_state(1)
-    return int(state[0] & 0x7FFFFFFF)
-
-
-def estimate_relative_pose(
-    pts_ref: np.ndarray,
-    pts_cur: np.ndarray,
-    K: np.ndarray,
-    *,
-    seed: Optional[int] = 0,
-    prob: float = 0.999,
-    threshold_px: float = 1.0,
-    distance_thresh: float = 1e9,
-    estimator: str = "ransac",
-) -> Optional[RelativePose]:
-    """Essential matrix (RANSAC) + ``recoverPose`` for matched pixel coordinates.
-
-    Args:
-        pts_ref: (M, 2) float pixel coordinates in the reference (previous) frame.
-        pts_cur: (M, 2) float pixel coordinates of the same points in the current frame.
-        K: (3, 3) intrinsics.
-        seed: RNG seed (``cv2.setRNGSeed`` and the shuffle of the correspondences); None
-            keeps the input order and OpenCV's RNG state.
-        prob: RANSAC confidence.
-        threshold_px: RANSAC inlier threshold in pixels.
-        distance_thresh: ``recoverPose``'s cheirality depth limit, in baselines. OpenCV's
-            default (50, used by the plain ``recoverPose(E, p1, p2, K)`` call) ignores every
-            point farther than 50 baselines; with small hand-held baselines that is all of
-            them, and OpenCV then returns an arbitrary one of the four decompositions
-            (observed: 180-degree flips on the checkerboard-desk sequence). The large
-            default keeps all RANSAC inliers voting; on KITTI results are unchanged.
-        estimator: one of :data:`ESTIMATORS`. ``usac``/``prosac`` keep the input order
-            (PROSAC relies on it) and take ``seed`` as USAC's generator state.
-
-    Returns:
-        :class:`RelativePose`, or None when there are fewer than 5 points or no solution.
-    """
-    pts_ref = np.ascontiguousarray(pts_ref, dtype=np.float64).reshape(-1, 2)
-    pts_cur = np.ascontiguousarray(pts_cur, dtype=np.float64).reshape(-1, 2)
-    if pts_ref.shape != pts_cur.shape:
-        raise ValueError(f"pts_ref {pts_ref.shape} and pts_cur {pts_cur.shape} differ")
-    m = len(pts_ref)
-    if m < 5:
-        return None
-    K = np.asarray(K, dtype=np.float64)
-    if estimator not in ESTIMATORS:
-        raise ValueError(f"unknown estimator {estimator!r}; choose from {ESTIMATORS}")
-    if seed is not None and estimator == "ransac":
-        cv2.setRNGSeed(int(seed))
-        perm = np.random.default_rng(int(seed)).permutation(m)
-    else:
-        perm = np.arange(m)
-    ref_p = np.ascontiguousarray(pts_ref[perm])
-    cur_p = np.ascontiguousarray(pts_cur[perm])
-    if estimator == "ransac":
-        E, mask = cv2.findEssentialMat(cur_p, ref_p, K, cv2.RANSAC, prob, threshold_px)
-    else:
-        params = cv2.UsacParams()
-        params.sampler = cv2.SAMPLING_PROSAC if estimator == "prosac" else cv2.SAMPLING_UNIFORM
-        params.confidence = float(prob)
-        params.threshold = float(threshold_px)
-        params.randomGeneratorState = int(seed or 0) & 0x7FFFFFFF
-        E, mask = cv2.findEssentialMat(cur_p, ref_p, K, K, None, None, params)
-    if E is None or mask is None or E.shape[0] < 3:
-        return None
-    E = E[:3]
-    _, R, t, _, _ = cv2.recoverPose(
-        E, cur_p, ref_p, K, distanceThresh=float(distance_thresh), mask=mask.copy()
-    )
-    inl_perm = mask.ravel() > 0
-    inliers = np.zeros(m, dtype=bool)
-    inliers[perm] = inl_perm
-    t = t.reshape(3).astype(np.float64)
-    norm = np.linalg.norm(t)
-    if not np.isfinite(norm) or norm < 1e-12:
-        return None
-    return RelativePose(R.astype(np.float64), t / norm, inliers, int(inl_perm.sum()))
-
-
-def compose_pose(T_wc_ref: np.ndarray, rel: RelativePose, scale: float) -> np.ndarray:
-    """Camera-to-world pose of the current frame: ``T_wc_ref · [R | scale · t]``.
-
-    Args:
-        T_wc_ref: (4, 4) camera-to-world pose of the reference frame.
-        rel: relative pose from :func:`estimate_relative_pose`.
-        scale: metric length of the translation (ground-truth centre distance).
-
-    Returns:
-        (4, 4) float64 camera-to-world pose.
-    """
-    T = rel.T_ref_cur
-    T[:3, 3] *= scale
-    return np.asarray(T_wc_ref, dtype=np.float64) @ T
-
-
-# --------------------------------------------------------------------------- results
-@dataclass
-class VOResult:
-    """Outcome of one VO run.
-
-    Attributes:
-        poses: (N, 4, 4) float64 estimated camera-to-world poses (frame 0 = ground truth).
-        gt_poses: (N, 4, 4) float64 ground truth.
-        ate_rmse_m: ATE RMSE after SE(3) Umeyama alignment, metres.
-        rpe_rot_deg / rpe_trans_dir_deg: see :func:`pixer_cv.eval.metrics.rpe`.
-        kp_mean: mean keypoints per frame (after any control), over all frames.
-        frame_ms_median / frame_ms_mean: per-frame time (detect + describe [+ PIXER] +
-            match + pose, not image decoding) over frames 1..N-1 (frame 0 has no matching).
-        n_keypoints, n_matches, n_inliers: (N,) int64 per-frame counts.
-        frame_ms: (N,) float64 per-frame times.
-        updated: (N,) bool, whether the frame's pose was estimated (False = skipped).
-        mask_area_pct: mean kept-area percentage of the detector's ``last_featureness.mask``,
-            when the detector exposes one.
-    """
-
-    sequence: str
-    detector: str
-    seed: int
-    poses: np.ndarray
-    gt_poses: np.ndarray
-    ate_rmse_m: float
-    rpe_rot_deg: float
-    rpe_trans_dir_deg: float
-    kp_mean: float
-    frame_ms_median: float
-    frame_ms_mean: float
-    n_keypoints: np.ndarray
-    n_matches: np.ndarray
-    n_inliers: np.ndarray
-    frame_ms: np.ndarray
-    updated: np.ndarray
-    trajectory_length_m: float
-    control: Optional[Control] = None
-    mask_area_pct: Optional[float] = None
-    extra: Dict[str, Any] = field(default_factory=dict)
-
-    @property
-    def frames(self) -> int:
-        return len(self.poses)
-
-    def summary(self) -> Dict[str, Any]:
-        """JSON-friendly scalar summary."""
-        out: Dict[str, Any] = {
-            "sequence": self.sequence,
-            "detector": self.detector,
-            "seed": self.seed,
-            "frames": self.frames,
-            "rmse_m": self.ate_rmse_m,
-            "rpe_rot_deg": self.rpe_rot_deg,
-            "rpe_trans_dir_deg": self.rpe_trans_dir_deg,
-            "kp_mean": self.kp_mean,
-            "frame_ms_median": self.frame_ms_median,
-            "frame_ms_mean": self.frame_ms_mean,
-            "matches_mean": float(np.mean(self.n_matches[1:])) if self.frames > 1 else 0.0,
-            "inliers_mean": float(np.mean(self.n_inliers[1:])) if self.frames > 1 else 0.0,
-            "skipped_frames": int(self.frames - 1 - self.updated[1:].sum()) if self.frames > 1 else 0,
-            "trajectory_length_m": self.trajectory_length_m,
-            "control": list(self.control) if self.control else None,
-        }
-        if "short_frames" in self.extra:
-            out["short_frames"] = int(self.extra["short_frames"])
-        if self.mask_area_pct is not None:
-            out["mask_area_pct"] = self.mask_area_pct
-        return out
-
-
-# --------------------------------------------------------------------------- core tracker
-class Tracker:
-    """Reference-frame bookkeeping and pose composition shared by all front-ends.
-
-    ``ref`` is the index of the reference frame; ``ref_frame`` the front-end's record of it
-    (e.g. :class:`FrameFeatures`), kept here so there is one reference, not two.
-    """
-
-    def __init__(self, K: np.ndarray, gt_poses: np.ndarray, seed: int,
-                 config: "VOConfig" = None) -> None:
-        self.config = config if config is not None else VOConfig()
-        self.K = np.asarray(K, dtype=np.float64)
-        self.gt = np.asarray(gt_poses, dtype=np.float64)
-        self.centres = self.gt[:, :3, 3]
-        self.seed = seed
-        self.poses = np.zeros_like(self.gt)
-        self.poses[0] = self.gt[0]
-        self.ref = 0
-        self.ref_frame: Any = None
-
-    def set_reference(self, k: int, frame: Any = None) -> None:
-        """Make frame ``k`` (and its record) the reference of the next frames."""
-        self.ref, self.ref_frame = k, frame
-
-    def step(self, k: int, pts_ref: np.ndarray, pts_cur: np.ndarray) -> Tuple[int, bool]:
-        """Try to estimate frame ``k`` from correspondences with the reference frame.
-
-        Returns:
-            (number of RANSAC inliers, whether the pose was updated). The caller moves the
-            reference (:meth:`set_reference`); the pose of a skipped frame is the reference's.
-        """
-        cfg = self.config
-        n_inl = 0
-        updated = False
-        if len(pts_cur) >= 5:
-            shift = float(np.median(np.linalg.norm(pts_cur - pts_ref, axis=1)))
-            if shift >= cfg.min_shift_px:
-                rel = estimate_relative_pose(
-                    pts_ref,
-                    pts_cur,
-                    self.K,
-                    seed=frame_seed(self.seed, k) if self.seed != 0 else None,
-                    prob=cfg.prob,
-                    threshold_px=cfg.threshold_px,
-                    estimator=cfg.estimator,
-                )
-                if rel is not None:
-                    n_inl = rel.n_inliers
-                    if n_inl >= cfg.min_inliers:
-                        scale = float(np.linalg.norm(self.centres[k] - self.centres[self.ref]))
-                        self.poses[k] = compose_pose(self.poses[self.ref], rel, scale)
-                        updated = True
-        if not updated:
-            self.poses[k] = self.poses[self.ref]
-        return n_inl, updated
-
-
-def finish_result(
-    tracker: Tracker,
-    sequence: str,
-    detector: str,
-    seed: int,
-    n_kp: List[int],
-    n_match: List[int],
-    n_inl: List[int],
-    times_ms: List[float],
-    updated: List[bool],
-    control: Optional[Control],
-    mask_pct: List[float],
-) -> VOResult:
-    poses = tracker.poses
-    gt = tracker.gt
-    r = rpe(poses, gt)
-    t = np.asarray(times_ms, dtype=np.float64)
-    t_stats = t[1:] if len(t) > 1 else t
-    return VOResult(
-        sequence=sequence,
-        detector=detector,
-        seed=seed,
-        poses=poses,
-        gt_poses=gt,
-        ate_rmse_m=ate_rmse(poses, gt, align=True, with_scale=False),
-        rpe_rot_deg=r.rot_deg,
-        rpe_trans_dir_deg=r.trans_dir_deg,
-        kp_mean=float(np.mean(n_kp)) if n_kp else 0.0,
-        frame_ms_median=float(np.median(t_stats)) if len(t_stats) else 0.0,
-        frame_ms_mean=float(np.mean(t_stats)) if len(t_stats) else 0.0,
-        n_keypoints=np.asarray(n_kp, dtype=np.int64),
-        n_matches=np.asarray(n_match, dtype=np.int64),
-        n_inliers=np.asarray(n_inl, dtype=np.int64),
-        frame_ms=t,
-        updated=np.asarray(updated, dtype=bool),
-        trajectory_length_m=trajectory_length(gt),
-        control=control,
-        mask_area_pct=float(np.mean(mask_pct)) if mask_pct else None,
-    )
-
-
-# --------------------------------------------------------------------------- correspondence level
-def run_vo_on_tracks(
-    tracks: np.ndarray,
-    K: np.ndarray,
-    gt_poses: np.ndarray,
-    *,
-    seed: int = 0,
-    min_shift_px: float = 1.5,
-    min_inliers: int = 5,
-    prob: float = 0.999,
-    threshold_px: float = 1.0,
-    name: str = "tracks",
-) -> VOResult:
-    """Run the VO core on given point tracks instead of images.
-
-    Correspondences between the reference frame and frame ``k`` are the tracks visible
-    (finite) in both. Detection/matching counts are the visible / shared track counts.
-
-    Args:
-        tracks: (N, M, 2) float pixel positions of M tracks in N frames, NaN where unseen.
-        K: (3, 3) intrinsics.
-        gt_poses: (N, 4, 4) ground-truth camera-to-world poses (frame 0 initialises the
-            estimate, centre distances give the scale).
-
-    Returns:
-        :class:`VOResult` (``frame_ms`` measures the pose step only).
-    """
-    tracks = np.asarray(tracks, dtype=np.float64)
-    gt_poses = np.asarray(gt_poses, dtype=np.float64)
-    if tracks.ndim != 3 or tracks.shape[2] != 2 or len(tracks) != len(gt_poses):
-        raise ValueError(
-            f"tracks must be (N, M, 2) with N = len(gt_poses) = {len(gt_poses)}, got {tracks.shape}"
-        )
-    tr = Tracker(K, gt_poses, seed, VOConfig(min_shift_px=min_shift_px, min_inliers=min_inliers,
-                                              prob=prob, threshold_px=threshold_px))
-    visible = np.isfinite(tracks).all(axis=2)
-    n_kp = [int(visible[0].sum())]
-    n_match, n_inl, times, upd = [0], [0], [0.0], [True]
-    for k in range(1, len(tracks)):
-        t0 = time.perf_counter()
-        both = visible[k] & visible[tr.ref]
-        inl, ok = tr.step(k, tracks[tr.ref][both], tracks[k][both])
-        if ok:
-            tr.set_reference(k)
-        times.append((time.perf_counter() - t0) * 1e3)
-        n_kp.append(int(visible[k].sum()))
-        n_match.append(int(both.sum()))
-        n_inl.append(inl)
-        upd.append(ok)
-    return finish_result(tr, name, "tracks", seed, n_kp, n_match, n_inl, times, upd, None, [])
 
 
 # --------------------------------------------------------------------------- image level
@@ -517,15 +97,6 @@ def apply_control(
     idx = select(kind, pts, resp, n_keep, rng)
     kept = [keypoints[i] for i in idx]
     return kept, (descriptors[idx] if descriptors is not None else None)
-
-
-def mask_area_pct(detector: Any) -> Optional[float]:
-    recorded = getattr(detector, "mask_area_pct", None)  # a replayed detector
-    if recorded is not None:
-        return float(recorded)
-    from .replay import featureness_area_pct
-
-    return featureness_area_pct(detector)
 
 
 def _in_mask(mask: Optional[np.ndarray], pts: np.ndarray) -> np.ndarray:
@@ -606,6 +177,60 @@ def correspondences(cur: FrameFeatures, ref: FrameFeatures, matcher: Any, config
     return p_ref, p_cur, cached_ms
 
 
+@dataclass
+class _MatchingRun:
+    """One matching-front-end run's state: the per-frame step of :func:`run_vo`."""
+
+    detector: Any
+    config: VOConfig
+    tracker: Tracker
+    control: Optional[Control]
+    rng: np.random.Generator
+    keep_mask_fn: Optional[KeepMaskFn]
+    match_cache: Optional[MatchCache]
+    log: FrameLog = field(default_factory=FrameLog)
+
+    def __post_init__(self) -> None:
+        self.matcher = cv2.BFMatcher(int(self.detector.defaultNorm()), crossCheck=False)
+
+    def features(self, k: int, image: np.ndarray) -> Tuple[FrameFeatures, int, float, float]:
+        """Frame ``k``'s features, keypoint count, detection cost (ms) and its measured time."""
+        t0 = time.perf_counter()
+        kps, des, det_ms = detect_frame(self.detector, image)
+        measured = (time.perf_counter() - t0) * 1e3
+        if self.control is not None:
+            kps, des = apply_control(kps, des, self.control, self.rng,
+                                     getattr(self.detector, "last_n_bare", None))
+        self.log.note_mask(self.detector)
+        frame = FrameFeatures(k, np.zeros((0, 2)), None,
+                              self.keep_mask_fn(k, image) if self.keep_mask_fn is not None else None)
+        if des is not None and kps:
+            frame.points = cv2.KeyPoint_convert(kps).reshape(-1, 2).astype(np.float64)
+            frame.descriptors = des
+        if self.config.order == "featureness" and len(frame.points):
+            p_at, u_at = self.detector.keypoint_featureness(kps)
+            frame.score = (p_at * (1.0 - u_at)).astype(np.float64)
+        return frame, len(kps), det_ms, measured
+
+    def step(self, k: int, image: np.ndarray) -> None:
+        """Detect, match against the reference, estimate the pose, log the frame."""
+        t0 = time.perf_counter()
+        frame, n_kp, det_ms, det_measured = self.features(k, image)
+        tr, m_count, inl, ok, cached_ms = self.tracker, 0, 0, k == 0, 0.0
+        if k > 0:
+            p_ref, p_cur, cached_ms = correspondences(frame, tr.ref_frame, self.matcher, self.config,
+                                                      self.match_cache)
+            m_count = len(p_cur)
+            self.log.short_frames += int(self.config.best_n > 0 and m_count < self.config.best_n)
+            inl, ok = tr.step(k, p_ref, p_cur)
+        # a frame becomes the reference when its pose was estimated, or when the reference
+        # has nothing to match against
+        if k == 0 or ok or tr.ref_frame.descriptors is None:
+            tr.set_reference(k, frame)
+        elapsed = (time.perf_counter() - t0) * 1e3 - det_measured + det_ms + cached_ms
+        self.log.add(n_kp, m_count, inl, elapsed, ok)
+
+
 def run_vo(
     sequence: Any,
     detector: Any,
@@ -619,101 +244,39 @@ def run_vo(
     match_cache: Optional[MatchCache] = None,
     **options: Any,
 ) -> VOResult:
-    """Frame-to-frame monocular VO of ``sequence`` with ``detector``.
+    """Frame-to-frame monocular VO of ``sequence`` (a Sequence or a path) with ``detector``
+    (``detectAndCompute(image, mask)`` and ``defaultNorm()``).
 
     Args:
-        sequence: a :class:`pixer_cv.data.sequences.Sequence` (or a path for
-            :func:`~pixer_cv.data.sequences.load_sequence`).
-        detector: object with ``detectAndCompute(image, mask)`` and ``defaultNorm()``.
-        config: :class:`VOConfig` (matcher ratio, skip rule, RANSAC settings, estimator,
-            order); ``**options`` replace single fields of it (``estimator="usac"``).
-        seed: seeds RANSAC (see module docstring) and the random control.
-        control: optional equal-count control (``("random"|"response"|"spread", fraction)``),
+        config: :class:`VOConfig`; ``**options`` replace single fields (``estimator="usac"``).
+        seed: seeds RANSAC (see :mod:`pixer_cv.eval.core`) and the random control.
+        control: an equal-count control (``("random"|"response"|"spread", fraction)``)
             applied after ``detectAndCompute``.
-        keep_mask_fn: optional ``fn(frame_index, image) -> (H, W) mask`` (non-zero keeps);
-            matches are kept only where the current point lies in the current frame's mask
-            and the reference point in the reference frame's mask (the paper's variant of
-            filtering correspondences, not keypoints, before RANSAC). Its time is counted.
-        max_frames: use only the first frames.
-        progress: called with 1 after every frame (e.g. ``tqdm.update``).
-        match_cache: a dict shared by runs that see the same keypoints and descriptors per
-            frame (e.g. the seeds of one replayed detector; not the random control, which
-            sub-samples per seed): the correspondences of (reference, current) frame pairs
-            are computed once and replayed, and each replay is charged the recorded matching
-            time. Exact: matching is deterministic.
-
-    Returns:
-        :class:`VOResult`.
+        keep_mask_fn: ``fn(frame_index, image) -> (H, W) mask`` (non-zero keeps): matches are
+            kept only where both points lie in their frame's mask (the paper's variant:
+            correspondences, not keypoints, filtered before RANSAC). Its time is counted.
+        max_frames: use only the first frames; progress: called with 1 after every frame.
+        match_cache: a dict shared by runs that see the same keypoints per frame (the seeds
+            of one replayed detector, not the random control): each (reference, current)
+            pair is matched once and replayed, charged the recorded matching time (exact:
+            matching is deterministic).
     """
     config = (config or VOConfig()).with_options(**options)
     config = config.with_options(norm=int(detector.defaultNorm()))
     if config.order == "featureness" and not callable(getattr(detector, "keypoint_featureness", None)):
         raise ValueError("order='featureness' needs a pixer_cv.wrap(...) detector "
                          "(it reads per-keypoint P and U from it)")
-    if not hasattr(sequence, "image"):
-        from ..data.sequences import load_sequence
-
-        sequence = load_sequence(sequence)
-    if max_frames is not None:
-        sequence = sequence.head(max_frames)
-    if control is not None:
-        control = check_control(control)
-    n = len(sequence)
-    if n < 1:
+    sequence = open_sequence(sequence, max_frames)
+    control = check_control(control) if control is not None else None
+    if len(sequence) < 1:
         raise ValueError("empty sequence")
-    matcher = cv2.BFMatcher(int(detector.defaultNorm()), crossCheck=False)
-    rng = np.random.default_rng(np.random.SeedSequence([int(seed) & 0xFFFFFFFF, 0x5EED]))
-    tr = Tracker(sequence.K, sequence.poses, seed, config)
-    short = 0
-
-    n_kp: List[int] = []
-    n_match: List[int] = []
-    n_inl: List[int] = []
-    times: List[float] = []
-    upd: List[bool] = []
-    mask_pct: List[float] = []
-
-    for k in range(n):
-        image = sequence.image(k)
-        t0 = time.perf_counter()
-        kps, des, det_ms = detect_frame(detector, image)
-        t_det = time.perf_counter()
-        if control is not None:
-            kps, des = apply_control(kps, des, control, rng, getattr(detector, "last_n_bare", None))
-        pct = mask_area_pct(detector)
-        if pct is not None:
-            mask_pct.append(pct)
-        frame = FrameFeatures(k, np.zeros((0, 2)), None,
-                              keep_mask_fn(k, image) if keep_mask_fn is not None else None)
-        if des is not None and kps:
-            frame.points = cv2.KeyPoint_convert(kps).reshape(-1, 2).astype(np.float64)
-            frame.descriptors = des
-        if config.order == "featureness" and len(frame.points):
-            p_at, u_at = detector.keypoint_featureness(kps)
-            frame.score = (p_at * (1.0 - u_at)).astype(np.float64)
-        m_count, inl, ok, cached_ms = 0, 0, k == 0, 0.0
-        if k > 0:
-            p_ref, p_cur, cached_ms = correspondences(frame, tr.ref_frame, matcher, config, match_cache)
-            m_count = len(p_cur)
-            short += int(config.best_n > 0 and m_count < config.best_n)
-            inl, ok = tr.step(k, p_ref, p_cur)
-        # a frame becomes the reference when its pose was estimated, or when the reference
-        # has nothing to match against
-        if k == 0 or ok or tr.ref_frame.descriptors is None:
-            tr.set_reference(k, frame)
-        elapsed_ms = (time.perf_counter() - t0) * 1e3 - (t_det - t0) * 1e3 + det_ms + cached_ms
-        times.append(elapsed_ms)
-        n_kp.append(len(kps))
-        n_match.append(m_count)
-        n_inl.append(inl)
-        upd.append(ok)
+    run = _MatchingRun(detector, config, Tracker(sequence.K, sequence.poses, seed, config), control,
+                       control_rng(seed), keep_mask_fn, match_cache)
+    for k in range(len(sequence)):
+        run.step(k, sequence.image(k))
         if progress is not None:
             progress(1)
-
-    res = finish_result(
-        tr, sequence.name, detector_name(detector), seed, n_kp, n_match, n_inl, times, upd,
-        control, mask_pct,
-    )
+    res = run.log.result(run.tracker, sequence.name, detector_name(detector), seed, control)
     if config.best_n > 0:
-        res.extra["short_frames"] = short
+        res.extra["short_frames"] = run.log.short_frames
     return res

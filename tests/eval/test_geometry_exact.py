@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from pixer_cv.eval.match_quality import gt_fundamental, pairs_by_baseline, sampson_px
-from pixer_cv.eval.vo import RelativePose, compose_pose
+from pixer_cv.eval.core import RelativePose, compose_pose
 
 FX, FY, CX, CY = 700.0, 500.0, 320.0, 240.0
 K = np.array([[FX, 0, CX], [0, FY, CY], [0, 0, 1.0]])

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from pixer_cv.data.sequences import Sequence, load_sequence
-from pixer_cv.eval import klt, vo
+from pixer_cv.eval import core, klt, vo
 from pixer_cv.eval.metrics import trajectory_length
 from pixer_cv.eval.replay import DetectionMemo
 
@@ -85,7 +85,7 @@ def test_inverted_composition_fails_for_klt(blobs, monkeypatch):
         T[:3, 3] *= scale
         return np.asarray(T_wc_ref) @ np.linalg.inv(T)
 
-    monkeypatch.setattr(vo, "compose_pose", wrong)
+    monkeypatch.setattr(core, "compose_pose", wrong)
     res = klt.run_klt_vo(blobs, _gftt(), seed=0)
     assert res.ate_rmse_m > 2 * right.ate_rmse_m
 

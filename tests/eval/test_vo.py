@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from pixer_cv.data.sequences import Sequence, load_sequence
-from pixer_cv.eval import vo
+from pixer_cv.eval import core, vo
 from pixer_cv.eval.metrics import trajectory_length
 
 K = np.array([[718.856, 0.0, 607.19], [0.0, 718.856, 185.22], [0.0, 0.0, 1.0]])
@@ -50,6 +50,24 @@ def _project_tracks(poses, n_points=3000, seed=0):
     return tracks
 
 
+def run_on_tracks(tracks, K, gt_poses, *, seed=0, name="tracks"):
+    """The pose core on given point tracks (N, M, 2; NaN unseen) instead of images: the
+    correspondences of the reference frame and frame k are the tracks visible in both."""
+    tracks = np.asarray(tracks, dtype=np.float64)
+    gt_poses = np.asarray(gt_poses, dtype=np.float64)
+    tr = core.Tracker(K, gt_poses, seed, core.VOConfig())
+    visible = np.isfinite(tracks).all(axis=2)
+    log = core.FrameLog()
+    log.add(int(visible[0].sum()), 0, 0, 0.0, True)
+    for k in range(1, len(tracks)):
+        both = visible[k] & visible[tr.ref]
+        inl, ok = tr.step(k, tracks[tr.ref][both], tracks[k][both])
+        if ok:
+            tr.set_reference(k)
+        log.add(int(visible[k].sum()), int(both.sum()), inl, 0.0, ok)
+    return log.result(tr, name, "tracks", seed, None)
+
+
 def test_estimate_relative_pose_convention():
     """recoverPose(E, cur, ref) gives the current camera's pose in the reference frame."""
     T_w_ref = np.eye(4)
@@ -58,17 +76,17 @@ def test_estimate_relative_pose_convention():
     T_w_cur[:3, 3] = [0.3, 0.0, 1.0]
     tracks = _project_tracks(np.stack([T_w_ref, T_w_cur]), n_points=400)
     both = np.isfinite(tracks).all(axis=(0, 2))
-    rel = vo.estimate_relative_pose(tracks[0, both], tracks[1, both], K, seed=0)
+    rel = core.estimate_relative_pose(tracks[0, both], tracks[1, both], K, seed=0)
     assert rel is not None and rel.n_inliers > 0.9 * both.sum()
     T_ref_cur = np.linalg.inv(T_w_ref) @ T_w_cur
     np.testing.assert_allclose(rel.R, T_ref_cur[:3, :3], atol=1e-6)
     np.testing.assert_allclose(rel.t, T_ref_cur[:3, 3] / np.linalg.norm(T_ref_cur[:3, 3]), atol=1e-6)
-    assert vo.estimate_relative_pose(tracks[0, both][:4], tracks[1, both][:4], K) is None
+    assert core.estimate_relative_pose(tracks[0, both][:4], tracks[1, both][:4], K) is None
 
 
 def test_run_vo_on_tracks_recovers_trajectory():
     gt = _camera_path()
-    res = vo.run_vo_on_tracks(_project_tracks(gt), K, gt, seed=0)
+    res = run_on_tracks(_project_tracks(gt), K, gt, seed=0)
     length = trajectory_length(gt)
     assert res.updated[1:].all()
     assert res.ate_rmse_m < 0.01 * length
@@ -85,8 +103,8 @@ def test_inverted_composition_fails(monkeypatch):
         T[:3, 3] *= scale
         return T_wc_ref @ np.linalg.inv(T)
 
-    monkeypatch.setattr(vo, "compose_pose", wrong)
-    res = vo.run_vo_on_tracks(_project_tracks(gt), K, gt, seed=0)
+    monkeypatch.setattr(core, "compose_pose", wrong)
+    res = run_on_tracks(_project_tracks(gt), K, gt, seed=0)
     assert res.ate_rmse_m > 0.01 * trajectory_length(gt)
 
 
@@ -95,14 +113,14 @@ def test_skip_rule_keeps_reference():
     gt[3:] = gt[3:].copy()
     gt[3] = gt[2]  # no motion between frames 2 and 3: median shift 0 -> skipped
     tracks = _project_tracks(gt)
-    res = vo.run_vo_on_tracks(tracks, K, gt)
+    res = run_on_tracks(tracks, K, gt)
     assert not res.updated[3] and res.updated[4]
     np.testing.assert_allclose(res.poses[3], res.poses[2])
     assert res.ate_rmse_m < 1e-3
     # too few points: every frame is skipped, poses stay at the first one
     few = tracks.copy()
     few[:, 4:] = np.nan
-    res = vo.run_vo_on_tracks(few, K, gt)
+    res = run_on_tracks(few, K, gt)
     assert not res.updated[1:].any()
     np.testing.assert_allclose(res.poses, np.repeat(gt[:1], len(gt), axis=0))
 
@@ -112,9 +130,9 @@ def test_seed_changes_ransac_but_is_deterministic():
     tracks = _project_tracks(gt)
     rng = np.random.default_rng(3)
     noisy = tracks + rng.normal(0, 0.7, tracks.shape)
-    a = vo.run_vo_on_tracks(noisy, K, gt, seed=1)
-    b = vo.run_vo_on_tracks(noisy, K, gt, seed=1)
-    c = vo.run_vo_on_tracks(noisy, K, gt, seed=2)
+    a = run_on_tracks(noisy, K, gt, seed=1)
+    b = run_on_tracks(noisy, K, gt, seed=1)
+    c = run_on_tracks(noisy, K, gt, seed=2)
     np.testing.assert_array_equal(a.poses, b.poses)
     assert not np.array_equal(a.poses, c.poses)
 
@@ -207,7 +225,7 @@ def test_small_baseline_has_no_decomposition_flips():
         p_ref = p_ref[:, :2] / p_ref[:, 2:]
         p_cur = Xc @ Kd.T
         p_cur = p_cur[:, :2] / p_cur[:, 2:] + rng.normal(0, 0.3, (300, 2))
-        rel = vo.estimate_relative_pose(p_ref, p_cur, Kd, seed=1)
+        rel = core.estimate_relative_pose(p_ref, p_cur, Kd, seed=1)
         assert rel is not None
         assert rotation_angle_deg(rel.R.T @ R) < 10
 
@@ -215,8 +233,8 @@ def test_small_baseline_has_no_decomposition_flips():
 @pytest.mark.parametrize("estimator", ["usac", "prosac"])
 def test_usac_estimators_recover_trajectory(estimator):
     gt = _camera_path(12)
-    res = vo.run_vo_on_tracks(_project_tracks(gt), K, gt, seed=0)
-    tr = vo.Tracker(K, gt, 1, vo.VOConfig(estimator=estimator))
+    res = run_on_tracks(_project_tracks(gt), K, gt, seed=0)
+    tr = core.Tracker(K, gt, 1, core.VOConfig(estimator=estimator))
     tracks = _project_tracks(gt)
     for k in range(1, len(gt)):
         both = np.isfinite(tracks[k]).all(1) & np.isfinite(tracks[tr.ref]).all(1)
@@ -225,22 +243,22 @@ def test_usac_estimators_recover_trajectory(estimator):
     np.testing.assert_allclose(tr.poses[:, :3, 3], gt[:, :3, 3], atol=0.05)
     np.testing.assert_allclose(tr.poses[:, :3, 3], res.poses[:, :3, 3], atol=0.05)
     with pytest.raises(ValueError, match="unknown estimator"):
-        vo.estimate_relative_pose(tracks[0, :10], tracks[1, :10], K, estimator="lmeds")
+        core.estimate_relative_pose(tracks[0, :10], tracks[1, :10], K, estimator="lmeds")
 
 
 def test_seed_zero_is_the_plain_opencv_run(monkeypatch):
     """Seed 0 hands the correspondences to cv2 in matcher order (no shuffle)."""
     seen = []
-    orig = vo.estimate_relative_pose
+    orig = core.estimate_relative_pose
 
     def spy(*args, **kwargs):
         seen.append(kwargs.get("seed"))
         return orig(*args, **kwargs)
 
-    monkeypatch.setattr(vo, "estimate_relative_pose", spy)
+    monkeypatch.setattr(core, "estimate_relative_pose", spy)
     gt = _camera_path(4)
-    vo.run_vo_on_tracks(_project_tracks(gt), K, gt, seed=0)
-    vo.run_vo_on_tracks(_project_tracks(gt), K, gt, seed=2)
+    run_on_tracks(_project_tracks(gt), K, gt, seed=0)
+    run_on_tracks(_project_tracks(gt), K, gt, seed=2)
     assert seen[:3] == [None] * 3 and all(isinstance(s, int) for s in seen[3:])
 
 
@@ -256,8 +274,8 @@ def test_orders_and_prosac_on_real_frames(sample15, ramp_pixer, monkeypatch):
     det = pixer_cv.wrap(cv2.ORB_create(1000), model=ramp_pixer, policy=policies.Spread(keep=0.7, pool=1, veto=0.3))
     length = trajectory_length(seq.poses)
     seen = []
-    real = vo.estimate_relative_pose
-    monkeypatch.setattr(vo, "estimate_relative_pose",
+    real = core.estimate_relative_pose
+    monkeypatch.setattr(core, "estimate_relative_pose",
                         lambda ref, cur, *a, **k: seen.append((ref, cur)) or real(ref, cur, *a, **k))
     for order in ("featureness", "distance"):
         seen.clear()
@@ -296,7 +314,7 @@ def test_scale_after_a_skipped_frame_comes_from_the_reference():
     gt = _camera_path(8)
     tracks = _project_tracks(gt)
     tracks[3] = np.nan                             # frame 3 sees nothing: skipped, but it moved
-    res = vo.run_vo_on_tracks(tracks, K, gt, seed=0)
+    res = run_on_tracks(tracks, K, gt, seed=0)
     assert not res.updated[3] and res.updated[4]
     step = np.linalg.norm(gt[4, :3, 3] - gt[2, :3, 3])
     assert np.linalg.norm(res.poses[4, :3, 3] - res.poses[2, :3, 3]) == pytest.approx(step, rel=1e-6)

@@ -6,7 +6,8 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from pixer_cv.eval.vo import FrameFeatures, VOConfig, correspondences
+from pixer_cv.eval.core import VOConfig
+from pixer_cv.eval.vo import FrameFeatures, correspondences
 
 # Match i pairs current point CUR[i] with reference point REF[i] (one-hot descriptors).
 # Current mask: columns 0..4 (x < 4.5); reference mask: rows 0..4 (y < 4.5). 10 × 10 images.
