@@ -37,8 +37,8 @@ def main(argv: Optional[List[str]] = None) -> int:
     args = ap.parse_args(argv)
     from pixer_cv import Pixer, features
     from pixer_cv.data.sequences import load_sequence
-    from pixer_cv.eval.match_quality import (detect_frame, gt_fundamental, match_ratio,
-                                             pairs_by_baseline, sampson_px)
+    from pixer_cv.eval.match_quality import detect_scored, gt_fundamental, pairs_by_baseline, sampson_px
+    from pixer_cv.eval.matching import ratio_test_match
     from pixer_cv.policies import featureness_score
 
     seq = load_sequence(args.seq_dir)
@@ -52,8 +52,8 @@ def main(argv: Optional[List[str]] = None) -> int:
         matcher = cv2.BFMatcher(int(det.defaultNorm()))
         rows = []
         for i, j in pairs:
-            ref, cur = (detect_frame(det, pixer, seq.image(k)) for k in (i, j))
-            q, t = match_ratio(matcher, cur.descriptors, ref.descriptors)
+            ref, cur = (detect_scored(det, pixer, seq.image(k)) for k in (i, j))
+            q, t = ratio_test_match(matcher, cur.descriptors, ref.descriptors, 0.8)
             if not len(q):
                 continue
             p_cur = cur.points[q]

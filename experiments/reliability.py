@@ -16,7 +16,7 @@ import json, sys, numpy as np, cv2, torch
 torch.set_num_threads(1)
 import pixer_cv
 from pixer_cv import features
-from pixer_cv.runtime.pixer import pixel_index
+from pixer_cv.runtime.preprocess import pixel_index
 n = int(sys.argv[1])
 rng = np.random.default_rng(0)
 pix = pixer_cv.Pixer.from_pretrained()

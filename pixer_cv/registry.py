@@ -1,7 +1,7 @@
 """A tiny name → factory registry (used for presets, backends, detectors, CLI commands)."""
 from __future__ import annotations
 
-from typing import Callable, Dict, Generic, Iterator, TypeVar
+from typing import Dict, Generic, Iterator, TypeVar
 
 T = TypeVar("T")
 
@@ -55,5 +55,3 @@ class Registry(Generic[T]):
     def __iter__(self) -> Iterator[str]:
         return iter(self.names())
 
-
-Factory = Callable[..., object]

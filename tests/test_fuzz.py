@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 
 import pixer_cv
 from pixer_cv import features
-from pixer_cv.runtime.pixer import pixel_index
+from pixer_cv.runtime.preprocess import pixel_index
 
 DTYPES = [np.uint8, np.uint16, np.int32, np.float32, np.float64, np.bool_]
 SHAPES = [(0, 0), (1, 1), (31, 31), (40, 57), (40, 57, 1), (40, 57, 3), (40, 57, 4), (2, 3, 8, 8), (64,)]
@@ -132,7 +132,7 @@ for i in range(1200):
     try:
         kps = det.detect(img, None)
         if kps:
-            from pixer_cv.runtime.pixer import pixel_index
+            from pixer_cv.runtime.preprocess import pixel_index
             r, c = pixel_index(np.array([k.pt for k in kps]), img.shape[:2])
             silent += int((det.last_featureness.mask[r, c] == 0).any())
     except (ValueError, TypeError) as e:

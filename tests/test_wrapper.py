@@ -9,7 +9,7 @@ import pytest
 
 import pixer_cv
 from pixer_cv import features
-from pixer_cv.runtime.pixer import pixel_index
+from pixer_cv.runtime.preprocess import pixel_index
 
 _BRISK = pytest.param("BRISK", marks=pytest.mark.skipif(
     not hasattr(cv2, "BRISK_create"), reason=f"OpenCV {cv2.__version__} has no BRISK (5.x main wheel)"))

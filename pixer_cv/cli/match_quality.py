@@ -84,7 +84,7 @@ def _check(args: argparse.Namespace, dets: List[str]) -> None:
 
 def markdown(res: Dict[str, Dict[str, Any]], meta: Dict[str, Any]) -> str:
     """The Markdown report of :func:`run` (selection table, then precision by rank quintile)."""
-    from ..eval.match_quality import RANK_KEYS, SELECTIONS
+    from ..eval.match_quality import RANKED_QUANTITIES, SELECTIONS
 
     dets = list(res)
     lines = [f"Match correctness on `{meta['seq_dir']}`: policy `{meta['policy']}` (keep {meta['keep']} "
@@ -103,15 +103,13 @@ def markdown(res: Dict[str, Dict[str, Any]], meta: Dict[str, Any]) -> str:
               "within-frame rank (Q1 = lowest S / P / U / response):", "",
               "| detector | ranked by | Q1 | Q2 | Q3 | Q4 | Q5 |", "|---|---|---|---|---|---|---|"]
     for d in dets:
-        for key in RANK_KEYS:
+        for key in RANKED_QUANTITIES:
             lines.append(f"| {d} | {key} | " + " | ".join(f"{v:.3f}" for v in res[d]["by_rank"][key]) + " |")
     return "\n".join(lines) + "\n"
 
 
 def run(args: argparse.Namespace) -> int:
-    from concurrent.futures import ProcessPoolExecutor
-
-    from ..eval.table import worker_init
+    from ..eval.table import process_pool
 
     dets = [d for d in args.detectors.split(",") if d]
     _check(args, dets)
@@ -122,7 +120,7 @@ def run(args: argparse.Namespace) -> int:
     if args.jobs == 1:
         res = {d: _task(args.seq_dir, d, *task_args) for d in dets}
     else:
-        with ProcessPoolExecutor(args.jobs, initializer=worker_init) as pool:
+        with process_pool(args.jobs) as pool:
             futures = {d: pool.submit(_task, args.seq_dir, d, *task_args) for d in dets}
             res = {d: f.result() for d, f in futures.items()}
     meta = {k: getattr(args, k) for k in ("seq_dir", "policy", "weights", "keep", "min_baseline",

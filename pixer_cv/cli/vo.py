@@ -29,7 +29,9 @@ def register(subparsers: Any) -> None:
     p.add_argument("--policy", default=None, help="policy, e.g. spread:0.5,pool=1 (half), spread:1000 (a budget), fixed:0,0.1, area-keep:0.5,score (default: auto)")
     p.add_argument(
         "--control", default=None,
-        help="equal-count keypoint control 'random:K', 'response:K' or 'spread:K' (K in (0, 1])"
+        help="run an equal-count control instead of PIXER: 'random:K', 'response:K' or 'spread:K' "
+             "(K in (0, 1] of the bare count), drawn from the candidates the wrapped detector "
+             "would choose from (as `table` does)"
     )
     _common(p)
     p.add_argument("--json", dest="json_out", default=None, help="write results as JSON here")
@@ -144,9 +146,13 @@ def cmd_vo(args: argparse.Namespace) -> int:
     options = RunOptions(args.frontend, VOConfig(estimator=args.estimator, order=args.order,
                                                  matcher=args.matcher, best_n=args.best_n), klt)
     frontend = FRONTENDS.get(args.frontend)
+    if control is not None:  # a control replaces PIXER: it draws from the same candidates, as in `table`
+        from ..eval.table import control_detector
+
+        make = control_detector(make, args.detector)
     results = []
     for seed in range(args.seeds):
-        detector = make(args.detector, args.pixer)
+        detector = make(args.detector, args.pixer and control is None)
         with _progress_bar(len(seq), f"{seq.name} {args.detector} seed {seed}", args.quiet) as bar:
             results.append(frontend.run(seq, detector, options, seed=seed, control=control,
                                         shared=None, progress=bar.update))

@@ -40,7 +40,7 @@ from .selection import select
 
 SELECTIONS = ("all", "pixer", "score-top", "spread", "response", "random")
 
-RANK_KEYS = ("S", "P", "U", "response")
+RANKED_QUANTITIES = ("S", "P", "U", "response")
 """Per-keypoint quantities whose within-frame rank is related to match correctness by
 :func:`evaluate_selections` (``by_rank``): S = P·(1 − U), P, U, detector response."""
 
@@ -90,7 +90,7 @@ def sampson_px(F: np.ndarray, pts_ref: np.ndarray, pts_cur: np.ndarray) -> np.nd
 
 def pairs_by_baseline(centres: np.ndarray, min_baseline: float, stride: int = 1,
                       max_gap: int = 30) -> List[Tuple[int, int]]:
-    """Frame pairs (i, j): for every ``stride``-th i, the first j > i whose camera centre is at
+    """ScoredFrame pairs (i, j): for every ``stride``-th i, the first j > i whose camera centre is at
     least ``min_baseline`` (GT units) away, within ``max_gap`` frames (else no pair for i)."""
     c = np.asarray(centres, np.float64)
     if min_baseline <= 0 or stride < 1 or max_gap < 1:
@@ -105,7 +105,7 @@ def pairs_by_baseline(centres: np.ndarray, min_baseline: float, stride: int = 1,
 
 
 @dataclass
-class Frame:
+class ScoredFrame:
     """One frame's detections: (N, 2) points, (N,) responses, (N, D) descriptors, (N,) S."""
 
     points: np.ndarray
@@ -116,12 +116,12 @@ class Frame:
     selections: Dict[str, np.ndarray] = field(default_factory=dict)
     ranks: Dict[str, np.ndarray] = field(default_factory=dict)
     n_bare: Optional[int] = None  # the bare detector's count when these are candidates
-    bare: Optional["Frame"] = None  # the bare detector's own frame (baseline ``all``)
+    bare: Optional["ScoredFrame"] = None  # the bare detector's own frame (baseline ``all``)
     utility: Optional[np.ndarray] = None  # (N,) utility-head map at the keypoints, if any
 
 
-def detect_frame(detector: Any, pixer: Any, image: np.ndarray, factor: float = 1.0,
-                 maps: Any = None) -> Frame:
+def detect_scored(detector: Any, pixer: Any, image: np.ndarray, factor: float = 1.0,
+                 maps: Any = None) -> ScoredFrame:
     """Detect + describe ``image`` (over-detecting by ``factor``, :mod:`pixer_cv.overdetect`)
     and sample PIXER's P and U at the keypoints (from ``maps``, ``pixer.featureness(image)``'s
     result, when given: one network pass serves several detections of the frame)."""
@@ -138,11 +138,11 @@ def detect_frame(detector: Any, pixer: Any, image: np.ndarray, factor: float = 1
         prob, unc, _ = feat.at(pts)
         if feat.has_utility:
             utility = feat.utility_at(pts)
-    return Frame(pts, resp, des, np.asarray(prob, np.float32), np.asarray(unc, np.float32),
+    return ScoredFrame(pts, resp, des, np.asarray(prob, np.float32), np.asarray(unc, np.float32),
                  n_bare=cands.n_bare if factor > 1.0 else None, utility=utility)
 
 
-def select_all(frame: Frame, policy: Policy, keep: float, rng: np.random.Generator,
+def select_all(frame: ScoredFrame, policy: Policy, keep: float, rng: np.random.Generator,
                shape: Tuple[int, int], cell: int = 32, prior: Optional[Any] = None) -> Dict[str, np.ndarray]:
     """Indices kept by every selection of :data:`SELECTIONS` (equal counts, see module doc)."""
     n = len(frame.points)
@@ -177,7 +177,7 @@ PRIOR_VETO = 0.2
 the detector's response ranks the rest over the grid (the probe of issue #22)."""
 
 
-def prior_veto_select(frame: "Frame", prior: Any, k: int, shape: Tuple[int, int],
+def prior_veto_select(frame: "ScoredFrame", prior: Any, k: int, shape: Tuple[int, int],
                       cell: int = 32) -> np.ndarray:
     """Indices (sorted) of ``k`` keypoints chosen knowing only where they are: the
     ⌈PRIOR_VETO·N⌉ with the lowest position prior (never so many that fewer than ``k`` remain;
@@ -192,14 +192,7 @@ def prior_veto_select(frame: "Frame", prior: Any, k: int, shape: Tuple[int, int]
     return np.sort(allowed[chosen])
 
 
-def match_ratio(matcher: Any, des_cur: Optional[np.ndarray], des_ref: Optional[np.ndarray],
-                ratio: float = 0.8) -> Tuple[np.ndarray, np.ndarray]:
-    """kNN (k=2) + ratio test (the VO's, :func:`pixer_cv.eval.matching.ratio_test_match`) →
-    (M,) int64 current / reference indices; empty when either side has too few descriptors."""
-    return ratio_test_match(matcher, des_cur, des_ref, ratio)
-
-
-def _rank_keys(frame: "Frame") -> Dict[str, np.ndarray]:
+def _rank_keys(frame: "ScoredFrame") -> Dict[str, np.ndarray]:
     return {"S": within_frame_quantile(featureness_score(frame.prob, frame.unc)),
             "P": within_frame_quantile(frame.prob), "U": within_frame_quantile(frame.unc),
             "response": within_frame_quantile(frame.responses)}
@@ -253,7 +246,7 @@ def evaluate_selections(
 
     Returns:
         ``{selection: SelectionStats.as_dict()}`` for every name in :data:`SELECTIONS`, and
-        ``"by_rank"``: ``{key: [precision per bin]}`` for :data:`RANK_KEYS` — the matches of
+        ``"by_rank"``: ``{key: [precision per bin]}`` for :data:`RANKED_QUANTITIES` — the matches of
         ``all`` split into ``bins`` equal bins of the current keypoint's within-frame rank
         quantile (bin 0 = lowest S / P / U / response).
     """
@@ -266,21 +259,21 @@ def evaluate_selections(
     matcher = cv2.BFMatcher(int(detector.defaultNorm()), crossCheck=False)
     rng = np.random.default_rng(seed)
     factor = policy.over_detection()
-    cache: "OrderedDict[int, Frame]" = OrderedDict()
+    cache: "OrderedDict[int, ScoredFrame]" = OrderedDict()
 
     # pairs come in frame order: keep the frames a later pair can still reference
     cache_size = 2 * max((j - i for i, j in pairs), default=1) + 2
 
-    def frame(i: int) -> Frame:
+    def frame(i: int) -> ScoredFrame:
         if i in cache:
             cache.move_to_end(i)
         else:
             image = sequence.image(i)
             maps = pixer.featureness(image)
-            f = detect_frame(detector, pixer, image, factor, maps)
+            f = detect_scored(detector, pixer, image, factor, maps)
             f.selections = select_all(f, policy, keep, rng, image.shape[:2], prior=prior)
             if factor > 1.0:  # the baseline is the bare detector's own output
-                f.bare = detect_frame(detector, pixer, image, maps=maps)
+                f.bare = detect_scored(detector, pixer, image, maps=maps)
                 f.bare.selections = {"all": np.arange(len(f.bare.points))}
             f.ranks = _rank_keys(f.bare if f.bare is not None else f)
             cache[i] = f
@@ -290,7 +283,7 @@ def evaluate_selections(
 
     names = SELECTIONS + (("position-prior",) if prior is not None else ())
     stats = {name: SelectionStats() for name in names}
-    rank_hits = {key: np.zeros((2, bins)) for key in RANK_KEYS}  # rows: matches, correct
+    rank_hits = {key: np.zeros((2, bins)) for key in RANKED_QUANTITIES}  # rows: matches, correct
     for i, j in pairs:
         ref0 = frame(i)
         cur0 = frame(j)
@@ -303,7 +296,7 @@ def evaluate_selections(
             st.keypoints += len(sj)
             if ref.descriptors is None or cur.descriptors is None or len(si) < 2 or len(sj) < 1:
                 continue
-            q, t = match_ratio(matcher, cur.descriptors[sj], ref.descriptors[si], ratio)
+            q, t = ratio_test_match(matcher, cur.descriptors[sj], ref.descriptors[si], ratio)
             if not len(q):
                 continue
             p_cur, p_ref = cur.points[sj][q], ref.points[si][t]

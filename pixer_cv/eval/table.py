@@ -249,14 +249,20 @@ def worker_init() -> None:
     set_threads(1)
 
 
-def _run_parallel(seqs, detectors, make_detector, seeds, variants, progress, jobs,
-                  options: RunOptions) -> List[TableRow]:
+def process_pool(jobs: int) -> Any:
+    """The evaluation's one process pool (``table``, ``match-quality``): ``spawn`` workers (no
+    forked torch / onnxruntime thread state) with one inference thread each."""
     import multiprocessing as mp
     from concurrent.futures import ProcessPoolExecutor
 
+    return ProcessPoolExecutor(max_workers=int(jobs), mp_context=mp.get_context("spawn"),
+                               initializer=worker_init)
+
+
+def _run_parallel(seqs, detectors, make_detector, seeds, variants, progress, jobs,
+                  options: RunOptions) -> List[TableRow]:
     blocks = [(seq, name) for seq in seqs for name in detectors]
-    with ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn"),
-                             initializer=worker_init) as pool:
+    with process_pool(jobs) as pool:
         # longest blocks first (workers take tasks in submission order): less idle tail
         order = sorted(range(len(blocks)), key=lambda i: -block_cost(*blocks[i]))
         futures = {i: pool.submit(_run_blocks, [blocks[i][0]], [blocks[i][1]], make_detector,
@@ -298,7 +304,7 @@ def _run_blocks(seqs, detectors, make_detector, seeds, variants, progress,
             factor = pool_factor(make_detector, name) if "pixer" in variants else 1.0
             make_control = make_detector
             if factor > 1.0:  # the controls choose from the same over-detected candidates
-                make_control = functools.partial(_candidates, make_detector, factor)
+                make_control = control_detector(make_detector, name)
                 plain = None
             for ctrl in ("random", "response", "spread"):
                 if ctrl in variants:
@@ -311,6 +317,14 @@ def _run_blocks(seqs, detectors, make_detector, seeds, variants, progress,
                 if variant in runs:
                     rows.append(_row(seq.name, name, variant, runs[variant], kp_base, keep))
     return rows
+
+
+def control_detector(make_detector: MakeDetector, name: str) -> MakeDetector:
+    """What the equal-count controls run on: the plain detector, over-detecting by the
+    wrapped detector's pool factor when its policy over-detects (the same candidates PIXER
+    chooses from)."""
+    factor = pool_factor(make_detector, name)
+    return functools.partial(_candidates, make_detector, factor) if factor > 1.0 else make_detector
 
 
 def pool_factor(make_detector: MakeDetector, name: str) -> float:

@@ -1,9 +1,12 @@
-"""``Pixer``: numpy image → P, U and the featureness mask F at the image's size.
+"""``Pixer``: numpy image → the maps P and U (and a utility map, when the weights have a utility
+head) at the image's size. The runtime makes maps only; a policy makes the keep-mask F
+(:func:`pixer_cv.policies.apply_policy`).
 
 Conventions (written once):
   * P (``prob``): probability that a pixel yields a robust, re-identifiable keypoint, float32 in [0, 1].
   * U (``uncertainty``): normalised Bayesian variance of P, float32 in [0, 1]; 0 = certain.
-  * F (``mask``): uint8, 255 = keep, 0 = drop; F = (P ≥ p_t) ∧ (U ≤ σ_t) (paper Eq. 1).
+  * F (``mask``, made by a policy): uint8, 255 = keep, 0 = drop; the paper's rule is
+    F = (P ≥ p_t) ∧ (U ≤ σ_t) (Eq. 1, :class:`pixer_cv.policies.Fixed`).
   * Maps are indexed [row, col] = [y, x]; pixel centres are at integer coordinates (OpenCV).
   * Coarse network outputs are placed so output cell i covers input pixels [s·i, s·i + s) and are
     upsampled bilinearly (half-pixel centres, as ``cv2.resize``) to the image size.
@@ -20,8 +23,7 @@ import numpy as np
 from ..model.presets import PRESETS, PresetConfig
 from ..registry import Registry
 from .backends import BACKENDS, ModelSource, resolve_backend
-from .preprocess import pad_for_network, pixel_index, to_grey_float  # noqa: F401  (re-exported)
-from .threads import set_threads  # noqa: F401  (re-exported)
+from .preprocess import pad_for_network, pixel_index, to_grey_float
 from .weights import pretrained_path, read_weights
 
 PathLike = Union[str, Path]
@@ -87,8 +89,6 @@ class Featureness:
             (:func:`pixer_cv.policies.apply_policy`); the runtime makes maps only, so a
             Featureness straight from :meth:`Pixer.featureness` keeps every pixel.
         policy: the :class:`pixer_cv.policies.Policy` that made ``mask`` (None: none applied).
-        p_t, sigma_t: its thresholds when it is the paper's :class:`~pixer_cv.policies.Fixed`
-            rule, else None.
 
     ``prob`` and ``uncertainty`` may be computed on first access (from the network's coarse
     output); :meth:`at` then samples the coarse maps directly, with the same values (≤ 1e-5).
@@ -124,14 +124,6 @@ class Featureness:
         if self._mask is None:
             self._mask = np.full(self._hw, 255, np.uint8)
         return self._mask
-
-    @property
-    def p_t(self) -> Optional[float]:
-        return getattr(self.policy, "p_t", None)
-
-    @property
-    def sigma_t(self) -> Optional[float]:
-        return getattr(self.policy, "sigma_t", None)
 
     def _materialise(self) -> None:
         if self._prob is None or self._unc is None:

@@ -8,7 +8,8 @@ import torch
 
 import pixer_cv
 from pixer_cv.runtime import weights as weights_mod
-from pixer_cv.runtime.pixer import Pixer, pixel_index
+from pixer_cv.runtime.pixer import Pixer
+from pixer_cv.runtime.preprocess import pixel_index
 
 
 def _silk():

@@ -3,7 +3,7 @@ from __future__ import annotations
 import json
 
 from pixer_cv.cli import main
-from pixer_cv.eval.match_quality import RANK_KEYS, SELECTIONS
+from pixer_cv.eval.match_quality import RANKED_QUANTITIES, SELECTIONS
 
 
 def test_match_quality_on_the_bundled_sample(tmp_path, capsys):
@@ -14,7 +14,7 @@ def test_match_quality_on_the_bundled_sample(tmp_path, capsys):
     data = json.loads((out / "match_quality.json").read_text())
     assert data["meta"]["policy"] == "spread:800,pool=1" and data["meta"]["min_baseline"] == 0.5
     res = data["results"]["ORB"]
-    assert set(SELECTIONS) <= set(res) and set(res["by_rank"]) == set(RANK_KEYS)
+    assert set(SELECTIONS) <= set(res) and set(res["by_rank"]) == set(RANKED_QUANTITIES)
     assert res["all"]["pairs"] >= 5
     assert res["all"]["precision"] > 0.5  # real KITTI frames, true geometry
     for name in SELECTIONS[1:]:

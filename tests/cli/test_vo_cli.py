@@ -91,3 +91,23 @@ def test_vo_klt_frontend(tmp_path):
 def test_vo_weights_option(tmp_path, capsys):
     assert main(["vo", "sample", "--weights", str(tmp_path / "none.pt"), "--quiet"]) == 2
     assert "not found" in capsys.readouterr().err
+
+
+def test_vo_control_draws_from_the_candidates_not_the_wrapped_output(tmp_path):
+    """`vo --control spread:1` returns the bare count chosen by response from the over-detected
+    candidates (as `table` does), not a subset of PIXER's keypoints."""
+    import json
+
+    from pixer_cv.cli import main
+
+    out = tmp_path / "c.json"
+    assert main(["vo", "sample", "--detector", "ORB", "--max-frames", "4", "--seeds", "1", "--quiet",
+                 "--control", "spread:1", "--json", str(out)]) == 0
+    summary = json.loads(out.read_text())
+    assert summary["kp_mean"] == 2000.0  # the bare count of the sample's frames
+    assert summary["control"] == "spread:1"
+    from pixer_cv.eval.table import control_detector, default_make_detector
+    from pixer_cv.overdetect import CandidateDetector
+
+    det = control_detector(default_make_detector, "ORB")("ORB", True)
+    assert isinstance(det, CandidateDetector) and det.factor == 1.5  # auto's pool, the plain ORB

@@ -68,7 +68,7 @@ def test_select_all_equal_counts(ramp_pixer, kitti_frame):
     pts = np.array([k.pt for k in kps])
     feat = ramp_pixer.featureness(kitti_frame)
     prob, unc, _ = feat.at(pts)
-    frame = mq.Frame(pts, np.array([k.response for k in kps], np.float32), None, prob, unc)
+    frame = mq.ScoredFrame(pts, np.array([k.response for k in kps], np.float32), None, prob, unc)
     rng = np.random.default_rng(0)
     sel = mq.select_all(frame, Spread(n=500, pool=1), 0.7, rng, kitti_frame.shape)
     assert set(sel) == set(mq.SELECTIONS)
@@ -98,7 +98,7 @@ def test_evaluate_selections_on_real_frames(ramp_pixer):
         assert res[name]["correct_per_pair"] < allr["correct_per_pair"]
     # spreading over a grid covers more cells than the response top-k at the same count
     assert res["spread"]["cells_per_pair"] > res["response"]["cells_per_pair"]
-    assert set(res["by_rank"]) == set(mq.RANK_KEYS)
+    assert set(res["by_rank"]) == set(mq.RANKED_QUANTITIES)
     assert all(len(v) == 5 and all(0.0 <= x <= 1.0 for x in v) for v in res["by_rank"].values())
     with pytest.raises(ValueError, match="keypoint-level"):
         mq.evaluate_selections(seq, cv2.ORB_create(), ramp_pixer, Fixed(), pairs)

@@ -61,7 +61,7 @@ def test_match_quality_adds_the_position_prior_selection(kitti_frame, ramp_pixer
     from pixer_cv.policies import Spread
 
     prior = PositionPrior(np.array([[1.0, 0.0]]))
-    frame = mq.detect_frame(cv2.ORB_create(1000), ramp_pixer, kitti_frame)
+    frame = mq.detect_scored(cv2.ORB_create(1000), ramp_pixer, kitti_frame)
     sel = mq.select_all(frame, Spread(keep=0.5, pool=1), 0.7, np.random.default_rng(0),
                         kitti_frame.shape, prior=prior)
     pp = sel["position-prior"]
