@@ -37,7 +37,11 @@ import numpy as np
 
 from .features import DetectWithDescribe, detector_name
 from .registry import Registry
+from .protocols import Feature2DLike, KeyPoints, Mask
 from .twin import clone, is_opencv, state_key
+
+Invoke = Callable[..., Any]
+"""``call(obj, method, *args, **kwargs)``: how an over-detecting call invokes a detector method."""
 
 
 @dataclass(frozen=True)
@@ -77,10 +81,10 @@ class Knob:
         if self.kind not in ("cap", "threshold"):
             raise ValueError(f"knob kind must be 'cap' or 'threshold', got {self.kind!r}")
 
-    def value(self, detector: Any) -> float:
+    def value(self, detector: Feature2DLike) -> float:
         return getattr(detector, self.getter)()
 
-    def active(self, detector: Any) -> bool:
+    def active(self, detector: Feature2DLike) -> bool:
         """A cap of 0 or less means "unlimited" (SIFT, GFTT, AKAZE): nothing to raise."""
         try:
             return float(self.value(detector)) > 0
@@ -109,7 +113,7 @@ def orb_level_quotas(nfeatures: int, scale_factor: float, nlevels: int) -> list:
     return quotas
 
 
-def orb_bare_count(detector: Any, cap: float, candidates: Sequence[cv2.KeyPoint]) -> int:
+def orb_bare_count(detector: "cv2.ORB", cap: float, candidates: Sequence[cv2.KeyPoint]) -> int:
     """ORB keeps at most its quota per pyramid level: the bare count is Σ_l min(quota_l(cap),
     candidates at level l) (a candidate's ``octave`` is its level; exact on KITTI and 7-Scenes
     frames, where ``min(cap, candidates)`` overshoots by up to 6 % when levels run short)."""
@@ -137,7 +141,7 @@ KNOBS.register("AKAZE", (Knob("getMaxPoints", "setMaxPoints", "cap"),
 KNOBS.register("KAZE", (Knob("getThreshold", "setThreshold", "threshold", integer=False),))
 
 
-def find_knob(detector: Any) -> Optional[Tuple[Any, Knob]]:
+def find_knob(detector: Feature2DLike) -> Optional[Tuple[Feature2DLike, Knob]]:
     """(the object whose lever a twin moves, its :class:`Knob`) for ``detector``, or None.
 
     Looked up by type name in :data:`KNOBS`, then duck-typed (``getMaxFeatures`` and
@@ -214,7 +218,7 @@ class OverDetector:
         factor: over-detection factor (≥ 1; 1 = the bare detector).
     """
 
-    def __init__(self, detector: Any, factor: float) -> None:
+    def __init__(self, detector: Feature2DLike, factor: float) -> None:
         factor = float(factor)
         if not factor >= 1.0:
             raise ValueError(f"over-detection factor must be ≥ 1, got {factor}")
@@ -352,13 +356,13 @@ class OverDetector:
         return Candidates(kps, des, n_bare, self.factor)
 
 
-def has_lever(detector: Any) -> bool:
+def has_lever(detector: Feature2DLike) -> bool:
     """Whether ``detector`` can be over-detected (a known lever and a verified private twin)."""
     return OverDetector(detector, 2.0).lever() is not None
 
 
-def over_detect(detector: Any, method: str, image: np.ndarray, mask: Optional[np.ndarray],
-                factor: float, *args: Any, call: Any = None, **kwargs: Any) -> Candidates:
+def over_detect(detector: Feature2DLike, method: str, image: np.ndarray, mask: Optional[np.ndarray],
+                factor: float, *args: object, call: Optional[Invoke] = None, **kwargs: object) -> Candidates:
     """One over-detecting call (:class:`OverDetector`; builds its twin each time — owners
     that call repeatedly keep an :class:`OverDetector`).
 
@@ -388,7 +392,7 @@ class CandidateDetector:
         factor: over-detection factor (≥ 1).
     """
 
-    def __init__(self, detector: Any, factor: float) -> None:
+    def __init__(self, detector: Feature2DLike, factor: float) -> None:
         if not float(factor) >= 1.0:
             raise ValueError(f"over-detection factor must be ≥ 1, got {factor}")
         self.detector = detector
@@ -396,20 +400,21 @@ class CandidateDetector:
         self.last_n_bare: Optional[int] = None
         self._over = OverDetector(detector, self.factor)
 
-    def detect(self, image: np.ndarray, mask: Any = None) -> Tuple[cv2.KeyPoint, ...]:
+    def detect(self, image: np.ndarray, mask: Mask = None) -> Tuple[cv2.KeyPoint, ...]:
         cands = self._over("detect", image, mask)
         self.last_n_bare = cands.n_bare
         return cands.keypoints
 
-    def detectAndCompute(self, image: np.ndarray, mask: Any = None, descriptors: Any = None,
-                         useProvidedKeypoints: bool = False):
+    def detectAndCompute(self, image: np.ndarray, mask: Mask = None, descriptors: Optional[np.ndarray] = None,
+                         useProvidedKeypoints: bool = False) -> Tuple[Tuple[cv2.KeyPoint, ...], Optional[np.ndarray]]:
         if useProvidedKeypoints:
             raise ValueError("CandidateDetector: use compute() with provided keypoints")
         cands = self._over("detectAndCompute", image, mask)
         self.last_n_bare = cands.n_bare
         return cands.keypoints, cands.descriptors
 
-    def compute(self, image: np.ndarray, keypoints: Any, descriptors: Any = None):
+    def compute(self, image: np.ndarray, keypoints: KeyPoints, descriptors: Optional[np.ndarray] = None
+                ) -> Tuple[KeyPoints, Optional[np.ndarray]]:
         return self.detector.compute(image, keypoints, descriptors)
 
     def defaultNorm(self) -> int:

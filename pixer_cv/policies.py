@@ -18,11 +18,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields
-from typing import Any, Optional, Union
+from typing import TYPE_CHECKING, Any, Optional, Union
 
 import numpy as np
 
 from .registry import Registry
+
+if TYPE_CHECKING:  # annotations only
+    from .runtime.pixer import Featureness, Pixer
 
 
 def featureness_score(prob: np.ndarray, unc: np.ndarray) -> np.ndarray:
@@ -46,7 +49,7 @@ def check_by(by: str) -> None:
         raise ValueError(f"by must be 'uncertainty' or 'score', got {by!r}")
 
 
-def check_field_types(policy: Any) -> None:
+def check_field_types(policy: "Policy") -> None:
     """TypeError unless every field of the dataclass ``policy`` has its default's type: an
     int field an integer (``Spread(n=2.5)`` is refused), a float field a real number
     (``AreaKeep(keep="0.5")`` is refused), a str field a str; bools are never numbers."""
@@ -365,7 +368,7 @@ the ``position-prior`` control's (issue #22), the pool :data:`AUTO`'s: fixed bef
 calibrated model was measured, not swept."""
 
 
-def auto(model: Any = None) -> Policy:
+def auto(model: Optional["Pixer"] = None) -> Policy:
     """The default policy: :data:`AUTO`; for a ``model`` with a utility head, the policy its
     card names (``meta["utility_head"]["policy"]``) or :data:`AUTO_UTILITY`."""
     if model is not None and getattr(model, "has_utility", False):
@@ -375,7 +378,8 @@ def auto(model: Any = None) -> Policy:
 
 
 def resolve_policy(p_t: Optional[float] = None, sigma_t: Optional[float] = None,
-                   policy: Any = None, *, default: Optional[Policy] = None, model: Any = None) -> Policy:
+                   policy: PolicyLike = None, *, default: Optional[Policy] = None,
+                   model: Optional["Pixer"] = None) -> Policy:
     """The one place where thresholds and policies become a :class:`Policy`.
 
     Args:
@@ -431,7 +435,7 @@ def policy_forms() -> str:
     return "auto, " + ", ".join(forms) + " (positional in that order, or name=value)"
 
 
-def apply_policy(policy: PolicyLike, featureness: Any) -> Any:
+def apply_policy(policy: PolicyLike, featureness: "Featureness") -> "Featureness":
     """``featureness`` (a :class:`pixer_cv.Featureness`, maps only) with the keep-mask F of
     ``policy``: an area rule's ``mask(P, U)``; a keypoint rule keeps every pixel (it chooses
     keypoints, not area). The policy layer's one entry for F — the runtime makes maps only.

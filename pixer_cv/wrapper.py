@@ -25,13 +25,14 @@ import warnings
 from operator import itemgetter
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
-from typing import Any, Callable, Literal, Optional, Sequence, Tuple, Union
+from typing import Any, Callable, List, Literal, Optional, Sequence, Tuple, Union
 
 import cv2
 import numpy as np
 
 from .registry import Registry
 from .policies import Policy, PolicyLike, apply_policy
+from .protocols import PROBES, Feature2DLike, ImageOrList, KeyPoints, Mask
 from .runtime.pixer import NORMALIZERS, Featureness, Pixer
 from .overdetect import Candidates, OverDetector
 from .runtime.preprocess import check_image, check_mask, pixel_index
@@ -164,7 +165,7 @@ def _call(detector: Any, method: str, *args: Any, **kwargs: Any) -> Any:
 class FeaturenessDetector:
     """A Feature2D-like detector filtered by PIXER featureness. Build it with :func:`wrap`."""
 
-    def __init__(self, detector: Any, pixer: Pixer, *, mode: ModeName = "filter",
+    def __init__(self, detector: Feature2DLike, pixer: Pixer, *, mode: ModeName = "filter",
                  p_t: Optional[float] = None, sigma_t: Optional[float] = None,
                  normalize: str = "none", policy: PolicyLike = None, concurrent: bool = True) -> None:
         for method in ("detect",):
@@ -205,7 +206,7 @@ class FeaturenessDetector:
 
     # ---------------------------------------------------------------- introspection
     @property
-    def detector(self) -> Any:
+    def detector(self) -> Feature2DLike:
         """The wrapped detector."""
         return self._detector
 
@@ -341,7 +342,8 @@ class FeaturenessDetector:
         over-detecting call produced and how many the bare detector returns on that image."""
         return getattr(self._local, "last_counts", None)
 
-    def detect(self, image: Any, mask: Any = None) -> Any:
+    def detect(self, image: ImageOrList, mask: Union[Mask, Sequence[Mask]] = None
+               ) -> Union[KeyPoints, List[KeyPoints]]:
         """Keypoints of ``image`` where F (and ``mask``) keep; lists in → lists out."""
         if isinstance(image, (list, tuple)):
             return [self.detect(img, m) for img, m in zip(image, self._masks_for(image, mask))]
@@ -352,8 +354,8 @@ class FeaturenessDetector:
         ok = self._survivors(cands, keep, image.shape[:2])
         return _take(cands.keypoints, ok)
 
-    def detectAndCompute(self, image: Any, mask: Any, descriptors: Any = None,
-                         useProvidedKeypoints: bool = False) -> Tuple[Any, Optional[np.ndarray]]:
+    def detectAndCompute(self, image: np.ndarray, mask: Mask, descriptors: Optional[np.ndarray] = None,
+                         useProvidedKeypoints: bool = False) -> Tuple[KeyPoints, Optional[np.ndarray]]:
         """(keypoints, descriptors) where F (and ``mask``) keep; descriptors None when empty."""
         if useProvidedKeypoints:
             return self._detector.detectAndCompute(image, mask, descriptors, True)
@@ -370,7 +372,8 @@ class FeaturenessDetector:
             return kept, None
         return kept, np.ascontiguousarray(desc[ok])
 
-    def compute(self, image: Any, keypoints: Any, descriptors: Any = None) -> Any:
+    def compute(self, image: np.ndarray, keypoints: KeyPoints, descriptors: Optional[np.ndarray] = None
+                ) -> Tuple[KeyPoints, Optional[np.ndarray]]:
         """Forwarded unchanged to the wrapped detector (describes the given keypoints)."""
         return self._detector.compute(image, keypoints, descriptors)
 
@@ -398,16 +401,16 @@ class FeaturenessDetector:
     def defaultNorm(self) -> int:
         return self._detector.defaultNorm()
 
-    def read(self, *args: Any) -> Any:
+    def read(self, *args: object) -> object:
         return self._detector.read(*args)
 
-    def save(self, *args: Any) -> Any:
+    def save(self, *args: object) -> object:
         return self._detector.save(*args)
 
     def clear(self) -> None:
         self._detector.clear()
 
-    def write(self, *args: Any) -> Any:
+    def write(self, *args: object) -> object:
         return self._detector.write(*args)
 
     # ---------------------------------------------------------------- copies
@@ -435,7 +438,9 @@ class FeaturenessDetector:
                                        concurrent=self._concurrent)
 
     def __getattr__(self, name: str) -> Any:
-        if name in _OWN or name.startswith("__"):  # not yet initialised, or a protocol probe
+        if name in _OWN or name.startswith("__") or name in PROBES:
+            # not yet initialised, a Python protocol probe, or a pixer_cv probe this wrapper
+            # does not answer (never the user's detector's attribute of that name)
             raise AttributeError(name)
         value = getattr(self._detector, name)
         if name in _COUNT_GETTERS and callable(value) and self._policy.selects():
@@ -490,7 +495,7 @@ def _deep_detector(detector: Any, memo: dict) -> Any:
     return copy.deepcopy(detector, memo)
 
 
-def wrap(detector: Any, *, mode: ModeName = "filter", p_t: Optional[float] = None,
+def wrap(detector: Feature2DLike, *, mode: ModeName = "filter", p_t: Optional[float] = None,
          sigma_t: Optional[float] = None, model: Optional[Pixer] = None, normalize: str = "none",
          policy: PolicyLike = None, concurrent: bool = True,
          weights: Optional[Union[str, "os.PathLike[str]"]] = None) -> FeaturenessDetector:

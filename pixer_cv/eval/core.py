@@ -19,13 +19,21 @@ medians over seeds, and prefer RPE for small differences.
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
-from typing import Any, Dict, List, Optional, Tuple
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, Dict, List, Optional, Tuple, Union
 
 import cv2
 import numpy as np
 
+from ..protocols import Feature2DLike, recorded_area
 from .matching import ORDERS
 from .metrics import ate_rmse, rpe, trajectory_length
+
+if TYPE_CHECKING:  # annotations only
+    from ..data.sequences import Sequence
+
+SequenceLike = Union["Sequence", str, Path]
+"""A loaded :class:`~pixer_cv.data.sequences.Sequence`, or the path of one."""
 
 Control = Tuple[str, float]
 """``("random", fraction)`` or ``("response", fraction)``."""
@@ -370,7 +378,7 @@ class FrameLog:
         self.times_ms.append(float(ms))
         self.updated.append(bool(updated))
 
-    def note_mask(self, detector: Any) -> None:
+    def note_mask(self, detector: Feature2DLike) -> None:
         """Record the kept-area percentage of ``detector``'s last F (replays report theirs)."""
         pct = mask_area_pct(detector)
         if pct is not None:
@@ -399,12 +407,12 @@ class FrameLog:
         )
 
 
-def mask_area_pct(detector: Any) -> Optional[float]:
+def mask_area_pct(detector: Feature2DLike) -> Optional[float]:
     """Kept-area percentage of ``detector``'s last F: recorded by a replay, else read from a
     wrapper's last featureness (None when the detector has neither)."""
-    recorded = getattr(detector, "mask_area_pct", None)  # a replayed detector
+    recorded = recorded_area(detector)  # a replayed detector
     if recorded is not None:
-        return float(recorded)
+        return recorded
     from .replay import featureness_area_pct
 
     return featureness_area_pct(detector)
@@ -415,7 +423,7 @@ def control_rng(seed: int) -> np.random.Generator:
     return np.random.default_rng(np.random.SeedSequence([int(seed) & 0xFFFFFFFF, 0x5EED]))
 
 
-def open_sequence(sequence: Any, max_frames: Optional[int]) -> Any:
+def open_sequence(sequence: SequenceLike, max_frames: Optional[int]) -> "Sequence":
     """A :class:`~pixer_cv.data.sequences.Sequence` (loaded when given a path), cut to
     ``max_frames``."""
     if not hasattr(sequence, "image"):

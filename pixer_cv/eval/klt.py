@@ -32,7 +32,8 @@ from typing import Any, Callable, List, Optional, Tuple
 import cv2
 import numpy as np
 
-from .core import Control, FrameLog, Tracker, VOConfig, VOResult, control_rng, open_sequence
+from ..protocols import Feature2DLike, bare_count
+from .core import Control, FrameLog, SequenceLike, Tracker, VOConfig, VOResult, control_rng, open_sequence
 from .vo import apply_control, charged_ms, check_control, detector_name
 
 
@@ -102,7 +103,7 @@ def track(ref_img: np.ndarray, cur_img: np.ndarray, pts: np.ndarray,
 class _KLTRun:
     """One KLT-front-end run's state: the per-frame step of :func:`run_klt_vo`."""
 
-    detector: Any
+    detector: Feature2DLike
     options: KLTOptions
     tracker: Tracker
     control: Optional[Control]
@@ -118,7 +119,7 @@ class _KLTRun:
         kps = list(self.detector.detect(image, None) or ())
         ms = charged_ms(self.detector, t0)
         if self.control is not None:
-            kps, _ = apply_control(kps, None, self.control, self.rng, getattr(self.detector, "last_n_bare", None))
+            kps, _ = apply_control(kps, None, self.control, self.rng, bare_count(self.detector))
         self.ref_pts = (cv2.KeyPoint_convert(kps).reshape(-1, 2).astype(np.float32) if kps
                         else np.zeros((0, 2), np.float32))
         self.detections.append(len(self.ref_pts))
@@ -151,8 +152,8 @@ class _KLTRun:
 
 
 def run_klt_vo(
-    sequence: Any,
-    detector: Any,
+    sequence: SequenceLike,
+    detector: Feature2DLike,
     config: Optional[VOConfig] = None,
     *,
     seed: int = 0,

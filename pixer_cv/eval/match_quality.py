@@ -29,14 +29,20 @@ from __future__ import annotations
 
 from collections import OrderedDict
 from dataclasses import dataclass, field
-from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple
+from typing import TYPE_CHECKING, Any, Callable, Dict, List, Optional, Sequence, Tuple
 
 import cv2
 import numpy as np
 
 from ..policies import Policy, featureness_score, spread_select
+from ..protocols import Describer
 from .matching import ratio_test_match
+from .position_prior import PositionPrior
 from .selection import select
+
+if TYPE_CHECKING:  # annotations only
+    from ..data.sequences import Sequence as ImageSequence
+    from ..runtime.pixer import Featureness, Pixer
 
 SELECTIONS = ("all", "pixer", "score-top", "spread", "response", "random")
 
@@ -120,8 +126,8 @@ class ScoredFrame:
     utility: Optional[np.ndarray] = None  # (N,) utility-head map at the keypoints, if any
 
 
-def detect_scored(detector: Any, pixer: Any, image: np.ndarray, factor: float = 1.0,
-                 maps: Any = None) -> ScoredFrame:
+def detect_scored(detector: Describer, pixer: "Pixer", image: np.ndarray, factor: float = 1.0,
+                  maps: Optional["Featureness"] = None) -> ScoredFrame:
     """Detect + describe ``image`` (over-detecting by ``factor``, :mod:`pixer_cv.overdetect`)
     and sample PIXER's P and U at the keypoints (from ``maps``, ``pixer.featureness(image)``'s
     result, when given: one network pass serves several detections of the frame)."""
@@ -143,7 +149,8 @@ def detect_scored(detector: Any, pixer: Any, image: np.ndarray, factor: float = 
 
 
 def select_all(frame: ScoredFrame, policy: Policy, keep: float, rng: np.random.Generator,
-               shape: Tuple[int, int], cell: int = 32, prior: Optional[Any] = None) -> Dict[str, np.ndarray]:
+               shape: Tuple[int, int], cell: int = 32, prior: Optional[PositionPrior] = None
+               ) -> Dict[str, np.ndarray]:
     """Indices kept by every selection of :data:`SELECTIONS` (equal counts, see module doc)."""
     n = len(frame.points)
     idx_all = np.arange(n)
@@ -177,7 +184,7 @@ PRIOR_VETO = 0.2
 the detector's response ranks the rest over the grid (the probe of issue #22)."""
 
 
-def prior_veto_select(frame: "ScoredFrame", prior: Any, k: int, shape: Tuple[int, int],
+def prior_veto_select(frame: "ScoredFrame", prior: PositionPrior, k: int, shape: Tuple[int, int],
                       cell: int = 32) -> np.ndarray:
     """Indices (sorted) of ``k`` keypoints chosen knowing only where they are: the
     ⌈PRIOR_VETO·N⌉ with the lowest position prior (never so many that fewer than ``k`` remain;
@@ -216,9 +223,9 @@ class SelectionStats:
 
 
 def evaluate_selections(
-    sequence: Any,
-    detector: Any,
-    pixer: Any,
+    sequence: "ImageSequence",
+    detector: Describer,
+    pixer: "Pixer",
     policy: Policy,
     pairs: Sequence[Tuple[int, int]],
     *,
@@ -229,7 +236,7 @@ def evaluate_selections(
     coverage_cell: int = 64,
     bins: int = 5,
     progress: Optional[Callable[[int], Any]] = None,
-    prior: Optional[Any] = None,
+    prior: Optional[PositionPrior] = None,
 ) -> Dict[str, Dict[str, float]]:
     """Per-selection match statistics over ``pairs`` of ``sequence``.
 

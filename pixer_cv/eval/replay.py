@@ -16,6 +16,7 @@ from typing import Any, Callable, List, Optional, Sequence, Tuple
 import numpy as np
 
 from ..features import detector_name
+from ..protocols import bare_count
 
 
 def featureness_area_pct(detector: Any) -> Optional[float]:
@@ -64,7 +65,7 @@ class RecordingDetector:
         last = getattr(self.detector, "last_featureness", None)
         if callable(getattr(self.detector, "keypoint_featureness", None)) and last is not None:
             feat = self.detector.keypoint_featureness(kps)
-        self.last_n_bare = getattr(self.detector, "last_n_bare", None)
+        self.last_n_bare = bare_count(self.detector)
         self.calls.append(_Call(tuple(image.shape), kps, des, ms, pct, feat, image_key(image),
                                 self.last_n_bare))
         self.last_featureness = last
@@ -176,7 +177,7 @@ class DetectionMemo:
             kps = tuple(self.detector.detect(image, None))
             ms = (time.perf_counter() - t0) * 1e3
             hit = self._memo[key] = (kps, ms, featureness_area_pct(self.detector),
-                                     getattr(self.detector, "last_n_bare", None))
+                                     bare_count(self.detector))
         self.detection_ms, self.mask_area_pct, self.last_n_bare = hit[1], hit[2], hit[3]
         return hit[0]
 

@@ -26,15 +26,25 @@ import functools
 from collections.abc import Sequence as Seq
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any, Callable, Dict, List, Optional, Tuple, Union
+from typing import TYPE_CHECKING, Any, Callable, Dict, List, Optional, Tuple, Union
 
+from ..protocols import Feature2DLike
+from .core import Control, VOConfig, VOResult
 from .frontends import FRONTENDS, RunOptions
 from .klt import KLTOptions
+from .replay import DetectionMemo, RecordingDetector
 from .report import md_table, median
-from .core import VOConfig, VOResult
 from .vo import MatchCache
 
-MakeDetector = Callable[[str, bool], Any]
+if TYPE_CHECKING:  # annotations only
+    from ..data.sequences import Sequence
+    from ..runtime.pixer import Pixer
+
+Recording = Union[RecordingDetector, DetectionMemo]
+"""A front-end's recorded detections of one row, replayed for the other seeds and controls."""
+
+MakeDetector = Callable[[str, bool], Feature2DLike]
+"""``make(name, pixer)``: the detector of a table row, wrapped with PIXER or not."""
 
 # (CSV key, Markdown header)
 COLUMNS = (
@@ -65,8 +75,8 @@ def default_make_detector(
     policy: Optional[str] = None,
     weights: Optional[str] = None,
     backend: str = "auto",
-    model: Optional[Any] = None,
-) -> Any:
+    model: Optional["Pixer"] = None,
+) -> Feature2DLike:
     """``pixer_cv.features.create(name)``, wrapped with PIXER when ``pixer`` is True.
 
     The PIXER model is ``model`` (a :class:`pixer_cv.Pixer`) when given, else
@@ -134,7 +144,7 @@ def _row(seq: str, det: str, variant: str, runs: List[VOResult], kp_base: float,
 
 
 def seed_runs(
-    seq: Any,
+    seq: "Sequence",
     name: str,
     make_detector: MakeDetector,
     seeds: int,
@@ -142,9 +152,9 @@ def seed_runs(
     options: RunOptions,
     variant: str,
     pixer: bool,
-    control: Optional[Any] = None,
-    recording: Optional[Any] = None,
-) -> Tuple[List[VOResult], Any]:
+    control: Optional[Control] = None,
+    recording: Optional[Recording] = None,
+) -> Tuple[List[VOResult], Optional[Recording]]:
     """``seeds`` VO runs of one variant with ``options.frontend``; detection runs once and is
     reused after. The returned recording can be passed back for the controls, which choose
     from the same plain detections (or over-detected candidates)."""
@@ -165,7 +175,7 @@ def seed_runs(
 
 
 def run_table(
-    sequences: Seq[Any],
+    sequences: Seq["Sequence"],
     detectors: Seq[str],
     out_dir: Union[str, Path],
     *,
@@ -178,7 +188,7 @@ def run_table(
     estimator: str = "ransac",
     order: str = "none",
     frontend: str = "matching",
-    klt: Optional[Any] = None,
+    klt: Optional[KLTOptions] = None,
     matcher: str = "ratio",
     best_n: int = 0,
 ) -> List[TableRow]:
@@ -276,7 +286,7 @@ def _run_parallel(seqs, detectors, make_detector, seeds, variants, progress, job
     return rows
 
 
-def block_cost(seq: Any, name: str) -> float:
+def block_cost(seq: "Sequence", name: str) -> float:
     """Scheduling estimate of a sequence × detector block (longest first): its frames, doubled
     for a learned detector (network inference per frame)."""
     from ..features import LEARNED

@@ -26,8 +26,10 @@ import cv2
 import numpy as np
 
 from ..features import detector_name
+from ..protocols import Describer, Feature2DLike, bare_count, reported_cost
 from ..runtime.preprocess import pixel_index
-from .core import (Control, FrameLog, Tracker, VOConfig, VOResult, control_rng, open_sequence)
+from .core import (Control, FrameLog, SequenceLike, Tracker, VOConfig, VOResult, control_rng,
+                   open_sequence)
 from .matching import crosscheck_best_n, ratio_test_match
 from .selection import CONTROLS, select
 
@@ -129,7 +131,7 @@ class FrameFeatures:
     score: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
 
-def detect_frame(detector: Any, image: np.ndarray) -> Tuple[List[cv2.KeyPoint], Optional[np.ndarray], float]:
+def detect_frame(detector: Describer, image: np.ndarray) -> Tuple[List[cv2.KeyPoint], Optional[np.ndarray], float]:
     """``detector.detectAndCompute(image, None)`` → (keypoints, descriptors, cost in ms).
 
     The cost is the measured time, or — for a detector that reports its own (a replay of a
@@ -140,15 +142,15 @@ def detect_frame(detector: Any, image: np.ndarray) -> Tuple[List[cv2.KeyPoint], 
     return (list(kps) if kps is not None else []), des, charged_ms(detector, t0)
 
 
-def charged_ms(detector: Any, t0: float) -> float:
+def charged_ms(detector: Feature2DLike, t0: float) -> float:
     """The cost of the detector call that started at ``t0`` (``time.perf_counter``): measured,
     or the recorded time for a detector that reports its own (``reported_cost_ms()``: replays
     and memos of recorded detections)."""
-    reported = getattr(detector, "reported_cost_ms", None)
-    return float(reported()) if callable(reported) else (time.perf_counter() - t0) * 1e3
+    reported = reported_cost(detector)
+    return reported if reported is not None else (time.perf_counter() - t0) * 1e3
 
 
-def correspondences(cur: FrameFeatures, ref: FrameFeatures, matcher: Any, config: VOConfig,
+def correspondences(cur: FrameFeatures, ref: FrameFeatures, matcher: cv2.DescriptorMatcher, config: VOConfig,
                     match_cache: Optional["MatchCache"]) -> Tuple[np.ndarray, np.ndarray, float]:
     """Matched (reference points, current points), each (M, 2) float64, and the matching cost
     in ms charged for a cached pair (0 when matched now: the caller's clock measures it)."""
@@ -181,7 +183,7 @@ def correspondences(cur: FrameFeatures, ref: FrameFeatures, matcher: Any, config
 class _MatchingRun:
     """One matching-front-end run's state: the per-frame step of :func:`run_vo`."""
 
-    detector: Any
+    detector: Describer
     config: VOConfig
     tracker: Tracker
     control: Optional[Control]
@@ -200,7 +202,7 @@ class _MatchingRun:
         measured = (time.perf_counter() - t0) * 1e3
         if self.control is not None:
             kps, des = apply_control(kps, des, self.control, self.rng,
-                                     getattr(self.detector, "last_n_bare", None))
+                                     bare_count(self.detector))
         self.log.note_mask(self.detector)
         frame = FrameFeatures(k, np.zeros((0, 2)), None,
                               self.keep_mask_fn(k, image) if self.keep_mask_fn is not None else None)
@@ -232,8 +234,8 @@ class _MatchingRun:
 
 
 def run_vo(
-    sequence: Any,
-    detector: Any,
+    sequence: SequenceLike,
+    detector: Describer,
     config: Optional[VOConfig] = None,
     *,
     seed: int = 0,
