@@ -130,41 +130,29 @@ def frame_seed(seed: int, frame: int) -> int:
     return int(state[0] & 0x7FFFFFFF)
 
 
-def estimate_relative_pose(
-    pts_ref: np.ndarray,
-    pts_cur: np.ndarray,
-    K: np.ndarray,
-    *,
-    seed: Optional[int] = 0,
-    prob: float = 0.999,
-    threshold_px: float = 1.0,
-    distance_thresh: float = 1e9,
-    estimator: str = "ransac",
-) -> Optional[RelativePose]:
+def estimate_relative_pose(pts_ref: np.ndarray, pts_cur: np.ndarray, K: np.ndarray, *,
+                           seed: Optional[int] = 0, prob: float = 0.999, threshold_px: float = 1.0,
+                           distance_thresh: float = 1e9, estimator: str = "ransac"
+                           ) -> Optional[RelativePose]:
     """Essential matrix (RANSAC) + ``recoverPose`` for matched pixel coordinates.
 
     Args:
-        pts_ref: (M, 2) float pixel coordinates in the reference (previous) frame.
-        pts_cur: (M, 2) float pixel coordinates of the same points in the current frame.
-        K: (3, 3) intrinsics.
+        pts_ref / pts_cur: (M, 2) float pixel coordinates in the reference (previous) and the
+            current frame; K: (3, 3) intrinsics.
         seed: RNG seed (``cv2.setRNGSeed`` and the shuffle of the correspondences); None
             keeps the input order and OpenCV's RNG state.
-        prob: RANSAC confidence.
-        threshold_px: RANSAC inlier threshold in pixels.
+        prob / threshold_px: RANSAC confidence and inlier threshold (pixels).
         distance_thresh: ``recoverPose``'s cheirality depth limit, in baselines. OpenCV's
-            default (50, used by the plain ``recoverPose(E, p1, p2, K)`` call) ignores every
-            point farther than 50 baselines; with small hand-held baselines that is all of
-            them, and OpenCV then returns an arbitrary one of the four decompositions
-            (observed: 180-degree flips on the checkerboard-desk sequence). The large
-            default keeps all RANSAC inliers voting; on KITTI results are unchanged.
+            default (50) ignores every point farther than 50 baselines — with small hand-held
+            baselines all of them, and an arbitrary decomposition is returned (observed:
+            180-degree flips on the desk). The large default keeps every inlier voting.
         estimator: one of :data:`ESTIMATORS`. ``usac``/``prosac`` keep the input order
             (PROSAC relies on it) and take ``seed`` as USAC's generator state.
 
     Returns:
         :class:`RelativePose`, or None when there are fewer than 5 points or no solution.
     """
-    pts_ref = np.ascontiguousarray(pts_ref, dtype=np.float64).reshape(-1, 2)
-    pts_cur = np.ascontiguousarray(pts_cur, dtype=np.float64).reshape(-1, 2)
+    pts_ref, pts_cur = (np.ascontiguousarray(p, dtype=np.float64).reshape(-1, 2) for p in (pts_ref, pts_cur))
     if pts_ref.shape != pts_cur.shape:
         raise ValueError(f"pts_ref {pts_ref.shape} and pts_cur {pts_cur.shape} differ")
     m = len(pts_ref)
@@ -180,15 +168,7 @@ def estimate_relative_pose(
         perm = np.arange(m)
     ref_p = np.ascontiguousarray(pts_ref[perm])
     cur_p = np.ascontiguousarray(pts_cur[perm])
-    if estimator == "ransac":
-        E, mask = cv2.findEssentialMat(cur_p, ref_p, K, cv2.RANSAC, prob, threshold_px)
-    else:
-        params = cv2.UsacParams()
-        params.sampler = cv2.SAMPLING_PROSAC if estimator == "prosac" else cv2.SAMPLING_UNIFORM
-        params.confidence = float(prob)
-        params.threshold = float(threshold_px)
-        params.randomGeneratorState = int(seed or 0) & 0x7FFFFFFF
-        E, mask = cv2.findEssentialMat(cur_p, ref_p, K, K, None, None, params)
+    E, mask = _essential(cur_p, ref_p, K, estimator, prob, threshold_px, seed)
     if E is None or mask is None or E.shape[0] < 3:
         return None
     E = E[:3]
@@ -203,6 +183,19 @@ def estimate_relative_pose(
     if not np.isfinite(norm) or norm < 1e-12:
         return None
     return RelativePose(R.astype(np.float64), t / norm, inliers, int(inl_perm.sum()))
+
+
+def _essential(cur_p: np.ndarray, ref_p: np.ndarray, K: np.ndarray, estimator: str, prob: float,
+               threshold_px: float, seed: Optional[int]) -> Tuple[Optional[np.ndarray], Optional[np.ndarray]]:
+    """``cv2.findEssentialMat`` with the chosen estimator → (E, inlier mask)."""
+    if estimator == "ransac":
+        return cv2.findEssentialMat(cur_p, ref_p, K, cv2.RANSAC, prob, threshold_px)
+    params = cv2.UsacParams()
+    params.sampler = cv2.SAMPLING_PROSAC if estimator == "prosac" else cv2.SAMPLING_UNIFORM
+    params.confidence = float(prob)
+    params.threshold = float(threshold_px)
+    params.randomGeneratorState = int(seed or 0) & 0x7FFFFFFF
+    return cv2.findEssentialMat(cur_p, ref_p, K, K, None, None, params)
 
 
 def compose_pose(T_wc_ref: np.ndarray, rel: RelativePose, scale: float) -> np.ndarray:

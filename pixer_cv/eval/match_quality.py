@@ -223,33 +223,20 @@ class SelectionStats:
 
 
 def evaluate_selections(
-    sequence: "ImageSequence",
-    detector: Describer,
-    pixer: "Pixer",
-    policy: Policy,
-    pairs: Sequence[Tuple[int, int]],
-    *,
-    keep: float = 0.7,
-    threshold_px: float = 1.0,
-    ratio: float = 0.8,
-    seed: int = 0,
-    coverage_cell: int = 64,
-    bins: int = 5,
-    progress: Optional[Callable[[int], Any]] = None,
-    prior: Optional[PositionPrior] = None,
+    sequence: "ImageSequence", detector: Describer, pixer: "Pixer", policy: Policy,
+    pairs: Sequence[Tuple[int, int]], *, keep: float = 0.7, threshold_px: float = 1.0,
+    ratio: float = 0.8, seed: int = 0, coverage_cell: int = 64, bins: int = 5,
+    progress: Optional[Callable[[int], Any]] = None, prior: Optional[PositionPrior] = None,
 ) -> Dict[str, Dict[str, float]]:
     """Per-selection match statistics over ``pairs`` of ``sequence``.
 
     Args:
-        sequence: a :class:`pixer_cv.data.sequences.Sequence` (``image(i)``, ``poses``, ``K``).
-        detector: a bare Feature2D-like detector (``detectAndCompute``, ``defaultNorm``).
-        pixer: a :class:`pixer_cv.Pixer` (P and U at the keypoints).
-        policy: the keypoint-level policy measured as ``pixer`` (must ``select``).
+        sequence: with ``image(i)``, ``poses``, ``K``; detector: the bare detector; pixer: P, U
+            (and utility) at the keypoints; policy: measured as ``pixer`` (must ``select``).
         pairs: (reference, current) frame indices, e.g. from :func:`pairs_by_baseline`.
         keep: fraction kept on frames the policy leaves untouched (see module doc).
         threshold_px: Sampson distance below which a match is correct.
-        prior: a :class:`~pixer_cv.eval.position_prior.PositionPrior`: adds the
-            ``position-prior`` selection (the same count and grid, ranked by where a keypoint is).
+        prior: adds the ``position-prior`` selection (same count and grid, by where a keypoint is).
 
     Returns:
         ``{selection: SelectionStats.as_dict()}`` for every name in :data:`SELECTIONS`, and
@@ -264,61 +251,76 @@ def evaluate_selections(
     if int(bins) < 1:
         raise ValueError(f"bins must be >= 1, got {bins}")
     matcher = cv2.BFMatcher(int(detector.defaultNorm()), crossCheck=False)
-    rng = np.random.default_rng(seed)
-    factor = policy.over_detection()
-    cache: "OrderedDict[int, ScoredFrame]" = OrderedDict()
-
     # pairs come in frame order: keep the frames a later pair can still reference
-    cache_size = 2 * max((j - i for i, j in pairs), default=1) + 2
-
-    def frame(i: int) -> ScoredFrame:
-        if i in cache:
-            cache.move_to_end(i)
-        else:
-            image = sequence.image(i)
-            maps = pixer.featureness(image)
-            f = detect_scored(detector, pixer, image, factor, maps)
-            f.selections = select_all(f, policy, keep, rng, image.shape[:2], prior=prior)
-            if factor > 1.0:  # the baseline is the bare detector's own output
-                f.bare = detect_scored(detector, pixer, image, maps=maps)
-                f.bare.selections = {"all": np.arange(len(f.bare.points))}
-            f.ranks = _rank_keys(f.bare if f.bare is not None else f)
-            cache[i] = f
-            while len(cache) > cache_size:
-                cache.popitem(last=False)
-        return cache[i]
-
+    frames = _ScoredFrames(sequence, detector, pixer, policy, keep, np.random.default_rng(seed), prior,
+                           2 * max((j - i for i, j in pairs), default=1) + 2)
     names = SELECTIONS + (("position-prior",) if prior is not None else ())
     stats = {name: SelectionStats() for name in names}
     rank_hits = {key: np.zeros((2, bins)) for key in RANKED_QUANTITIES}  # rows: matches, correct
     for i, j in pairs:
-        ref0 = frame(i)
-        cur0 = frame(j)
+        ref0, cur0 = frames(i), frames(j)
         F = gt_fundamental(sequence.poses[i], sequence.poses[j], sequence.K)
         for name in names:
             ref, cur = (ref0.bare, cur0.bare) if name == "all" and cur0.bare is not None else (ref0, cur0)
-            si, sj = ref.selections[name], cur.selections[name]
-            st = stats[name]
-            st.pairs += 1
-            st.keypoints += len(sj)
-            if ref.descriptors is None or cur.descriptors is None or len(si) < 2 or len(sj) < 1:
-                continue
-            q, t = ratio_test_match(matcher, cur.descriptors[sj], ref.descriptors[si], ratio)
-            if not len(q):
-                continue
-            p_cur, p_ref = cur.points[sj][q], ref.points[si][t]
-            ok = sampson_px(F, p_ref, p_cur) < threshold_px
-            st.matches += len(q)
-            if name == "all":
+            hits = _score_pair(stats[name], ref, cur, name, F, matcher, ratio, threshold_px, coverage_cell)
+            if hits is not None and name == "all":
+                q, ok = hits
                 for key, quant in cur0.ranks.items():
                     b = np.minimum((quant[q] * bins).astype(np.int64), bins - 1)
                     rank_hits[key][0] += np.bincount(b, minlength=bins)
                     rank_hits[key][1] += np.bincount(b, weights=ok.astype(np.float64), minlength=bins)
-            st.correct += int(ok.sum())
-            cells = (p_cur[ok] // coverage_cell).astype(np.int64)
-            st.cells += len({(int(a), int(b)) for a, b in cells})
         if progress is not None:
             progress(1)
     out: Dict[str, Any] = {name: s.as_dict() for name, s in stats.items()}
     out["by_rank"] = {key: (h[1] / np.maximum(h[0], 1)).tolist() for key, h in rank_hits.items()}
     return out
+
+
+class _ScoredFrames:
+    """``frames(i)``: frame ``i`` detected, scored and selected once (an LRU of ``size``)."""
+
+    def __init__(self, sequence: "ImageSequence", detector: Describer, pixer: "Pixer", policy: Policy,
+                 keep: float, rng: np.random.Generator, prior: Optional[PositionPrior], size: int) -> None:
+        self.sequence, self.detector, self.pixer, self.policy = sequence, detector, pixer, policy
+        self.keep, self.rng, self.prior, self.size = keep, rng, prior, size
+        self.factor = policy.over_detection()
+        self.cache: "OrderedDict[int, ScoredFrame]" = OrderedDict()
+
+    def __call__(self, i: int) -> ScoredFrame:
+        if i in self.cache:
+            self.cache.move_to_end(i)
+            return self.cache[i]
+        image = self.sequence.image(i)
+        maps = self.pixer.featureness(image)
+        f = detect_scored(self.detector, self.pixer, image, self.factor, maps)
+        f.selections = select_all(f, self.policy, self.keep, self.rng, image.shape[:2], prior=self.prior)
+        if self.factor > 1.0:  # the baseline is the bare detector's own output
+            f.bare = detect_scored(self.detector, self.pixer, image, maps=maps)
+            f.bare.selections = {"all": np.arange(len(f.bare.points))}
+        f.ranks = _rank_keys(f.bare if f.bare is not None else f)
+        self.cache[i] = f
+        while len(self.cache) > self.size:
+            self.cache.popitem(last=False)
+        return f
+
+
+def _score_pair(st: "SelectionStats", ref: ScoredFrame, cur: ScoredFrame, name: str, F: np.ndarray,
+                matcher: cv2.DescriptorMatcher, ratio: float, threshold_px: float,
+                coverage_cell: int) -> Optional[Tuple[np.ndarray, np.ndarray]]:
+    """Match selection ``name`` of ``cur`` to ``ref``, add to ``st``; (query indices, correct)
+    of the matches, or None when nothing matched."""
+    si, sj = ref.selections[name], cur.selections[name]
+    st.pairs += 1
+    st.keypoints += len(sj)
+    if ref.descriptors is None or cur.descriptors is None or len(si) < 2 or len(sj) < 1:
+        return None
+    q, t = ratio_test_match(matcher, cur.descriptors[sj], ref.descriptors[si], ratio)
+    if not len(q):
+        return None
+    p_cur, p_ref = cur.points[sj][q], ref.points[si][t]
+    ok = sampson_px(F, p_ref, p_cur) < threshold_px
+    st.matches += len(q)
+    st.correct += int(ok.sum())
+    cells = (p_cur[ok] // coverage_cell).astype(np.int64)
+    st.cells += len({(int(a), int(b)) for a, b in cells})
+    return q, ok

@@ -195,25 +195,19 @@ def run_table(
     """Run the comparison and write ``table.md`` and ``table.csv`` into ``out_dir``.
 
     Args:
-        sequences: paths (anything :func:`~pixer_cv.data.sequences.load_sequence` takes)
-            or loaded :class:`~pixer_cv.data.sequences.Sequence` objects.
-        detectors: feature-type names passed to ``make_detector``.
-        out_dir: output folder (created).
-        make_detector: ``make_detector(name, pixer) -> detector``; called afresh per run.
-        seeds: seeds 0..seeds-1 per variant; metrics are medians over them.
+        sequences: paths (anything ``load_sequence`` takes) or loaded Sequences.
+        detectors: feature-type names passed to ``make_detector`` (called afresh per run).
+        out_dir: output folder (created). seeds: 0..seeds-1 per variant (medians reported).
         max_frames: truncate every sequence.
-        variants: subset of :data:`VARIANTS`; the controls
-            need both ``baseline`` and ``pixer``.
-        progress: called with a short text before every run (with ``jobs`` > 1: after
-            every sequence × detector block).
-        jobs: worker processes (one sequence × detector block each; torch uses 1 thread
-            per worker). Frame times are then measured under that load.
-        estimator / order: passed to :func:`~pixer_cv.eval.vo.run_vo` (``order="featureness"``
-            applies to the ``pixer`` variant only; the others keep the match order).
+        variants: subset of :data:`VARIANTS` (the controls need ``baseline`` and ``pixer``).
+        progress: called with a short text before every run (``jobs`` > 1: after each block).
+        jobs: worker processes (one sequence × detector block each, one inference thread
+            each; frame times are measured under that load).
+        estimator / order: passed to :func:`~pixer_cv.eval.vo.run_vo` (``order="featureness"``:
+            the ``pixer`` variant only).
         frontend: one of :data:`FRONTENDS` (``klt``: the KLT tracker, its seeds also vary the
             start frame; ``order`` must then be ``none``).
-        klt: :class:`~pixer_cv.eval.klt.KLTOptions` for the KLT front-end (default settings
-            when None).
+        klt: :class:`~pixer_cv.eval.klt.KLTOptions` (default settings when None).
         matcher / best_n: the matching front-end's matcher (:class:`~pixer_cv.eval.core.VOConfig`).
 
     Returns:
@@ -221,13 +215,7 @@ def run_table(
     """
     from ..data.sequences import load_sequence
 
-    unknown = set(variants) - set(VARIANTS)
-    if unknown:
-        raise ValueError(f"unknown variants {sorted(unknown)}; choose from {VARIANTS}")
-    if {"random", "response", "spread"} & set(variants) and not {"baseline", "pixer"} <= set(variants):
-        raise ValueError("the random/response controls need the baseline and pixer variants")
-    if seeds < 1:
-        raise ValueError(f"seeds must be >= 1, got {seeds}")
+    _check_variants(variants, seeds)
     config = VOConfig(estimator=estimator, order=order, matcher=matcher, best_n=best_n)
     if klt is not None and not isinstance(klt, KLTOptions):
         raise TypeError(f"klt must be KLTOptions, got {type(klt).__name__}")
@@ -239,14 +227,23 @@ def run_table(
     out.mkdir(parents=True, exist_ok=True)
     seqs = [(item if hasattr(item, "image") else load_sequence(item)).head(max_frames) for item in sequences]
     if jobs > 1:
-        rows = _run_parallel(seqs, detectors, make_detector, seeds, variants, progress, jobs,
-                             options)
+        rows = _run_parallel(seqs, detectors, make_detector, seeds, variants, progress, jobs, options)
     else:
         rows = _run_blocks(seqs, detectors, make_detector, seeds, variants, progress, options)
     write_csv(rows, out / "table.csv")
     write_markdown(rows, out / "table.md")
     write_seeds(rows, out / "seeds.json")
     return rows
+
+
+def _check_variants(variants: Seq[str], seeds: int) -> None:
+    unknown = set(variants) - set(VARIANTS)
+    if unknown:
+        raise ValueError(f"unknown variants {sorted(unknown)}; choose from {VARIANTS}")
+    if {"random", "response", "spread"} & set(variants) and not {"baseline", "pixer"} <= set(variants):
+        raise ValueError("the random/response controls need the baseline and pixer variants")
+    if seeds < 1:
+        raise ValueError(f"seeds must be >= 1, got {seeds}")
 
 
 def worker_init() -> None:
