@@ -46,5 +46,42 @@ def run(args) -> int:
         run_table([seq], detectors, out, seeds=args.seeds, make_detector=make,
                   progress=lambda text: (bar.set_postfix_str(text), bar.update(1)))
     print((out / "table.md").read_text(encoding="utf-8"))
-    print(f"wrote {out / 'table.md'}, {out / 'table.csv'} and overlays {maps['P']}, {maps['U']}, {maps['F']}")
+    plot = trajectory_plot(seq, detectors[0], make, out / "trajectory.png")
+    print(f"wrote {out / 'table.md'}, {out / 'table.csv'}, overlays {maps['P']}, {maps['U']}, {maps['F']}"
+          + (f" and {plot}" if plot else " (no trajectory plot: pip install 'pixer_cv[viz]')"))
     return 0
+
+
+def trajectory_plot(seq, detector: str, make, path: Path):
+    """Top-down (x-z) trajectories of seed 0 — ground truth, bare, the default (+PIXER) and the
+    ``spread`` control — with ATE in the legend; None when matplotlib is missing."""
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        return None
+    from ..eval.metrics import align_trajectory
+    from ..eval.table import control_detector
+    from ..eval.vo import run_vo
+
+    runs = {"bare": run_vo(seq, make(detector, False), seed=0),
+            "default (+PIXER)": run_vo(seq, make(detector, True), seed=0),
+            "spread (control)": run_vo(seq, control_detector(make, detector)(detector, False), seed=0,
+                                       control=("spread", 1.0))}
+    fig, ax = plt.subplots(figsize=(6, 6))
+    gt = seq.poses[:, :3, 3]
+    ax.plot(gt[:, 0], gt[:, 2], "k-", lw=2.5, label="ground truth")
+    for (label, res), style in zip(runs.items(), ("r--", "b-", "g-.")):
+        est = align_trajectory(res.poses, res.gt_poses)[:, :3, 3]
+        ax.plot(est[:, 0], est[:, 2], style, lw=1.5, label=f"{detector} {label}: ATE {res.ate_rmse_m:.3f} m")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("z [m]")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_title(f"{seq.name}: {detector}, seed 0 (aligned, GT scale)")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path

@@ -96,6 +96,17 @@ def stage3_metrics(pixer: Pixer, bayes_net: torch.nn.Module, v_ref: float, data:
             "mc_samples": samples, "crops": crops}
 
 
+def _legend(image: np.ndarray, entries: list) -> None:
+    """Draw a legend (colour swatch + text per entry) in the bottom-left corner, in place."""
+    h = image.shape[0]
+    for k, (colour, text) in enumerate(reversed(entries)):
+        y = h - 12 - 22 * k
+        cv2.rectangle(image, (8, y - 14), (26, y + 2), tuple(int(c) for c in colour), -1)
+        cv2.rectangle(image, (8, y - 14), (26, y + 2), (255, 255, 255), 1)
+        cv2.putText(image, text, (34, y), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (0, 0, 0), 3)
+        cv2.putText(image, text, (34, y), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (255, 255, 255), 1)
+
+
 def heatmaps(pixer: Pixer, image: np.ndarray, path_prefix: str, sigma_t: float = 0.10) -> Dict[str, str]:
     """Write P, U and F overlays of ``image`` as PNGs; returns their paths."""
     from ..policies import Fixed, apply_policy
@@ -109,11 +120,14 @@ def heatmaps(pixer: Pixer, image: np.ndarray, path_prefix: str, sigma_t: float =
         over = cv2.addWeighted(cv2.cvtColor(grey, cv2.COLOR_GRAY2BGR), 0.45, col, 0.55, 0)
         cv2.putText(over, f"{name}  [{lo:.3f}, {hi:.3f}]", (8, 24), cv2.FONT_HERSHEY_SIMPLEX, 0.7,
                     (255, 255, 255), 2)
+        _legend(over, [((128, 0, 0), f"blue: low {name} ({lo:.3f})"), ((0, 0, 128), f"red: high {name} ({hi:.3f})")])
         p = f"{path_prefix}_{name}.png"
         cv2.imwrite(p, over)
         out[name] = p
     keep = cv2.cvtColor(grey, cv2.COLOR_GRAY2BGR)
     keep[f.mask == 0] = (keep[f.mask == 0] * 0.3).astype(np.uint8)
+    _legend(keep, [((200, 200, 200), f"bright: kept by F (P >= 0, U <= {sigma_t:g}): {100 * f.keep_fraction:.1f} %"),
+                   ((60, 60, 60), "dark: dropped")])
     p = f"{path_prefix}_F.png"
     cv2.imwrite(p, keep)
     out["F"] = p

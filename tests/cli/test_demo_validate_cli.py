@@ -17,7 +17,17 @@ def test_demo_writes_the_table_and_overlays(tmp_path, capsys):
     for name in ("P", "U", "F"):
         img = cv2.imread(str(out / f"frame0_{name}.png"))
         assert img is not None and img.shape == (376, 1241, 3)
-    assert "wrote" in capsys.readouterr().out
+        # the legend's swatches (bottom-left, white-framed) say which colour means what
+        assert (img[376 - 26, 8] == 255).all() and (img[376 - 48, 8] == 255).all()
+    printed = capsys.readouterr().out
+    assert "wrote" in printed
+    try:
+        import matplotlib  # noqa: F401
+    except ImportError:
+        assert "no trajectory plot" in printed
+    else:
+        plot = cv2.imread(str(out / "trajectory.png"))
+        assert plot is not None and plot.shape[0] > 300 and "trajectory.png" in printed
 
 
 def test_validate_reports_stage1_metrics(tmp_path, capsys):
