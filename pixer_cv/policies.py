@@ -28,6 +28,12 @@ if TYPE_CHECKING:  # annotations only
     from .runtime.pixer import Featureness, Pixer
 
 
+def keep_count(fraction: float, n: int) -> int:
+    """``⌊fraction · n + ½⌋``: how many of ``n`` a fraction keeps (halves up: 7 × 0.5 → 4) —
+    the one rounding of every count-keeping rule (:class:`Spread`, the evaluation's controls)."""
+    return int(math.floor(float(fraction) * int(n) + 0.5))
+
+
 def featureness_score(prob: np.ndarray, unc: np.ndarray) -> np.ndarray:
     """S = P·(1 − U), float32, same shape as the inputs."""
     return (prob * (1.0 - unc)).astype(np.float32)
@@ -266,7 +272,7 @@ class Spread(Policy):
         if int(self.n) > 0:
             k = min(int(self.n), n_bare)
         else:
-            k = int(math.floor(float(self.keep) * n_bare + 0.5))  # halves up: 7 × 0.5 → 4
+            k = keep_count(self.keep, n_bare)
         return max(k, min(int(self.floor), n_bare))
 
     def needs_maps(self) -> bool:

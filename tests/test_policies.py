@@ -87,7 +87,7 @@ def test_wrap_default_is_the_auto_policy(kitti_frame, random_pixer):
 def test_spread_keep_and_spread_control_spread_out(kitti_frame, ramp_pixer):
     """spread keeps round(k·N), ranked by S but over more grid cells than plain top-k;
     the spread control does the same by response at equal count."""
-    from pixer_cv.eval.vo import apply_control
+    from pixer_cv.eval.controls import apply_control
     from pixer_cv.policies import spread_select
 
     bare = cv2.ORB_create(1500).detect(kitti_frame)

@@ -6,8 +6,8 @@ import cv2
 import numpy as np
 import pytest
 
-from pixer_cv.eval.selection import select
-from pixer_cv.eval.vo import apply_control
+from pixer_cv.eval.controls import select
+from pixer_cv.eval.controls import apply_control
 from pixer_cv.policies import Spread, spread_select
 
 

@@ -132,7 +132,7 @@ def _progress_bar(total: int, desc: str, quiet: bool):
 
 def cmd_vo(args: argparse.Namespace) -> int:
     """Run ``pixer-cv vo``."""
-    from ..eval.vo import parse_control
+    from ..eval.controls import parse_control
 
     if args.seeds < 1:
         raise ValueError(f"--seeds must be >= 1, got {args.seeds}")

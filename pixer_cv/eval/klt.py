@@ -33,8 +33,9 @@ import cv2
 import numpy as np
 
 from ..protocols import Feature2DLike, bare_count
-from .core import Control, FrameLog, SequenceLike, Tracker, VOConfig, VOResult, control_rng, open_sequence
-from .vo import apply_control, charged_ms, check_control, detector_name
+from .controls import Control, apply_control, check_control
+from .core import FrameLog, SequenceLike, Tracker, VOConfig, VOResult, control_rng, open_sequence
+from .vo import charged_ms, detector_name
 
 
 @dataclass(frozen=True)

@@ -34,11 +34,11 @@ from typing import TYPE_CHECKING, Any, Callable, Dict, List, Optional, Sequence,
 import cv2
 import numpy as np
 
-from ..policies import Policy, featureness_score, spread_select
+from ..policies import Policy, featureness_score, keep_count, spread_select
 from ..protocols import Describer
 from .matching import ratio_test_match
 from .position_prior import PositionPrior
-from .selection import select
+from .controls import select
 
 if TYPE_CHECKING:  # annotations only
     from ..data.sequences import Sequence as ImageSequence
@@ -163,40 +163,14 @@ def select_all(frame: ScoredFrame, policy: Policy, keep: float, rng: np.random.G
     elif frame.n_bare is not None:  # over-detected candidates: the policy's target count
         k = min(n, policy.target(n_bare))
     else:
-        k = int(np.floor(keep * n + 0.5))  # halves up, as Spread.target
+        k = keep_count(keep, n)
     pixer = np.sort(np.asarray(chosen)) if chosen is not None else spread_select(
         frame.points, s, k, cell, frame.responses)
-    out = {
-        "all": idx_all,
-        "pixer": pixer,
-        "score-top": np.sort(np.lexsort((-frame.responses, -s))[:k]),
-        "spread": select("spread", frame.points, frame.responses, k, cell=cell),
-        "response": select("response", frame.points, frame.responses, k),
-        "random": select("random", frame.points, frame.responses, k, rng),
-    }
-    if prior is not None:
-        out["position-prior"] = prior_veto_select(frame, prior, k, shape, cell)
+    out = {"all": idx_all, "pixer": pixer}
+    names = SELECTIONS[2:] + (("position-prior",) if prior is not None else ())
+    for name in names:  # the controls, each defined once (pixer_cv.eval.controls)
+        out[name] = select(name, frame.points, frame.responses, k, rng, cell, score=s, prior=prior, shape=shape)
     return out
-
-
-PRIOR_VETO = 0.2
-"""The position-prior control vetoes this fraction of the keypoints (lowest prior first), then
-the detector's response ranks the rest over the grid (the probe of issue #22)."""
-
-
-def prior_veto_select(frame: "ScoredFrame", prior: PositionPrior, k: int, shape: Tuple[int, int],
-                      cell: int = 32) -> np.ndarray:
-    """Indices (sorted) of ``k`` keypoints chosen knowing only where they are: the
-    ⌈PRIOR_VETO·N⌉ with the lowest position prior (never so many that fewer than ``k`` remain;
-    ties: the weaker response first) are vetoed, the rest ranked by response over the grid."""
-    m = len(frame.points)
-    if k >= m:
-        return np.arange(m)
-    score = prior.score(frame.points, shape)
-    n_veto = min(int(np.ceil(PRIOR_VETO * m - 1e-9)), m - k)
-    allowed = np.sort(np.lexsort((frame.responses, score))[n_veto:])
-    chosen = spread_select(frame.points[allowed], np.asarray(frame.responses, np.float64)[allowed], k, cell)
-    return np.sort(allowed[chosen])
 
 
 def _rank_keys(frame: "ScoredFrame") -> Dict[str, np.ndarray]:

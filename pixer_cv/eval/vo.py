@@ -17,7 +17,6 @@ The pose core (relative pose, the tracker, the per-frame log and the result) is 
 """
 from __future__ import annotations
 
-import math
 import time
 from dataclasses import dataclass, field
 from typing import Any, Callable, Dict, List, Optional, Tuple
@@ -28,79 +27,16 @@ import numpy as np
 from ..features import detector_name
 from ..protocols import Describer, Feature2DLike, bare_count, reported_cost
 from ..runtime.preprocess import pixel_index
-from .core import (Control, FrameLog, SequenceLike, Tracker, VOConfig, VOResult, control_rng,
+from .core import (FrameLog, SequenceLike, Tracker, VOConfig, VOResult, control_rng,
                    open_sequence)
 from .matching import crosscheck_best_n, ratio_test_match
-from .selection import CONTROLS, select
+from .controls import Control, apply_control, check_control
 
 KeepMaskFn = Callable[[int, np.ndarray], Optional[np.ndarray]]
 """``fn(frame_index, image) -> (H, W) mask`` (non-zero = keep) or None for "keep all"."""
 
 
 # --------------------------------------------------------------------------- image level
-def parse_control(text: Optional[str]) -> Optional[Control]:
-    """Parse ``"random:0.5"`` / ``"response:0.5"`` / ``"spread:0.5"`` (None or ``""`` → None)."""
-    if not text:
-        return None
-    kind, sep, frac = text.partition(":")
-    try:
-        value = float(frac)
-    except ValueError:
-        value = float("nan")
-    if not sep or not np.isfinite(value):
-        raise ValueError(f"control must look like 'random:0.5', 'response:0.5' or 'spread:0.5', got {text!r}")
-    return check_control((kind.strip().lower(), value))
-
-
-def check_control(control: Control) -> Control:
-    kind, frac = control
-    kind = str(kind).lower()
-    if kind not in CONTROLS:
-        raise ValueError(f"unknown control {kind!r}; choose from {CONTROLS}")
-    frac = float(frac)
-    if not 0.0 < frac <= 1.0:
-        raise ValueError(f"control fraction must be in (0, 1], got {frac}")
-    return kind, frac
-
-
-def apply_control(
-    keypoints: List[cv2.KeyPoint],
-    descriptors: Optional[np.ndarray],
-    control: Control,
-    rng: np.random.Generator,
-    n_bare: Optional[int] = None,
-) -> Tuple[List[cv2.KeyPoint], Optional[np.ndarray]]:
-    """Keep a fraction of keypoints (and their descriptor rows).
-
-    Args:
-        keypoints: N keypoints from ``detectAndCompute``.
-        descriptors: (N, D) descriptors aligned with ``keypoints`` (or None).
-        control: ``("random", f)`` keeps ``⌊f·N + ½⌋`` uniformly chosen keypoints (halves up,
-            the rounding of :meth:`pixer_cv.policies.Spread.target`);
-            ``("response", f)`` keeps the ``round(f·N)`` strongest by ``response``;
-            ``("spread", f)`` keeps ``round(f·N)`` ranked by ``response`` and spread over a
-            32-px grid (:func:`pixer_cv.policies.spread_select`).
-        rng: generator for the random control.
-        n_bare: when ``keypoints`` are over-detected candidates
-            (:class:`pixer_cv.overdetect.CandidateDetector`), the bare detector's count: the
-            fraction is of it (``round(f·n_bare)`` of the candidates are kept), so a control
-            draws from the same candidates as PIXER and returns the same count.
-
-    Returns:
-        The kept keypoints and descriptor rows, in their original order.
-    """
-    kind, frac = check_control(control)
-    n = len(keypoints)
-    n_keep = int(math.floor(frac * (n if n_bare is None else int(n_bare)) + 0.5))  # halves up, as Spread
-    if n == 0 or n_keep >= n:
-        return list(keypoints), descriptors
-    pts = cv2.KeyPoint_convert(list(keypoints)).reshape(-1, 2).astype(np.float64)
-    resp = np.asarray([kp.response for kp in keypoints], dtype=np.float64)
-    idx = select(kind, pts, resp, n_keep, rng)
-    kept = [keypoints[i] for i in idx]
-    return kept, (descriptors[idx] if descriptors is not None else None)
-
-
 def _in_mask(mask: Optional[np.ndarray], pts: np.ndarray) -> np.ndarray:
     if mask is None:
         return np.ones(len(pts), dtype=bool)

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from pixer_cv.data.sequences import Sequence, load_sequence
-from pixer_cv.eval import core, vo
+from pixer_cv.eval import controls, core, vo
 from pixer_cv.eval.metrics import trajectory_length
 
 K = np.array([[718.856, 0.0, 607.19], [0.0, 718.856, 185.22], [0.0, 0.0, 1.0]])
@@ -194,15 +194,15 @@ def test_run_vo_controls_and_mask(sample15):
 def test_apply_control_keeps_descriptors_aligned():
     kps = [cv2.KeyPoint(float(i), 0.0, 3.0, response=float(i)) for i in range(10)]
     des = np.arange(10, dtype=np.uint8).reshape(10, 1)
-    k2, d2 = vo.apply_control(kps, des, ("response", 0.3), np.random.default_rng(0))
+    k2, d2 = controls.apply_control(kps, des, ("response", 0.3), np.random.default_rng(0))
     assert [k.pt[0] for k in k2] == [7.0, 8.0, 9.0]
     np.testing.assert_array_equal(d2.ravel(), [7, 8, 9])
-    k3, d3 = vo.apply_control(kps, des, ("random", 0.5), np.random.default_rng(0))
+    k3, d3 = controls.apply_control(kps, des, ("random", 0.5), np.random.default_rng(0))
     assert len(k3) == 5 and [int(k.pt[0]) for k in k3] == d3.ravel().tolist()
-    assert vo.parse_control("random:0.25") == ("random", 0.25)
+    assert controls.parse_control("random:0.25") == ("random", 0.25)
     for bad in ("random", "foo:0.5", "random:0", "response:1.5", "random:x"):
         with pytest.raises(ValueError):
-            vo.parse_control(bad)
+            controls.parse_control(bad)
 
 
 def test_small_baseline_has_no_decomposition_flips():
