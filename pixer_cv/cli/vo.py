@@ -29,7 +29,9 @@ def register(subparsers: Any) -> None:
     p.add_argument("--policy", default=None, help="policy, e.g. spread:0.5,pool=1 (half), spread:1000 (a budget), fixed:0,0.1, area-keep:0.5,score (default: auto)")
     p.add_argument(
         "--control", default=None,
-        help="equal-count keypoint control 'random:K', 'response:K' or 'spread:K' (K in (0, 1])"
+        help="run an equal-count control instead of PIXER: 'random:K', 'response:K' or 'spread:K' "
+             "(K in (0, 1] of the bare count), drawn from the candidates the wrapped detector "
+             "would choose from (as `table` does)"
     )
     _common(p)
     p.add_argument("--json", dest="json_out", default=None, help="write results as JSON here")
@@ -63,7 +65,7 @@ def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--camera", default=None, help="TUM camera fr1/fr2/fr3 without calib.txt")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     from ..eval.matching import ORDERS
-    from ..eval.vo import ESTIMATORS
+    from ..eval.core import ESTIMATORS
 
     p.add_argument("--estimator", default="ransac", choices=ESTIMATORS,
                    help="essential-matrix estimator: cv2.RANSAC (default), USAC, or USAC with "
@@ -81,7 +83,7 @@ def _common(p: argparse.ArgumentParser) -> None:
                    help="KLT: forward-backward check of every track (1 px)")
     p.add_argument("--start-step", type=int, default=3,
                    help="KLT: seed s starts at frame s*STEP (default %(default)s)")
-    from ..eval.vo import MATCHERS
+    from ..eval.core import MATCHERS
 
     p.add_argument("--matcher", default="ratio", choices=MATCHERS,
                    help="matching front-end: kNN + ratio test (default) or brute-force "
@@ -130,7 +132,7 @@ def _progress_bar(total: int, desc: str, quiet: bool):
 
 def cmd_vo(args: argparse.Namespace) -> int:
     """Run ``pixer-cv vo``."""
-    from ..eval.vo import parse_control
+    from ..eval.controls import parse_control
 
     if args.seeds < 1:
         raise ValueError(f"--seeds must be >= 1, got {args.seeds}")
@@ -139,14 +141,18 @@ def cmd_vo(args: argparse.Namespace) -> int:
     seq = _load(args.seq_dir, args)
     make = _maker(args)
     from ..eval.frontends import FRONTENDS, RunOptions
-    from ..eval.vo import VOConfig
+    from ..eval.core import VOConfig
 
     options = RunOptions(args.frontend, VOConfig(estimator=args.estimator, order=args.order,
                                                  matcher=args.matcher, best_n=args.best_n), klt)
     frontend = FRONTENDS.get(args.frontend)
+    if control is not None:  # a control replaces PIXER: it draws from the same candidates, as in `table`
+        from ..eval.table import control_detector
+
+        make = control_detector(make, args.detector)
     results = []
     for seed in range(args.seeds):
-        detector = make(args.detector, args.pixer)
+        detector = make(args.detector, args.pixer and control is None)
         with _progress_bar(len(seq), f"{seq.name} {args.detector} seed {seed}", args.quiet) as bar:
             results.append(frontend.run(seq, detector, options, seed=seed, control=control,
                                         shared=None, progress=bar.update))

@@ -29,18 +29,24 @@ from __future__ import annotations
 
 from collections import OrderedDict
 from dataclasses import dataclass, field
-from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple
+from typing import TYPE_CHECKING, Any, Callable, Dict, List, Optional, Sequence, Tuple
 
 import cv2
 import numpy as np
 
-from ..policies import Policy, featureness_score, spread_select
+from ..policies import Policy, featureness_score, keep_count, spread_select
+from ..protocols import Describer
 from .matching import ratio_test_match
-from .selection import select
+from .position_prior import PositionPrior
+from .controls import select
+
+if TYPE_CHECKING:  # annotations only
+    from ..data.sequences import Sequence as ImageSequence
+    from ..runtime.pixer import Featureness, Pixer
 
 SELECTIONS = ("all", "pixer", "score-top", "spread", "response", "random")
 
-RANK_KEYS = ("S", "P", "U", "response")
+RANKED_QUANTITIES = ("S", "P", "U", "response")
 """Per-keypoint quantities whose within-frame rank is related to match correctness by
 :func:`evaluate_selections` (``by_rank``): S = P·(1 − U), P, U, detector response."""
 
@@ -90,7 +96,7 @@ def sampson_px(F: np.ndarray, pts_ref: np.ndarray, pts_cur: np.ndarray) -> np.nd
 
 def pairs_by_baseline(centres: np.ndarray, min_baseline: float, stride: int = 1,
                       max_gap: int = 30) -> List[Tuple[int, int]]:
-    """Frame pairs (i, j): for every ``stride``-th i, the first j > i whose camera centre is at
+    """ScoredFrame pairs (i, j): for every ``stride``-th i, the first j > i whose camera centre is at
     least ``min_baseline`` (GT units) away, within ``max_gap`` frames (else no pair for i)."""
     c = np.asarray(centres, np.float64)
     if min_baseline <= 0 or stride < 1 or max_gap < 1:
@@ -105,7 +111,7 @@ def pairs_by_baseline(centres: np.ndarray, min_baseline: float, stride: int = 1,
 
 
 @dataclass
-class Frame:
+class ScoredFrame:
     """One frame's detections: (N, 2) points, (N,) responses, (N, D) descriptors, (N,) S."""
 
     points: np.ndarray
@@ -116,12 +122,12 @@ class Frame:
     selections: Dict[str, np.ndarray] = field(default_factory=dict)
     ranks: Dict[str, np.ndarray] = field(default_factory=dict)
     n_bare: Optional[int] = None  # the bare detector's count when these are candidates
-    bare: Optional["Frame"] = None  # the bare detector's own frame (baseline ``all``)
+    bare: Optional["ScoredFrame"] = None  # the bare detector's own frame (baseline ``all``)
     utility: Optional[np.ndarray] = None  # (N,) utility-head map at the keypoints, if any
 
 
-def detect_frame(detector: Any, pixer: Any, image: np.ndarray, factor: float = 1.0,
-                 maps: Any = None) -> Frame:
+def detect_scored(detector: Describer, pixer: "Pixer", image: np.ndarray, factor: float = 1.0,
+                  maps: Optional["Featureness"] = None) -> ScoredFrame:
     """Detect + describe ``image`` (over-detecting by ``factor``, :mod:`pixer_cv.overdetect`)
     and sample PIXER's P and U at the keypoints (from ``maps``, ``pixer.featureness(image)``'s
     result, when given: one network pass serves several detections of the frame)."""
@@ -138,12 +144,13 @@ def detect_frame(detector: Any, pixer: Any, image: np.ndarray, factor: float = 1
         prob, unc, _ = feat.at(pts)
         if feat.has_utility:
             utility = feat.utility_at(pts)
-    return Frame(pts, resp, des, np.asarray(prob, np.float32), np.asarray(unc, np.float32),
+    return ScoredFrame(pts, resp, des, np.asarray(prob, np.float32), np.asarray(unc, np.float32),
                  n_bare=cands.n_bare if factor > 1.0 else None, utility=utility)
 
 
-def select_all(frame: Frame, policy: Policy, keep: float, rng: np.random.Generator,
-               shape: Tuple[int, int], cell: int = 32, prior: Optional[Any] = None) -> Dict[str, np.ndarray]:
+def select_all(frame: ScoredFrame, policy: Policy, keep: float, rng: np.random.Generator,
+               shape: Tuple[int, int], cell: int = 32, prior: Optional[PositionPrior] = None
+               ) -> Dict[str, np.ndarray]:
     """Indices kept by every selection of :data:`SELECTIONS` (equal counts, see module doc)."""
     n = len(frame.points)
     idx_all = np.arange(n)
@@ -156,50 +163,17 @@ def select_all(frame: Frame, policy: Policy, keep: float, rng: np.random.Generat
     elif frame.n_bare is not None:  # over-detected candidates: the policy's target count
         k = min(n, policy.target(n_bare))
     else:
-        k = int(np.floor(keep * n + 0.5))  # halves up, as Spread.target
+        k = keep_count(keep, n)
     pixer = np.sort(np.asarray(chosen)) if chosen is not None else spread_select(
         frame.points, s, k, cell, frame.responses)
-    out = {
-        "all": idx_all,
-        "pixer": pixer,
-        "score-top": np.sort(np.lexsort((-frame.responses, -s))[:k]),
-        "spread": select("spread", frame.points, frame.responses, k, cell=cell),
-        "response": select("response", frame.points, frame.responses, k),
-        "random": select("random", frame.points, frame.responses, k, rng),
-    }
-    if prior is not None:
-        out["position-prior"] = prior_veto_select(frame, prior, k, shape, cell)
+    out = {"all": idx_all, "pixer": pixer}
+    names = SELECTIONS[2:] + (("position-prior",) if prior is not None else ())
+    for name in names:  # the controls, each defined once (pixer_cv.eval.controls)
+        out[name] = select(name, frame.points, frame.responses, k, rng, cell, score=s, prior=prior, shape=shape)
     return out
 
 
-PRIOR_VETO = 0.2
-"""The position-prior control vetoes this fraction of the keypoints (lowest prior first), then
-the detector's response ranks the rest over the grid (the probe of issue #22)."""
-
-
-def prior_veto_select(frame: "Frame", prior: Any, k: int, shape: Tuple[int, int],
-                      cell: int = 32) -> np.ndarray:
-    """Indices (sorted) of ``k`` keypoints chosen knowing only where they are: the
-    ⌈PRIOR_VETO·N⌉ with the lowest position prior (never so many that fewer than ``k`` remain;
-    ties: the weaker response first) are vetoed, the rest ranked by response over the grid."""
-    m = len(frame.points)
-    if k >= m:
-        return np.arange(m)
-    score = prior.score(frame.points, shape)
-    n_veto = min(int(np.ceil(PRIOR_VETO * m - 1e-9)), m - k)
-    allowed = np.sort(np.lexsort((frame.responses, score))[n_veto:])
-    chosen = spread_select(frame.points[allowed], np.asarray(frame.responses, np.float64)[allowed], k, cell)
-    return np.sort(allowed[chosen])
-
-
-def match_ratio(matcher: Any, des_cur: Optional[np.ndarray], des_ref: Optional[np.ndarray],
-                ratio: float = 0.8) -> Tuple[np.ndarray, np.ndarray]:
-    """kNN (k=2) + ratio test (the VO's, :func:`pixer_cv.eval.matching.ratio_test_match`) →
-    (M,) int64 current / reference indices; empty when either side has too few descriptors."""
-    return ratio_test_match(matcher, des_cur, des_ref, ratio)
-
-
-def _rank_keys(frame: "Frame") -> Dict[str, np.ndarray]:
+def _rank_keys(frame: "ScoredFrame") -> Dict[str, np.ndarray]:
     return {"S": within_frame_quantile(featureness_score(frame.prob, frame.unc)),
             "P": within_frame_quantile(frame.prob), "U": within_frame_quantile(frame.unc),
             "response": within_frame_quantile(frame.responses)}
@@ -223,37 +197,24 @@ class SelectionStats:
 
 
 def evaluate_selections(
-    sequence: Any,
-    detector: Any,
-    pixer: Any,
-    policy: Policy,
-    pairs: Sequence[Tuple[int, int]],
-    *,
-    keep: float = 0.7,
-    threshold_px: float = 1.0,
-    ratio: float = 0.8,
-    seed: int = 0,
-    coverage_cell: int = 64,
-    bins: int = 5,
-    progress: Optional[Callable[[int], Any]] = None,
-    prior: Optional[Any] = None,
+    sequence: "ImageSequence", detector: Describer, pixer: "Pixer", policy: Policy,
+    pairs: Sequence[Tuple[int, int]], *, keep: float = 0.7, threshold_px: float = 1.0,
+    ratio: float = 0.8, seed: int = 0, coverage_cell: int = 64, bins: int = 5,
+    progress: Optional[Callable[[int], Any]] = None, prior: Optional[PositionPrior] = None,
 ) -> Dict[str, Dict[str, float]]:
     """Per-selection match statistics over ``pairs`` of ``sequence``.
 
     Args:
-        sequence: a :class:`pixer_cv.data.sequences.Sequence` (``image(i)``, ``poses``, ``K``).
-        detector: a bare Feature2D-like detector (``detectAndCompute``, ``defaultNorm``).
-        pixer: a :class:`pixer_cv.Pixer` (P and U at the keypoints).
-        policy: the keypoint-level policy measured as ``pixer`` (must ``select``).
+        sequence: with ``image(i)``, ``poses``, ``K``; detector: the bare detector; pixer: P, U
+            (and utility) at the keypoints; policy: measured as ``pixer`` (must ``select``).
         pairs: (reference, current) frame indices, e.g. from :func:`pairs_by_baseline`.
         keep: fraction kept on frames the policy leaves untouched (see module doc).
         threshold_px: Sampson distance below which a match is correct.
-        prior: a :class:`~pixer_cv.eval.position_prior.PositionPrior`: adds the
-            ``position-prior`` selection (the same count and grid, ranked by where a keypoint is).
+        prior: adds the ``position-prior`` selection (same count and grid, by where a keypoint is).
 
     Returns:
         ``{selection: SelectionStats.as_dict()}`` for every name in :data:`SELECTIONS`, and
-        ``"by_rank"``: ``{key: [precision per bin]}`` for :data:`RANK_KEYS` — the matches of
+        ``"by_rank"``: ``{key: [precision per bin]}`` for :data:`RANKED_QUANTITIES` — the matches of
         ``all`` split into ``bins`` equal bins of the current keypoint's within-frame rank
         quantile (bin 0 = lowest S / P / U / response).
     """
@@ -264,61 +225,76 @@ def evaluate_selections(
     if int(bins) < 1:
         raise ValueError(f"bins must be >= 1, got {bins}")
     matcher = cv2.BFMatcher(int(detector.defaultNorm()), crossCheck=False)
-    rng = np.random.default_rng(seed)
-    factor = policy.over_detection()
-    cache: "OrderedDict[int, Frame]" = OrderedDict()
-
     # pairs come in frame order: keep the frames a later pair can still reference
-    cache_size = 2 * max((j - i for i, j in pairs), default=1) + 2
-
-    def frame(i: int) -> Frame:
-        if i in cache:
-            cache.move_to_end(i)
-        else:
-            image = sequence.image(i)
-            maps = pixer.featureness(image)
-            f = detect_frame(detector, pixer, image, factor, maps)
-            f.selections = select_all(f, policy, keep, rng, image.shape[:2], prior=prior)
-            if factor > 1.0:  # the baseline is the bare detector's own output
-                f.bare = detect_frame(detector, pixer, image, maps=maps)
-                f.bare.selections = {"all": np.arange(len(f.bare.points))}
-            f.ranks = _rank_keys(f.bare if f.bare is not None else f)
-            cache[i] = f
-            while len(cache) > cache_size:
-                cache.popitem(last=False)
-        return cache[i]
-
+    frames = _ScoredFrames(sequence, detector, pixer, policy, keep, np.random.default_rng(seed), prior,
+                           2 * max((j - i for i, j in pairs), default=1) + 2)
     names = SELECTIONS + (("position-prior",) if prior is not None else ())
     stats = {name: SelectionStats() for name in names}
-    rank_hits = {key: np.zeros((2, bins)) for key in RANK_KEYS}  # rows: matches, correct
+    rank_hits = {key: np.zeros((2, bins)) for key in RANKED_QUANTITIES}  # rows: matches, correct
     for i, j in pairs:
-        ref0 = frame(i)
-        cur0 = frame(j)
+        ref0, cur0 = frames(i), frames(j)
         F = gt_fundamental(sequence.poses[i], sequence.poses[j], sequence.K)
         for name in names:
             ref, cur = (ref0.bare, cur0.bare) if name == "all" and cur0.bare is not None else (ref0, cur0)
-            si, sj = ref.selections[name], cur.selections[name]
-            st = stats[name]
-            st.pairs += 1
-            st.keypoints += len(sj)
-            if ref.descriptors is None or cur.descriptors is None or len(si) < 2 or len(sj) < 1:
-                continue
-            q, t = match_ratio(matcher, cur.descriptors[sj], ref.descriptors[si], ratio)
-            if not len(q):
-                continue
-            p_cur, p_ref = cur.points[sj][q], ref.points[si][t]
-            ok = sampson_px(F, p_ref, p_cur) < threshold_px
-            st.matches += len(q)
-            if name == "all":
+            hits = _score_pair(stats[name], ref, cur, name, F, matcher, ratio, threshold_px, coverage_cell)
+            if hits is not None and name == "all":
+                q, ok = hits
                 for key, quant in cur0.ranks.items():
                     b = np.minimum((quant[q] * bins).astype(np.int64), bins - 1)
                     rank_hits[key][0] += np.bincount(b, minlength=bins)
                     rank_hits[key][1] += np.bincount(b, weights=ok.astype(np.float64), minlength=bins)
-            st.correct += int(ok.sum())
-            cells = (p_cur[ok] // coverage_cell).astype(np.int64)
-            st.cells += len({(int(a), int(b)) for a, b in cells})
         if progress is not None:
             progress(1)
     out: Dict[str, Any] = {name: s.as_dict() for name, s in stats.items()}
     out["by_rank"] = {key: (h[1] / np.maximum(h[0], 1)).tolist() for key, h in rank_hits.items()}
     return out
+
+
+class _ScoredFrames:
+    """``frames(i)``: frame ``i`` detected, scored and selected once (an LRU of ``size``)."""
+
+    def __init__(self, sequence: "ImageSequence", detector: Describer, pixer: "Pixer", policy: Policy,
+                 keep: float, rng: np.random.Generator, prior: Optional[PositionPrior], size: int) -> None:
+        self.sequence, self.detector, self.pixer, self.policy = sequence, detector, pixer, policy
+        self.keep, self.rng, self.prior, self.size = keep, rng, prior, size
+        self.factor = policy.over_detection()
+        self.cache: "OrderedDict[int, ScoredFrame]" = OrderedDict()
+
+    def __call__(self, i: int) -> ScoredFrame:
+        if i in self.cache:
+            self.cache.move_to_end(i)
+            return self.cache[i]
+        image = self.sequence.image(i)
+        maps = self.pixer.featureness(image)
+        f = detect_scored(self.detector, self.pixer, image, self.factor, maps)
+        f.selections = select_all(f, self.policy, self.keep, self.rng, image.shape[:2], prior=self.prior)
+        if self.factor > 1.0:  # the baseline is the bare detector's own output
+            f.bare = detect_scored(self.detector, self.pixer, image, maps=maps)
+            f.bare.selections = {"all": np.arange(len(f.bare.points))}
+        f.ranks = _rank_keys(f.bare if f.bare is not None else f)
+        self.cache[i] = f
+        while len(self.cache) > self.size:
+            self.cache.popitem(last=False)
+        return f
+
+
+def _score_pair(st: "SelectionStats", ref: ScoredFrame, cur: ScoredFrame, name: str, F: np.ndarray,
+                matcher: cv2.DescriptorMatcher, ratio: float, threshold_px: float,
+                coverage_cell: int) -> Optional[Tuple[np.ndarray, np.ndarray]]:
+    """Match selection ``name`` of ``cur`` to ``ref``, add to ``st``; (query indices, correct)
+    of the matches, or None when nothing matched."""
+    si, sj = ref.selections[name], cur.selections[name]
+    st.pairs += 1
+    st.keypoints += len(sj)
+    if ref.descriptors is None or cur.descriptors is None or len(si) < 2 or len(sj) < 1:
+        return None
+    q, t = ratio_test_match(matcher, cur.descriptors[sj], ref.descriptors[si], ratio)
+    if not len(q):
+        return None
+    p_cur, p_ref = cur.points[sj][q], ref.points[si][t]
+    ok = sampson_px(F, p_ref, p_cur) < threshold_px
+    st.matches += len(q)
+    st.correct += int(ok.sum())
+    cells = (p_cur[ok] // coverage_cell).astype(np.int64)
+    st.cells += len({(int(a), int(b)) for a, b in cells})
+    return q, ok

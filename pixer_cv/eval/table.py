@@ -26,14 +26,25 @@ import functools
 from collections.abc import Sequence as Seq
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any, Callable, Dict, List, Optional, Tuple, Union
+from typing import TYPE_CHECKING, Any, Callable, Dict, List, Optional, Tuple, Union
 
+from ..protocols import Feature2DLike
+from .core import Control, VOConfig, VOResult
 from .frontends import FRONTENDS, RunOptions
 from .klt import KLTOptions
+from .replay import DetectionMemo, RecordingDetector
 from .report import md_table, median
-from .vo import MatchCache, VOConfig, VOResult
+from .vo import MatchCache
 
-MakeDetector = Callable[[str, bool], Any]
+if TYPE_CHECKING:  # annotations only
+    from ..data.sequences import Sequence
+    from ..runtime.pixer import Pixer
+
+Recording = Union[RecordingDetector, DetectionMemo]
+"""A front-end's recorded detections of one row, replayed for the other seeds and controls."""
+
+MakeDetector = Callable[[str, bool], Feature2DLike]
+"""``make(name, pixer)``: the detector of a table row, wrapped with PIXER or not."""
 
 # (CSV key, Markdown header)
 COLUMNS = (
@@ -64,8 +75,8 @@ def default_make_detector(
     policy: Optional[str] = None,
     weights: Optional[str] = None,
     backend: str = "auto",
-    model: Optional[Any] = None,
-) -> Any:
+    model: Optional["Pixer"] = None,
+) -> Feature2DLike:
     """``pixer_cv.features.create(name)``, wrapped with PIXER when ``pixer`` is True.
 
     The PIXER model is ``model`` (a :class:`pixer_cv.Pixer`) when given, else
@@ -133,7 +144,7 @@ def _row(seq: str, det: str, variant: str, runs: List[VOResult], kp_base: float,
 
 
 def seed_runs(
-    seq: Any,
+    seq: "Sequence",
     name: str,
     make_detector: MakeDetector,
     seeds: int,
@@ -141,9 +152,9 @@ def seed_runs(
     options: RunOptions,
     variant: str,
     pixer: bool,
-    control: Optional[Any] = None,
-    recording: Optional[Any] = None,
-) -> Tuple[List[VOResult], Any]:
+    control: Optional[Control] = None,
+    recording: Optional[Recording] = None,
+) -> Tuple[List[VOResult], Optional[Recording]]:
     """``seeds`` VO runs of one variant with ``options.frontend``; detection runs once and is
     reused after. The returned recording can be passed back for the controls, which choose
     from the same plain detections (or over-detected candidates)."""
@@ -164,7 +175,7 @@ def seed_runs(
 
 
 def run_table(
-    sequences: Seq[Any],
+    sequences: Seq["Sequence"],
     detectors: Seq[str],
     out_dir: Union[str, Path],
     *,
@@ -177,46 +188,34 @@ def run_table(
     estimator: str = "ransac",
     order: str = "none",
     frontend: str = "matching",
-    klt: Optional[Any] = None,
+    klt: Optional[KLTOptions] = None,
     matcher: str = "ratio",
     best_n: int = 0,
 ) -> List[TableRow]:
     """Run the comparison and write ``table.md`` and ``table.csv`` into ``out_dir``.
 
     Args:
-        sequences: paths (anything :func:`~pixer_cv.data.sequences.load_sequence` takes)
-            or loaded :class:`~pixer_cv.data.sequences.Sequence` objects.
-        detectors: feature-type names passed to ``make_detector``.
-        out_dir: output folder (created).
-        make_detector: ``make_detector(name, pixer) -> detector``; called afresh per run.
-        seeds: seeds 0..seeds-1 per variant; metrics are medians over them.
+        sequences: paths (anything ``load_sequence`` takes) or loaded Sequences.
+        detectors: feature-type names passed to ``make_detector`` (called afresh per run).
+        out_dir: output folder (created). seeds: 0..seeds-1 per variant (medians reported).
         max_frames: truncate every sequence.
-        variants: subset of :data:`VARIANTS`; the controls
-            need both ``baseline`` and ``pixer``.
-        progress: called with a short text before every run (with ``jobs`` > 1: after
-            every sequence × detector block).
-        jobs: worker processes (one sequence × detector block each; torch uses 1 thread
-            per worker). Frame times are then measured under that load.
-        estimator / order: passed to :func:`~pixer_cv.eval.vo.run_vo` (``order="featureness"``
-            applies to the ``pixer`` variant only; the others keep the match order).
+        variants: subset of :data:`VARIANTS` (the controls need ``baseline`` and ``pixer``).
+        progress: called with a short text before every run (``jobs`` > 1: after each block).
+        jobs: worker processes (one sequence × detector block each, one inference thread
+            each; frame times are measured under that load).
+        estimator / order: passed to :func:`~pixer_cv.eval.vo.run_vo` (``order="featureness"``:
+            the ``pixer`` variant only).
         frontend: one of :data:`FRONTENDS` (``klt``: the KLT tracker, its seeds also vary the
             start frame; ``order`` must then be ``none``).
-        klt: :class:`~pixer_cv.eval.klt.KLTOptions` for the KLT front-end (default settings
-            when None).
-        matcher / best_n: the matching front-end's matcher (:class:`~pixer_cv.eval.vo.VOConfig`).
+        klt: :class:`~pixer_cv.eval.klt.KLTOptions` (default settings when None).
+        matcher / best_n: the matching front-end's matcher (:class:`~pixer_cv.eval.core.VOConfig`).
 
     Returns:
         The rows, in output order.
     """
     from ..data.sequences import load_sequence
 
-    unknown = set(variants) - set(VARIANTS)
-    if unknown:
-        raise ValueError(f"unknown variants {sorted(unknown)}; choose from {VARIANTS}")
-    if {"random", "response", "spread"} & set(variants) and not {"baseline", "pixer"} <= set(variants):
-        raise ValueError("the random/response controls need the baseline and pixer variants")
-    if seeds < 1:
-        raise ValueError(f"seeds must be >= 1, got {seeds}")
+    _check_variants(variants, seeds)
     config = VOConfig(estimator=estimator, order=order, matcher=matcher, best_n=best_n)
     if klt is not None and not isinstance(klt, KLTOptions):
         raise TypeError(f"klt must be KLTOptions, got {type(klt).__name__}")
@@ -228,14 +227,23 @@ def run_table(
     out.mkdir(parents=True, exist_ok=True)
     seqs = [(item if hasattr(item, "image") else load_sequence(item)).head(max_frames) for item in sequences]
     if jobs > 1:
-        rows = _run_parallel(seqs, detectors, make_detector, seeds, variants, progress, jobs,
-                             options)
+        rows = _run_parallel(seqs, detectors, make_detector, seeds, variants, progress, jobs, options)
     else:
         rows = _run_blocks(seqs, detectors, make_detector, seeds, variants, progress, options)
     write_csv(rows, out / "table.csv")
     write_markdown(rows, out / "table.md")
     write_seeds(rows, out / "seeds.json")
     return rows
+
+
+def _check_variants(variants: Seq[str], seeds: int) -> None:
+    unknown = set(variants) - set(VARIANTS)
+    if unknown:
+        raise ValueError(f"unknown variants {sorted(unknown)}; choose from {VARIANTS}")
+    if {"random", "response", "spread"} & set(variants) and not {"baseline", "pixer"} <= set(variants):
+        raise ValueError("the random/response controls need the baseline and pixer variants")
+    if seeds < 1:
+        raise ValueError(f"seeds must be >= 1, got {seeds}")
 
 
 def worker_init() -> None:
@@ -248,14 +256,20 @@ def worker_init() -> None:
     set_threads(1)
 
 
-def _run_parallel(seqs, detectors, make_detector, seeds, variants, progress, jobs,
-                  options: RunOptions) -> List[TableRow]:
+def process_pool(jobs: int) -> Any:
+    """The evaluation's one process pool (``table``, ``match-quality``): ``spawn`` workers (no
+    forked torch / onnxruntime thread state) with one inference thread each."""
     import multiprocessing as mp
     from concurrent.futures import ProcessPoolExecutor
 
+    return ProcessPoolExecutor(max_workers=int(jobs), mp_context=mp.get_context("spawn"),
+                               initializer=worker_init)
+
+
+def _run_parallel(seqs, detectors, make_detector, seeds, variants, progress, jobs,
+                  options: RunOptions) -> List[TableRow]:
     blocks = [(seq, name) for seq in seqs for name in detectors]
-    with ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn"),
-                             initializer=worker_init) as pool:
+    with process_pool(jobs) as pool:
         # longest blocks first (workers take tasks in submission order): less idle tail
         order = sorted(range(len(blocks)), key=lambda i: -block_cost(*blocks[i]))
         futures = {i: pool.submit(_run_blocks, [blocks[i][0]], [blocks[i][1]], make_detector,
@@ -269,7 +283,7 @@ def _run_parallel(seqs, detectors, make_detector, seeds, variants, progress, job
     return rows
 
 
-def block_cost(seq: Any, name: str) -> float:
+def block_cost(seq: "Sequence", name: str) -> float:
     """Scheduling estimate of a sequence × detector block (longest first): its frames, doubled
     for a learned detector (network inference per frame)."""
     from ..features import LEARNED
@@ -297,7 +311,7 @@ def _run_blocks(seqs, detectors, make_detector, seeds, variants, progress,
             factor = pool_factor(make_detector, name) if "pixer" in variants else 1.0
             make_control = make_detector
             if factor > 1.0:  # the controls choose from the same over-detected candidates
-                make_control = functools.partial(_candidates, make_detector, factor)
+                make_control = control_detector(make_detector, name)
                 plain = None
             for ctrl in ("random", "response", "spread"):
                 if ctrl in variants:
@@ -310,6 +324,14 @@ def _run_blocks(seqs, detectors, make_detector, seeds, variants, progress,
                 if variant in runs:
                     rows.append(_row(seq.name, name, variant, runs[variant], kp_base, keep))
     return rows
+
+
+def control_detector(make_detector: MakeDetector, name: str) -> MakeDetector:
+    """What the equal-count controls run on: the plain detector, over-detecting by the
+    wrapped detector's pool factor when its policy over-detects (the same candidates PIXER
+    chooses from)."""
+    factor = pool_factor(make_detector, name)
+    return functools.partial(_candidates, make_detector, factor) if factor > 1.0 else make_detector
 
 
 def pool_factor(make_detector: MakeDetector, name: str) -> float:
