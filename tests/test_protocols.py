@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import cv2
 import numpy as np
+import pytest
 
 import pixer_cv
 from pixer_cv.overdetect import CandidateDetector
@@ -39,7 +40,8 @@ class UsersDetector:
 
 def test_probes_read_pixer_cvs_own_objects_only(kitti_frame, random_pixer):
     user = UsersDetector()
-    w = pixer_cv.wrap(user, model=random_pixer)
+    with pytest.warns(UserWarning, match="no over-detection lever"):
+        w = pixer_cv.wrap(user, model=random_pixer)
     for name in PROBES - {"last_featureness", "keypoint_featureness"}:  # the wrapper's own two
         assert not hasattr(w, name), name
     assert bare_count(w) is None and reported_cost(w) is None and recorded_area(w) is None
