@@ -283,7 +283,7 @@ class OverDetector:
         invoke = call or (lambda obj, m, *a, **k: getattr(obj, m)(*a, **k))
         lever = self.lever()
 
-        def unpack(result: Any) -> Tuple[Tuple[cv2.KeyPoint, ...], Optional[np.ndarray]]:
+        def unpack(result: object) -> Tuple[Tuple[cv2.KeyPoint, ...], Optional[np.ndarray]]:
             if method == "detectAndCompute":
                 kps, des = result
                 return tuple(kps) if kps is not None else (), des

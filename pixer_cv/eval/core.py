@@ -303,9 +303,9 @@ class Tracker:
         self.poses = np.zeros_like(self.gt)
         self.poses[0] = self.gt[0]
         self.ref = 0
-        self.ref_frame: Any = None
+        self.ref_frame: object = None
 
-    def set_reference(self, k: int, frame: Any = None) -> None:
+    def set_reference(self, k: int, frame: object = None) -> None:
         """Make frame ``k`` (and its record) the reference of the next frames."""
         self.ref, self.ref_frame = k, frame
 

@@ -2,7 +2,7 @@
 test, optionally ordered for PROSAC-style estimators."""
 from __future__ import annotations
 
-from typing import Any, Optional, Tuple
+from typing import Optional, Tuple
 
 import cv2
 import numpy as np
@@ -12,7 +12,7 @@ ORDERS = ("none", "distance", "featureness")
 ``min(score_cur, score_ref)`` (best first; e.g. PIXER's S = P·(1 − U))."""
 
 
-def ratio_test_match(matcher: Any, des_cur: Optional[np.ndarray], des_ref: Optional[np.ndarray],
+def ratio_test_match(matcher: cv2.DescriptorMatcher, des_cur: Optional[np.ndarray], des_ref: Optional[np.ndarray],
                      ratio: float = 0.8, order: str = "none",
                      score_cur: Optional[np.ndarray] = None,
                      score_ref: Optional[np.ndarray] = None) -> Tuple[np.ndarray, np.ndarray]:

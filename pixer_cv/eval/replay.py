@@ -16,10 +16,10 @@ from typing import Any, Callable, List, Optional, Sequence, Tuple
 import numpy as np
 
 from ..features import detector_name
-from ..protocols import bare_count
+from ..protocols import Feature2DLike, Mask, bare_count
 
 
-def featureness_area_pct(detector: Any) -> Optional[float]:
+def featureness_area_pct(detector: Feature2DLike) -> Optional[float]:
     """Kept-area percentage of ``detector.last_featureness.mask`` (None when it has none):
     how much of the image the detector's last F kept."""
     feat = getattr(detector, "last_featureness", None)
@@ -55,7 +55,7 @@ class RecordingDetector:
         self.detector = detector
         self.calls: List[_Call] = []
 
-    def detectAndCompute(self, image: np.ndarray, mask: Any = None):
+    def detectAndCompute(self, image: np.ndarray, mask: Mask = None):
         t0 = time.perf_counter()
         kps, des = self.detector.detectAndCompute(image, mask)
         ms = (time.perf_counter() - t0) * 1e3
@@ -110,7 +110,7 @@ class ReplayDetector:
         self._kps: Tuple[Any, ...] = ()
         self.last_n_bare: Optional[int] = None
 
-    def detectAndCompute(self, image: np.ndarray, mask: Any = None):
+    def detectAndCompute(self, image: np.ndarray, mask: Mask = None):
         if mask is not None:
             raise ValueError("a replayed detector cannot take a new mask")
         if self._i >= len(self._calls):
@@ -167,7 +167,7 @@ class DetectionMemo:
         self.mask_area_pct: Optional[float] = None
         self.last_n_bare: Optional[int] = None
 
-    def detect(self, image: np.ndarray, mask: Any = None) -> Tuple[Any, ...]:
+    def detect(self, image: np.ndarray, mask: Mask = None) -> Tuple[Any, ...]:
         if mask is not None:
             raise ValueError("a memoised detector cannot take a mask")
         key = image_key(image)

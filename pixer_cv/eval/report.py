@@ -17,7 +17,7 @@ def median_of(runs: Iterable[Any], key: str) -> float:
     return median(r[key] if isinstance(r, Mapping) else getattr(r, key) for r in runs)
 
 
-def fmt(value: Any) -> str:
+def fmt(value: object) -> str:
     """Numbers as the tables print them: 3 decimals below 100, 1 above; others as str."""
     if isinstance(value, float):
         return f"{value:.3f}" if abs(value) < 100 else f"{value:.1f}"

@@ -37,6 +37,8 @@ from .report import md_table, median
 from .vo import MatchCache
 
 if TYPE_CHECKING:  # annotations only
+    from concurrent.futures import ProcessPoolExecutor
+
     from ..data.sequences import Sequence
     from ..runtime.pixer import Pixer
 
@@ -256,7 +258,7 @@ def worker_init() -> None:
     set_threads(1)
 
 
-def process_pool(jobs: int) -> Any:
+def process_pool(jobs: int) -> "ProcessPoolExecutor":
     """The evaluation's one process pool (``table``, ``match-quality``): ``spawn`` workers (no
     forked torch / onnxruntime thread state) with one inference thread each."""
     import multiprocessing as mp
