@@ -19,7 +19,7 @@ from pixer_cv.runtime.weights import read_weights
 from pixer_cv.training.calibrate import CalibrateConfig, calibrate, split_labels
 
 SAMPLE = Path(pixer_cv.__file__).parent / "samples" / "kitti00_sample"
-FAST = CalibrateConfig(detectors=("ORB",), steps=12, minutes=5.0,
+FAST = CalibrateConfig(detectors=("ORB",), steps=12, minutes=5.0, max_labelled_frames=12,
                        labels=RansacLabelConfig(offsets=(1, 3)))
 
 
@@ -48,7 +48,7 @@ def test_the_card_records_what_was_done(calibrated):
     root, card, _ = calibrated
     assert card["footage"]["frames"] == 35 and card["footage"]["intrinsics"] == "calib.txt"
     orb = card["labels"]["ORB"]
-    assert orb["offsets"] == [1, 3] and orb["labelled_frames"] == 34 and 0 < orb["positive_rate"] < 1
+    assert orb["offsets"] == [1, 3] and orb["labelled_frames"] == 12 and 0 < orb["positive_rate"] < 1
     assert card["steps"] == 12 and card["train_wall_s"] > 0 and np.isfinite(card["last_loss"])
     assert 0 <= card["held_out"]["auc"] <= 1 and card["held_out"]["keypoints"] > 0
     assert 0 <= card["held_out_position_table_auc"] <= 1
@@ -127,8 +127,9 @@ def test_unusable_footage_is_refused(tmp_path, kitti_frame):
 def test_cli_refuses_static_footage_in_one_line(tmp_path, kitti_frame, capsys):
     from pixer_cv.cli import main
 
+    small = cv2.resize(kitti_frame, (413, 125), interpolation=cv2.INTER_AREA)  # a still camera, small frames
     for i in range(25):
-        cv2.imwrite(str(tmp_path / f"{i:03d}.png"), kitti_frame)
+        cv2.imwrite(str(tmp_path / f"{i:03d}.png"), small)
     rc = main(["calibrate", str(tmp_path), "--out", str(tmp_path / "w.pt"), "--quiet"])
     err = capsys.readouterr().err
     assert rc == 2 and "too static to label" in err and "gap 1: 0.0 px" in err
