@@ -296,18 +296,26 @@ class OverDetector:
             if method == "detectAndCompute":
                 return self._paired(lever, image, mask, invoke)
             kps = _bare_detect(lever.twin, image, mask, invoke)
-            return self._finish(lever, kps, None, image, mask, invoke)
+            return self._widen(lever, self._finish(lever, kps, None, image, mask, invoke),
+                               lambda: (_bare_detect(lever.short_twin, image, mask, invoke), None))
         kps, des = unpack(invoke(lever.twin, method, image, mask, *args, **kwargs))
-        cands = self._finish(lever, kps, des, image, mask, invoke)
+        return self._widen(lever, self._finish(lever, kps, des, image, mask, invoke),
+                           lambda: unpack(invoke(lever.short_twin, method, image, mask, *args, **kwargs)))
+
+    def _widen(self, lever: Lever, cands: Candidates,
+               short_call: Callable[[], Tuple[Tuple[cv2.KeyPoint, ...], Optional[np.ndarray]]]) -> Candidates:
+        """Where the raised cap was not reached (fewer candidates than ``factor`` × the bare
+        count), the candidates of the second twin (threshold lowered too), cut to the
+        ``ceil(factor · N)`` strongest; the bare count stays the first twin's."""
         limit = int(math.ceil(self.factor * cands.n_bare))
-        if lever.short_twin is not None and len(kps) < limit:  # the raised cap was not reached
-            kps, des = unpack(invoke(lever.short_twin, method, image, mask, *args, **kwargs))
-            if len(kps) > limit:
-                keep = _strongest(kps, limit)
-                kps = tuple(kps[i] for i in keep)
-                des = None if des is None else np.ascontiguousarray(des[keep])
-            cands = Candidates(kps, des, cands.n_bare, self.factor)
-        return cands
+        if lever.short_twin is None or len(cands.keypoints) >= limit:
+            return cands
+        kps, des = short_call()
+        if len(kps) > limit:
+            keep = _strongest(kps, limit)
+            kps = tuple(kps[i] for i in keep)
+            des = None if des is None else np.ascontiguousarray(des[keep])
+        return Candidates(kps, des, cands.n_bare, self.factor)
 
     def _finish(self, lever: Lever, kps: Tuple[cv2.KeyPoint, ...], des: Optional[np.ndarray],
                 image: np.ndarray, mask: Optional[np.ndarray], invoke: Any) -> Candidates:

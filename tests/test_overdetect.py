@@ -109,7 +109,8 @@ def test_orb_bare_count_when_levels_run_short(kitti_frame):
     assert min(2000, len(cands.keypoints)) > bare  # the naive count would overshoot
 
 
-@pytest.mark.parametrize("name,method", [("SIFT", "detectAndCompute"), ("GFTT", "detectAndCompute"),
+@pytest.mark.parametrize("name,method", [("SIFT", "detectAndCompute"), ("SIFT", "detect"),
+                                         ("GFTT", "detectAndCompute"), ("GFTT", "detect"),
                                          ("GFTT_RAW", "detect")])
 def test_a_cap_not_reached_lowers_the_threshold_on_a_second_twin(kitti_frame, name, method):
     """A cap of 5000 on a KITTI frame is never reached (fewer keypoints pass the threshold):
