@@ -218,11 +218,11 @@ class OverDetector:
         factor: over-detection factor (≥ 1; 1 = the bare detector).
     """
 
-    def __init__(self, detector: Feature2DLike, factor: float) -> None:
+    def __init__(self, detector: Feature2DLike, factor: float, widen: bool = False) -> None:
         factor = float(factor)
         if not factor >= 1.0:
             raise ValueError(f"over-detection factor must be ≥ 1, got {factor}")
-        self.detector, self.factor = detector, factor
+        self.detector, self.factor, self.widen = detector, factor, bool(widen)
         self._lock = threading.Lock()
         self._lever: Optional[Tuple[Hashable, Optional[Lever]]] = None
 
@@ -259,7 +259,7 @@ class OverDetector:
             getattr(target, knob.setter)(original)
             return None
         short_twin = None
-        if knob.short is not None and knob.kind == "cap":
+        if self.widen and knob.short is not None and knob.kind == "cap":
             short_twin = clone(target)
             if short_twin is not None:
                 low = knob.short.value(target)
@@ -370,14 +370,15 @@ def has_lever(detector: Feature2DLike) -> bool:
 
 
 def over_detect(detector: Feature2DLike, method: str, image: np.ndarray, mask: Optional[np.ndarray],
-                factor: float, *args: object, call: Optional[Invoke] = None, **kwargs: object) -> Candidates:
+                factor: float, *args: object, call: Optional[Invoke] = None, widen: bool = False,
+                **kwargs: object) -> Candidates:
     """One over-detecting call (:class:`OverDetector`; builds its twin each time — owners
     that call repeatedly keep an :class:`OverDetector`).
 
     Returns:
         :class:`Candidates`.
     """
-    return OverDetector(detector, factor)(method, image, mask, *args, call=call, **kwargs)
+    return OverDetector(detector, factor, widen)(method, image, mask, *args, call=call, **kwargs)
 
 
 def _bare_detect(target: Any, image: np.ndarray, mask: Optional[np.ndarray], invoke: Any) -> tuple:
@@ -400,13 +401,13 @@ class CandidateDetector:
         factor: over-detection factor (≥ 1).
     """
 
-    def __init__(self, detector: Feature2DLike, factor: float) -> None:
+    def __init__(self, detector: Feature2DLike, factor: float, widen: bool = False) -> None:
         if not float(factor) >= 1.0:
             raise ValueError(f"over-detection factor must be ≥ 1, got {factor}")
         self.detector = detector
         self.factor = float(factor)
         self.last_n_bare: Optional[int] = None
-        self._over = OverDetector(detector, self.factor)
+        self._over = OverDetector(detector, self.factor, widen)
 
     def detect(self, image: np.ndarray, mask: Mask = None) -> Tuple[cv2.KeyPoint, ...]:
         cands = self._over("detect", image, mask)

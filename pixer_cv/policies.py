@@ -100,6 +100,13 @@ class Policy:
         1 = the bare detector's keypoints. Only a keypoint rule with a ``pool`` over-detects."""
         return float(getattr(self, "pool", 1.0)) if self.selects() else 1.0
 
+    def widens_short_caps(self) -> bool:
+        """Whether a cap the image does not reach is widened by a lowered threshold
+        (:class:`pixer_cv.overdetect.Knob` ``short``): only for the utility veto of a
+        calibrated model — the S-ranked default keeps the pool it was measured with (widened,
+        it lost ATE on 7-Scenes SIFT: 1.56 × bare)."""
+        return False
+
     def needs_utility(self) -> bool:
         """Whether :meth:`select` reads the utility map (``utility_at``)."""
         return False
@@ -283,6 +290,9 @@ class Spread(Policy):
 
     def needs_utility(self) -> bool:
         return float(self.veto) > 0 and self.veto_by == "utility"
+
+    def widens_short_caps(self) -> bool:
+        return self.needs_utility()
 
     def select(self, points, prob_at, unc_at, responses, shape, n_bare=None, utility_at=None):
         m = len(points)

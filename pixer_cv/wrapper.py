@@ -195,7 +195,7 @@ class FeaturenessDetector:
         set_(self, "_policy", policy)
         set_(self, "_local", threading.local())
         set_(self, "_concurrent", bool(concurrent) and spec.concurrent)
-        over = OverDetector(detector, policy.over_detection())
+        over = OverDetector(detector, policy.over_detection(), policy.widens_short_caps())
         set_(self, "_over", over)
         if over.factor > 1.0 and over.lever() is None:
             _warn_no_lever(detector)

@@ -114,8 +114,9 @@ def test_orb_bare_count_when_levels_run_short(kitti_frame):
                                          ("GFTT_RAW", "detect")])
 def test_a_cap_not_reached_lowers_the_threshold_on_a_second_twin(kitti_frame, name, method):
     """A cap of 5000 on a KITTI frame is never reached (fewer keypoints pass the threshold):
-    the cap alone would add no candidate; the second twin's lowered threshold does. The bare
-    count stays exact, every bare keypoint is a candidate, the caller's detector unchanged."""
+    the cap alone adds no candidate (what the default does); widened (the utility veto's
+    pool), the second twin's lowered threshold does. The bare count stays exact, every bare
+    keypoint is a candidate, the caller's detector unchanged."""
     det = features.create(name, nfeatures=5000)
     target, knob = find_knob(det)
     assert knob.kind == "cap" and knob.short is not None
@@ -123,7 +124,9 @@ def test_a_cap_not_reached_lowers_the_threshold_on_a_second_twin(kitti_frame, na
     bare = getattr(det, method)(kitti_frame, None)
     bare_kps = bare[0] if method == "detectAndCompute" else bare
     assert len(bare_kps) < 5000
-    cands = over_detect(det, method, kitti_frame, None, 1.5)
+    plain = over_detect(det, method, kitti_frame, None, 1.5)  # the default keeps its pool
+    assert len(plain.keypoints) == len(bare_kps) == plain.n_bare
+    cands = over_detect(det, method, kitti_frame, None, 1.5, widen=True)
     assert cands.n_bare == len(bare_kps)
     assert len(bare_kps) < len(cands.keypoints) <= int(np.ceil(1.5 * len(bare_kps)))
     assert _positions(bare_kps) <= _positions(cands.keypoints)

@@ -333,7 +333,9 @@ def control_detector(make_detector: MakeDetector, name: str) -> MakeDetector:
     wrapped detector's pool factor when its policy over-detects (the same candidates PIXER
     chooses from)."""
     factor = pool_factor(make_detector, name)
-    return functools.partial(_candidates, make_detector, factor) if factor > 1.0 else make_detector
+    policy = getattr(make_detector(name, True), "policy", None)
+    widen = bool(policy is not None and policy.widens_short_caps())
+    return functools.partial(_candidates, make_detector, factor, widen) if factor > 1.0 else make_detector
 
 
 def pool_factor(make_detector: MakeDetector, name: str) -> float:
@@ -342,11 +344,13 @@ def pool_factor(make_detector: MakeDetector, name: str) -> float:
     return 1.0 if policy is None else policy.over_detection()
 
 
-def _candidates(make_detector: MakeDetector, factor: float, name: str, pixer: bool) -> Any:
-    """The plain detector over-detecting by ``factor`` (what the controls choose from)."""
+def _candidates(make_detector: MakeDetector, factor: float, widen: bool, name: str,
+                pixer: bool) -> Feature2DLike:
+    """The plain detector over-detecting by ``factor`` (widening short caps when the wrapped
+    policy does): what the controls choose from."""
     from ..overdetect import CandidateDetector
 
-    return CandidateDetector(make_detector(name, False), factor)
+    return CandidateDetector(make_detector(name, False), factor, widen)
 
 
 def write_seeds(rows: Seq[TableRow], path: Union[str, Path]) -> None:

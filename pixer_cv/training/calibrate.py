@@ -122,7 +122,7 @@ def build_labels(footage: Any, config: CalibrateConfig, work: Path,
         else:
             det = features.create(name)
             if float(config.pool) > 1.0:
-                det = CandidateDetector(det, float(config.pool))
+                det = CandidateDetector(det, float(config.pool), widen=True)  # as the calibrated policy
             total = len(range(0, len(footage) - 1, stride))
             done = [0]
 
