@@ -43,18 +43,19 @@ def run(args) -> int:
     with tqdm(total=len(detectors) * len(VARIANTS) * args.seeds, desc="demo", unit="run", disable=args.quiet,
               file=sys.stderr) as bar:
         make = functools.partial(default_make_detector, policy=args.policy)
-        run_table([seq], detectors, out, seeds=args.seeds, make_detector=make,
-                  progress=lambda text: (bar.set_postfix_str(text), bar.update(1)))
+        rows = run_table([seq], detectors, out, seeds=args.seeds, make_detector=make,
+                         progress=lambda text: (bar.set_postfix_str(text), bar.update(1)))
     print((out / "table.md").read_text(encoding="utf-8"))
-    plot = trajectory_plot(seq, detectors[0], make, out / "trajectory.png")
+    plot = trajectory_plot(seq, detectors[0], rows, out / "trajectory.png")
     print(f"wrote {out / 'table.md'}, {out / 'table.csv'}, overlays {maps['P']}, {maps['U']}, {maps['F']}"
           + (f" and {plot}" if plot else " (no trajectory plot: pip install 'pixer_cv[viz]')"))
     return 0
 
 
-def trajectory_plot(seq, detector: str, make, path: Path):
+def trajectory_plot(seq, detector: str, rows, path: Path):
     """Top-down (x-z) trajectories of seed 0 — ground truth, bare, the default (+PIXER) and the
-    ``spread`` control — with ATE in the legend; None when matplotlib is missing."""
+    ``spread`` control, from the table's own runs — with ATE in the legend; None when
+    matplotlib is missing."""
     try:
         import matplotlib
 
@@ -63,13 +64,9 @@ def trajectory_plot(seq, detector: str, make, path: Path):
     except ImportError:
         return None
     from ..eval.metrics import align_trajectory
-    from ..eval.table import control_detector
-    from ..eval.vo import run_vo
 
-    runs = {"bare": run_vo(seq, make(detector, False), seed=0),
-            "default (+PIXER)": run_vo(seq, make(detector, True), seed=0),
-            "spread (control)": run_vo(seq, control_detector(make, detector)(detector, False), seed=0,
-                                       control=("spread", 1.0))}
+    names = {"baseline": "bare", "pixer": "default (+PIXER)", "spread": "spread (control)"}
+    runs = {names[r.variant]: r.seeds[0] for r in rows if r.detector == detector and r.variant in names}
     fig, ax = plt.subplots(figsize=(6, 6))
     gt = seq.poses[:, :3, 3]
     ax.plot(gt[:, 0], gt[:, 2], "k-", lw=2.5, label="ground truth")

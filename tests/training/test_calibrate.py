@@ -19,7 +19,7 @@ from pixer_cv.runtime.weights import read_weights
 from pixer_cv.training.calibrate import CalibrateConfig, calibrate, split_labels
 
 SAMPLE = Path(pixer_cv.__file__).parent / "samples" / "kitti00_sample"
-FAST = CalibrateConfig(detectors=("ORB",), steps=12, minutes=5.0, max_labelled_frames=12,
+FAST = CalibrateConfig(detectors=("ORB",), steps=12, minutes=5.0, max_labelled_frames=6,
                        labels=RansacLabelConfig(offsets=(1, 3)))
 
 
@@ -48,7 +48,7 @@ def test_the_card_records_what_was_done(calibrated):
     root, card, _ = calibrated
     assert card["footage"]["frames"] == 35 and card["footage"]["intrinsics"] == "calib.txt"
     orb = card["labels"]["ORB"]
-    assert orb["offsets"] == [1, 3] and orb["labelled_frames"] == 12 and 0 < orb["positive_rate"] < 1
+    assert orb["offsets"] == [1, 3] and orb["labelled_frames"] == 6 and 0 < orb["positive_rate"] < 1
     assert card["steps"] == 12 and card["train_wall_s"] > 0 and np.isfinite(card["last_loss"])
     assert 0 <= card["held_out"]["auc"] <= 1 and card["held_out"]["keypoints"] > 0
     assert 0 <= card["held_out_position_table_auc"] <= 1
