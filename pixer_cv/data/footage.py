@@ -40,6 +40,7 @@ class Footage:
         K: (3, 3) float64 intrinsics, or None (unknown).
         intrinsics_from: how K was obtained ("calib.txt", "given", or "none").
         frame_ids: (N,) the source index of each frame (after ``frames`` and ``stride``).
+        truncated: a video was decoded only up to ``max_video_frames`` kept frames.
     """
 
     name: str
@@ -47,6 +48,7 @@ class Footage:
     K: Optional[np.ndarray]
     intrinsics_from: str
     frame_ids: List[int]
+    truncated: bool = False
     _files: Optional[List[Path]] = None
     _decoded: Optional[List[np.ndarray]] = None
 
@@ -66,12 +68,16 @@ class Footage:
         return img
 
 
-def _cut(n: int, frames: Optional[Tuple[int, int]], stride: int) -> List[int]:
-    start, stop = (0, n) if frames is None else (int(frames[0]), int(frames[1]))
-    if start < 0 or stop <= start:
-        raise ValueError(f"frames must be START:STOP with 0 <= START < STOP, got {start}:{stop}")
+def _check_cut(frames: Optional[Tuple[int, int]], stride: int) -> None:
+    if frames is not None and (int(frames[0]) < 0 or int(frames[1]) <= int(frames[0])):
+        raise ValueError(f"frames must be START:STOP with 0 <= START < STOP, got {frames[0]}:{frames[1]}")
     if int(stride) < 1:
         raise ValueError(f"stride must be >= 1, got {stride}")
+
+
+def _cut(n: int, frames: Optional[Tuple[int, int]], stride: int) -> List[int]:
+    _check_cut(frames, stride)
+    start, stop = (0, n) if frames is None else (int(frames[0]), int(frames[1]))
     return list(range(start, min(stop, n), int(stride)))
 
 
@@ -93,8 +99,13 @@ def intrinsics_matrix(fx: float, fy: Optional[float] = None, cx: Optional[float]
                      [0.0, 0.0, 1.0]])
 
 
+MAX_VIDEO_FRAMES = 3000
+"""A video is decoded into memory up to this many kept frames (then the rest is left unread and
+``Footage.truncated`` says so): a long recording does not fill the machine's memory."""
+
+
 def open_footage(path: PathLike, *, frames: Optional[Tuple[int, int]] = None, stride: int = 1,
-                 K: Optional[np.ndarray] = None) -> Footage:
+                 K: Optional[np.ndarray] = None, max_video_frames: int = MAX_VIDEO_FRAMES) -> Footage:
     """Open a folder of images, a sequence folder or a video (see the module docstring).
 
     Args:
@@ -102,6 +113,7 @@ def open_footage(path: PathLike, *, frames: Optional[Tuple[int, int]] = None, st
         frames: (start, stop) source frame indices to use (stop exclusive), or None for all.
         stride: take every ``stride``-th frame of that range.
         K: (3, 3) intrinsics that override any ``calib.txt``.
+        max_video_frames: a video stops being decoded after this many kept frames.
 
     Raises:
         FileNotFoundError: ``path`` does not exist; ValueError: no frames there, a video that
@@ -132,15 +144,19 @@ def open_footage(path: PathLike, *, frames: Optional[Tuple[int, int]] = None, st
         raise ValueError(f"{path}: not a folder and not a video OpenCV can open")
     decoded: List[np.ndarray] = []
     ids: List[int] = []
+    truncated = False
     try:
+        _check_cut(frames, stride)
         start, stop = (0, 1 << 62) if frames is None else (int(frames[0]), int(frames[1]))
-        _cut(stop, (start, stop), stride)  # validates
         index = 0
         while index < stop:
             ok, frame = cap.read()
             if not ok:
                 break
             if index >= start and (index - start) % int(stride) == 0:
+                if len(decoded) >= int(max_video_frames):
+                    truncated = True
+                    break
                 decoded.append(frame if frame.ndim == 2 else cv2.cvtColor(frame, cv2.COLOR_BGR2GRAY))
                 ids.append(index)
             index += 1
@@ -149,4 +165,4 @@ def open_footage(path: PathLike, *, frames: Optional[Tuple[int, int]] = None, st
     if not decoded:
         raise ValueError(f"{path}: no frames decoded (in the range asked for)")
     return Footage(path.stem, str(path), given, "given" if given is not None else "none", ids,
-                   _decoded=decoded)
+                   truncated=truncated, _decoded=decoded)

@@ -218,6 +218,8 @@ def calibrate(footage: Any, out: PathLike, config: CalibrateConfig = CalibrateCo
     work.mkdir(parents=True, exist_ok=True)
     base = Path(base_weights) if base_weights is not None else pretrained_path("default")[0]
     log(f"footage: {footage.source} ({len(footage)} frames, intrinsics: {footage.intrinsics_from})")
+    if getattr(footage, "truncated", False):
+        log(f"note: only the first {len(footage)} frames of the video were read (choose others with --frames / --stride)")
     t0 = time.time()
     labelled, infos = build_labels(footage, config, work, progress)
     label_s = time.time() - t0

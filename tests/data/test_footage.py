@@ -49,6 +49,12 @@ def test_a_video_is_decoded_in_order(tmp_path):
     f = open_footage(path, frames=(1, 5), stride=2)
     assert f.frame_ids == [1, 3] and f.name == "clip"
     assert [int(round(f.image(i).mean())) for i in range(2)] == pytest.approx([60, 140], abs=3)
+    whole = open_footage(path)  # no cut: every frame, read to the end
+    assert whole.frame_ids == [0, 1, 2, 3, 4] and not whole.truncated
+    capped = open_footage(path, max_video_frames=3)  # a long video is not read into memory whole
+    assert capped.frame_ids == [0, 1, 2] and capped.truncated
+    with pytest.raises(ValueError, match="START:STOP"):
+        open_footage(path, frames=(4, 4))
 
 
 def test_bad_footage_gets_a_clear_error(tmp_path):
