@@ -28,6 +28,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Callable, Dict, List, Optional, Tuple, Union
 
+from ..policies import Policy
 from ..protocols import Feature2DLike
 from .core import Control, VOConfig, VOResult
 from .frontends import FRONTENDS, RunOptions
@@ -310,10 +311,11 @@ def _run_blocks(seqs, detectors, make_detector, seeds, variants, progress,
             keep = 1.0
             if "pixer" in runs and kp_base > 0:
                 keep = min(1.0, median(r.kp_mean for r in runs["pixer"]) / kp_base)
-            factor = pool_factor(make_detector, name) if "pixer" in variants else 1.0
+            policy = _wrapped_policy(make_detector, name) if "pixer" in variants else None
+            factor = 1.0 if policy is None else policy.over_detection()
             make_control = make_detector
             if factor > 1.0:  # the controls choose from the same over-detected candidates
-                make_control = control_detector(make_detector, name)
+                make_control = control_detector(make_detector, name, policy)
                 plain = None
             for ctrl in ("random", "response", "spread"):
                 if ctrl in variants:
@@ -328,20 +330,28 @@ def _run_blocks(seqs, detectors, make_detector, seeds, variants, progress,
     return rows
 
 
-def control_detector(make_detector: MakeDetector, name: str) -> MakeDetector:
+def control_detector(make_detector: MakeDetector, name: str,
+                     policy: Optional[Policy] = None) -> MakeDetector:
     """What the equal-count controls run on: the plain detector, over-detecting by the
-    wrapped detector's pool factor when its policy over-detects (the same candidates PIXER
-    chooses from)."""
-    factor = pool_factor(make_detector, name)
-    policy = getattr(make_detector(name, True), "policy", None)
-    widen = bool(policy is not None and policy.widens_short_caps())
-    return functools.partial(_candidates, make_detector, factor, widen) if factor > 1.0 else make_detector
+    wrapped detector's pool factor (widening short caps as it does) when its policy
+    over-detects — the same candidates PIXER chooses from. ``policy``: the wrapped detector's,
+    when the caller already has it."""
+    policy = policy if policy is not None else _wrapped_policy(make_detector, name)
+    factor = 1.0 if policy is None else policy.over_detection()
+    if factor <= 1.0:
+        return make_detector
+    return functools.partial(_candidates, make_detector, factor, policy.widens_short_caps())
 
 
 def pool_factor(make_detector: MakeDetector, name: str) -> float:
     """The over-detection factor of ``make_detector(name, True)``'s policy (1 without one)."""
-    policy = getattr(make_detector(name, True), "policy", None)
+    policy = _wrapped_policy(make_detector, name)
     return 1.0 if policy is None else policy.over_detection()
+
+
+def _wrapped_policy(make_detector: MakeDetector, name: str) -> Optional[Policy]:
+    """The policy of ``make_detector(name, True)`` (None when it has none)."""
+    return getattr(make_detector(name, True), "policy", None)
 
 
 def _candidates(make_detector: MakeDetector, factor: float, widen: bool, name: str,

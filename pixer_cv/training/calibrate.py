@@ -203,8 +203,6 @@ def calibrate(footage: Any, out: PathLike, config: CalibrateConfig = CalibrateCo
         FootageError: too short, too static, or too few labels; KeyboardInterrupt: after
         saving a checkpoint (start again to resume).
     """
-    import torch
-
     from ..runtime.pixer import Pixer
     from ..runtime.weights import pretrained_path, read_weights, save_weights
     from .checkpoint import load_checkpoint, save_checkpoint, write_json
@@ -232,7 +230,6 @@ def calibrate(footage: Any, out: PathLike, config: CalibrateConfig = CalibrateCo
                            "needed): longer or more textured footage, or more detectors")
     in_labels, out_labels = split_labels(labelled, config.held_out)
     t0 = time.time()
-    torch.set_num_threads(max(1, torch.get_num_threads()))
     net = Pixer.load(base, backend="torch").net.eval()
     if getattr(net, "utility_head", None) is not None:
         net.utility_head = None  # a fresh head: this rig's labels only
