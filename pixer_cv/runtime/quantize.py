@@ -3,8 +3,10 @@
 The ``lite`` network is a stack of 3×3 convolutions, which onnxruntime runs in int8 with VNNI /
 AMX where the CPU has them (about 1.3× faster than float32 here at 1241×376, see docs/performance.md's
 performance table). Activation ranges are calibrated (min–max) on a few real grey images run
-through the same padding as inference; the two one-channel output convolutions stay float so
-the sigmoids see unquantised logits. The error against the float graph is measured by
+through the same padding as inference. The one-channel logit convolutions, the sigmoids after
+them and the graph outputs stay float (:mod:`pixer_cv.runtime.float_tail`): P, U and utility are
+not clipped to a u8 range, and onnxruntime finds no excluded convolution to re-quantise with
+8-bit weights at load, so the session holds only 7-bit ``QLinearConv``s (:data:`WEIGHT_RANGE`). The error against the float graph is measured by
 ``benchmarks/backend_accuracy.py`` and bounded in ``tests/runtime/test_quantize.py``.
 
 Needs the ``onnx`` package and onnxruntime's quantisation tools (``pip install 'pixer_cv[onnx]'``);
@@ -22,6 +24,7 @@ import numpy as np
 
 from ..data.images import IMAGE_SUFFIXES
 from ..model.presets import PRESETS
+from .float_tail import keep_tail_float
 from .preprocess import pad_for_network, to_grey_float
 
 CALIBRATION_SIZE = (480, 640)
@@ -130,6 +133,7 @@ def quantize_onnx(onnx_model: bytes, images: Sequence[np.ndarray], *, preset: st
             calibrate_method=quantization.CalibrationMethod.MinMax,
             nodes_to_exclude=[n for n in FLOAT_NODES if n in present])
         model = onnx.load(str(dst))
+    keep_tail_float(model, [n for n in FLOAT_NODES if n in present])
     del model.metadata_props[:]
     for key, value in {**meta, "pixer_cv.quantized": "int8"}.items():
         entry = model.metadata_props.add()
