@@ -15,6 +15,7 @@ from __future__ import annotations
 
 from typing import Any, Optional, Sequence, Tuple
 
+import copy
 import hashlib
 
 import cv2
@@ -54,6 +55,9 @@ class LearnedFeature2D:
             raise ValueError(f"max_keypoints must be positive, got {max_keypoints}")
         self.max_keypoints, self.nms_radius, self.border = int(max_keypoints), int(nms_radius), int(border)
         self.threshold, self.keypoint_size = float(threshold), float(keypoint_size)
+        # made here, before any copy: pixer_cv.wrap()'s twin (a shallow copy) shares it, so
+        # the twin's network pass serves the bare pass and the caller's own calls
+        self._cache_box: list = [self._cache]
 
     descriptor_grid: Tuple[float, float] = (1.0, 0.0)
     _cache: tuple = (None, None, None)
@@ -62,8 +66,10 @@ class LearnedFeature2D:
     def _compute_dense(self, grey: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
         raise NotImplementedError
 
-    def _descriptor_coords(self, points: np.ndarray) -> np.ndarray:
-        """Image points → the pixel frame of the descriptor grid (identity unless resized)."""
+    def _descriptor_coords(self, points: np.ndarray, shape: Tuple[int, int]) -> np.ndarray:
+        """Image points → the pixel frame of the descriptor grid for an image of ``shape``
+        (H, W) (identity unless the network ran on a resized image). A function of the image
+        only: the cached maps may have been made by a twin."""
         return points
 
     # -- shared
@@ -92,7 +98,8 @@ class LearnedFeature2D:
 
     def _describe(self, grey: np.ndarray, points: np.ndarray) -> np.ndarray:
         stride, offset = self.descriptor_grid
-        return bilinear_sample(self._dense(grey)[1], self._descriptor_coords(points), stride, offset)
+        return bilinear_sample(self._dense(grey)[1], self._descriptor_coords(points, grey.shape[:2]),
+                               stride, offset)
 
     # -- Feature2D surface
     def detect(self, image: Any, mask: Any = None, score_weight: Optional[np.ndarray] = None):
@@ -133,6 +140,15 @@ class LearnedFeature2D:
             return (), None
         pts = cv2.KeyPoint_convert(list(kps)).reshape(-1, 2).astype(np.float32) if kps else np.zeros((0, 2), np.float32)
         return kps, np.ascontiguousarray(self._describe(grey, pts), dtype=np.float32)
+
+    def __deepcopy__(self, memo: dict) -> "LearnedFeature2D":
+        """An independent adapter: own parameters and own dense-map cache; the network is
+        shared (read-only at inference; it holds native sessions and locks that cannot be
+        copied)."""
+        twin = copy.copy(self)
+        twin._cache_box = [self._cache]
+        memo[id(self)] = twin
+        return twin
 
     def getMaxFeatures(self) -> int:
         """The keypoint budget (``max_keypoints``): the over-detection lever of :func:`pixer_cv.wrap`."""

@@ -8,7 +8,7 @@ Score map = XFeat's 8×8-cell keypoint heatmap × its reliability map, at image 
 from __future__ import annotations
 
 from importlib import resources
-from typing import Any, Optional
+from typing import Any, Optional, Tuple
 
 import cv2
 import numpy as np
@@ -48,11 +48,10 @@ class XFeatDetector(LearnedFeature2D):
         self.net = model_cls().eval()
         load_state(self.net, weights, "XFeat")
         self.net.to(self.device)
-        self._scale = (1.0, 1.0)
 
     def _compute_dense(self, grey: np.ndarray):
         h, w = grey.shape
-        H32, W32 = max(32, (h // 32) * 32), max(32, (w // 32) * 32)
+        H32, W32 = self._network_size(h, w)
         x = torch.from_numpy(cv2.resize(grey, (W32, H32), interpolation=cv2.INTER_LINEAR))[None, None]
         with torch.inference_mode():
             desc, kpt_logits, reliability = self.net(x.to(self.device))
@@ -64,11 +63,16 @@ class XFeatDetector(LearnedFeature2D):
             score = (heat * rel)[0, 0].cpu().numpy()
             desc = F.normalize(desc, dim=1)[0].cpu().numpy()
         score = cv2.resize(score, (w, h), interpolation=cv2.INTER_LINEAR) if score.shape != (h, w) else score
-        self._scale = (w / W32, h / H32)
         return score, desc
 
-    def _descriptor_coords(self, points: np.ndarray) -> np.ndarray:
-        sx, sy = self._scale   # the network ran on the image resized to multiples of 32
-        return np.column_stack([points[:, 0] / sx, points[:, 1] / sy]).astype(np.float32)
+    @staticmethod
+    def _network_size(h: int, w: int) -> Tuple[int, int]:
+        """(H32, W32): the network runs on the image resized to multiples of 32 (≥ 32)."""
+        return max(32, (h // 32) * 32), max(32, (w // 32) * 32)
+
+    def _descriptor_coords(self, points: np.ndarray, shape: Tuple[int, int]) -> np.ndarray:
+        h, w = shape
+        H32, W32 = self._network_size(h, w)
+        return np.column_stack([points[:, 0] / (w / W32), points[:, 1] / (h / H32)]).astype(np.float32)
 
 

@@ -8,9 +8,14 @@ copy with the same parameters, whose lever is set once to the over-detecting val
   type's factory (:data:`CLONERS`), then **verified**: the twin must return exactly the
   original's keypoints on a fixed probe image, else the type is treated as having no lever
   (a parameter without a getter, e.g. a custom BRISK pattern, would make them differ).
-* Python objects (learned adapters, a user's class with ``getMaxFeatures``/``setMaxFeatures``)
-  are shallow-copied (``copy.copy``; the network is shared, read-only); after the twin's
-  lever is moved the original's value is checked unchanged.
+* pixer_cv's learned adapters are shallow-copied (``copy.copy``: the network and the dense-map
+  cache are shared, read-only; the parameters are the copy's own).
+* Any other Python object (a user's class with ``getMaxFeatures``/``setMaxFeatures``) is
+  deep-copied, and only when its whole state is plain data (:func:`plain_key`: numbers,
+  strings, arrays, containers of them): then the twin shares nothing with the caller's
+  object, and a change to any of its values (a threshold in a dict included) is seen by the
+  key. A state that is not plain data gets no twin, hence no lever (and the wrapper's one
+  warning), never a twin that could be stale or write into the caller's object.
 
 A twin is keyed by the original's parameters (:func:`state_key`): a call that finds them changed
 (``setMaxFeatures`` on the original, through the wrapper or not) builds a new twin.
@@ -98,24 +103,58 @@ def is_opencv(detector: Any) -> bool:
     return type(detector).__module__.split(".")[0] == "cv2"
 
 
-_SIMPLE = (int, float, str, bool, type(None))
+_SIMPLE = (int, float, str, bytes, bool, type(None))
+
+
+class _Unkeyable(Exception):
+    """A value whose state cannot be summarised reliably (not plain data)."""
+
+
+def plain_key(value: Any) -> Hashable:
+    """A hashable summary of plain data: numbers, strings, bytes, bools, None, numpy arrays
+    (dtype, shape, bytes) and tuples / lists / dicts / sets of those, recursively; each
+    container tagged with its type. Raises :class:`_Unkeyable` for anything else (an object
+    whose state this summary would not see change)."""
+    if isinstance(value, _SIMPLE):
+        return (type(value).__name__, value)
+    if isinstance(value, np.ndarray):
+        return ("ndarray", value.dtype.str, value.shape, value.tobytes())
+    if isinstance(value, (tuple, list)):
+        return (type(value).__name__,) + tuple(plain_key(v) for v in value)
+    if isinstance(value, dict):
+        return ("dict",) + tuple(sorted(((plain_key(k), plain_key(v)) for k, v in value.items()), key=repr))
+    if isinstance(value, (set, frozenset)):
+        return (type(value).__name__,) + tuple(sorted((plain_key(v) for v in value), key=repr))
+    raise _Unkeyable(type(value).__name__)
+
+
+def is_learned_adapter(detector: Any) -> bool:
+    """pixer_cv's own learned adapters (:class:`pixer_cv.adapters.base.LearnedFeature2D`):
+    their parameters are simple attributes by construction; the network is shared, read-only."""
+    return callable(getattr(type(detector), "_prepare_over_detection", None))
 
 
 def state_key(detector: Any) -> Optional[Hashable]:
-    """A hashable summary of ``detector``'s parameters; None when they cannot be read.
+    """A hashable summary of ``detector``'s parameters; None when they cannot be read reliably.
 
-    OpenCV types: their cloner's getter values. Python objects: the simple-valued (number,
-    string, bool, None) attributes of ``vars(detector)``, plus ``getMaxFeatures()`` if any."""
+    OpenCV types: their cloner's getter values. pixer_cv's learned adapters: their simple
+    attributes (the network and caches are not parameters). Any other Python object: every
+    attribute in ``vars(detector)`` as plain data (:func:`plain_key`), plus
+    ``getMaxFeatures()``; an attribute that is not plain data (an OpenCV object, a model, a
+    file) makes the state unkeyable — such a detector gets no lever rather than a stale twin."""
     name = type(detector).__name__
     try:
         if is_opencv(detector):
             if name not in CLONERS:
                 return None
             return (name,) + tuple(sorted(CLONERS.get(name).values(detector).items()))
-        attrs = tuple(sorted((k, v) for k, v in vars(detector).items() if isinstance(v, _SIMPLE)))
+        if is_learned_adapter(detector):
+            attrs = tuple(sorted((k, v) for k, v in vars(detector).items() if isinstance(v, _SIMPLE)))
+        else:
+            attrs = plain_key(dict(vars(detector)))
         getter = getattr(detector, "getMaxFeatures", None)
-        return (name, attrs, getter() if callable(getter) else None)
-    except (AttributeError, TypeError, cv2.error):
+        return (name, attrs, plain_key(getter()) if callable(getter) else None)
+    except (AttributeError, TypeError, cv2.error, _Unkeyable):
         return None
 
 
@@ -157,7 +196,12 @@ def clone(detector: Any) -> Optional[Any]:
         except (AttributeError, TypeError, cv2.error):
             return None
         return None
+    if not is_learned_adapter(detector) and state_key(detector) is None:
+        return None  # its state is not plain data: a copy could share it with the caller
     try:
-        return copy.copy(detector)
+        # learned adapters: a shallow copy (shared network and dense-map cache, own
+        # parameters); any other Python object: a deep copy of its plain-data state, so that
+        # moving the copy's lever writes nothing the caller's object holds
+        return copy.copy(detector) if is_learned_adapter(detector) else copy.deepcopy(detector)
     except Exception:  # noqa: BLE001 - any refusal means: no twin
         return None

@@ -166,7 +166,8 @@ def cmd_vo(args: argparse.Namespace) -> int:
         "sequence": seq.name,
         "path": args.seq_dir,
         "detector": args.detector,
-        "pixer": bool(args.pixer),
+        "pixer": bool(args.pixer) and control is None,
+        "variant": _variant(args),
         "p_t": args.p_t,
         "sigma_t": args.sigma_t,
         "control": args.control,
@@ -189,9 +190,8 @@ def cmd_vo(args: argparse.Namespace) -> int:
     if results[0].mask_area_pct is not None:
         summary["mask_area_pct"] = med("mask_area_pct")
     print(
-        f"{seq.name}: {args.detector}{' +PIXER' if args.pixer else ''}"
-        f"{' (KLT)' if args.frontend == 'klt' else ''}"
-        f"{' control ' + args.control if args.control else ''} | frames {len(seq)} "
+        f"{seq.name}: {args.detector} {_variant(args)}"
+        f"{' (KLT)' if args.frontend == 'klt' else ''} | frames {len(seq)} "
         f"({summary['trajectory_length_m']:.1f} m) | ATE RMSE {summary['rmse_m']:.3f} m | "
         f"RPE rot {summary['rpe_rot_deg']:.3f} deg, dir {summary['rpe_trans_dir_deg']:.2f} deg | "
         f"KP {summary['kp_mean']:.0f} | {summary['frame_ms_median']:.1f} ms/frame (median) | "
@@ -202,8 +202,16 @@ def cmd_vo(args: argparse.Namespace) -> int:
         out.parent.mkdir(parents=True, exist_ok=True)
         out.write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
     if args.plot:
-        _plot(seq, results, args.plot, f"{seq.name} {args.detector}{' +PIXER' if args.pixer else ''}")
+        _plot(seq, results, args.plot, f"{seq.name} {args.detector} {_variant(args)}")
     return 0
+
+
+def _variant(args: argparse.Namespace) -> str:
+    """What ran, in words: ``control spread:1`` (a control replaces PIXER), ``+PIXER`` or
+    ``bare``."""
+    if args.control:
+        return f"control {args.control}"
+    return "+PIXER" if args.pixer else "bare"
 
 
 def _plot(seq: Any, results: List[Any], path: str, title: str) -> bool:

@@ -93,6 +93,24 @@ def test_vo_weights_option(tmp_path, capsys):
     assert "not found" in capsys.readouterr().err
 
 
+def test_vo_control_names_the_control_not_pixer(tmp_path, capsys):
+    """Issue #33 item 6: a control run is not reported as a PIXER run."""
+    import json
+
+    from pixer_cv.cli import main
+
+    out = tmp_path / "c.json"
+    assert main(["vo", "sample", "--detector", "ORB", "--max-frames", "3", "--seeds", "1", "--quiet",
+                 "--control", "spread:1", "--json", str(out)]) == 0
+    line = capsys.readouterr().out
+    assert "ORB control spread:1 |" in line and "PIXER" not in line
+    summary = json.loads(out.read_text())
+    assert summary["pixer"] is False and summary["variant"] == "control spread:1"
+    assert main(["vo", "sample", "--detector", "ORB", "--max-frames", "3", "--seeds", "1", "--quiet",
+                 "--no-pixer", "--json", str(out)]) == 0
+    assert "ORB bare |" in capsys.readouterr().out and json.loads(out.read_text())["variant"] == "bare"
+
+
 def test_vo_control_draws_from_the_candidates_not_the_wrapped_output(tmp_path):
     """`vo --control spread:1` returns the bare count chosen by response from the over-detected
     candidates (as `table` does), not a subset of PIXER's keypoints."""
