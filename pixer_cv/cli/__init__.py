@@ -18,6 +18,7 @@ COMMAND_MODULES = (
     "pixer_cv.cli.maps",
     "pixer_cv.cli.demo",
     "pixer_cv.cli.match_quality",
+    "pixer_cv.cli.pose_quality",
     "pixer_cv.cli.calibrate",
 )
 

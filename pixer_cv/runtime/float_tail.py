@@ -88,7 +88,8 @@ def tail_nodes(graph: Any, float_nodes: Iterable[str]) -> Set[str]:
 
 def keep_tail_float(model: Any, float_nodes: Iterable[str]) -> Set[str]:
     """Remove, in place, the Q → DQ pairs on the tail's tensors of ``model`` (an
-    ``onnx.ModelProto`` in QDQ form); returns the names of the removed nodes.
+    ``onnx.ModelProto`` in QDQ form), and the initializers only they read; returns the names
+    of the removed nodes.
 
     A graph output keeps its name and becomes the float tensor; a consumer outside the tail
     still reads a DequantizeLinear (renamed ``<output>_quantised`` when it was a graph output).
@@ -127,6 +128,10 @@ def keep_tail_float(model: Any, float_nodes: Iterable[str]) -> Set[str]:
         n.output[:] = [rename.get(o, o) for o in n.output]
     del model.graph.node[:]
     model.graph.node.extend(kept)
+    used = {name for n in kept for name in n.input}
+    unused = [t for t in model.graph.initializer if t.name not in used]
+    for t in unused:  # the removed pairs' scales and zero points
+        model.graph.initializer.remove(t)
     return removed
 
 

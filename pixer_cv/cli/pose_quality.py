@@ -1,0 +1,224 @@
+"""``pixer-cv pose-quality``: two-view pose errors and failures of equal-count keypoint
+selections, paired against the no-learning grid (issue #34).
+
+For every pair (i, i + step) of each posed sequence and each detector, every selection — the
+bare detector, the policy (``auto``), each ``--candidate``, ``spread``, ``random`` and the
+``position-prior`` when given — is matched as the VO does and its relative pose estimated by
+the VO's pose core, over ``--seeds`` RANSAC seeds. Per selection: median and p90 pose error
+(max of rotation and translation-direction error), pose AUC at 5/10/20 degrees, failure rate
+(no pose, or error > 10 degrees); against ``spread``: the failure-rate difference with a
+cluster-bootstrap 95 % interval and a sign test, per row and pooled over detectors and
+sequences. Writes ``pose_quality.json``, ``pose_quality.md`` and ``pose_cdf.png``.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Any, Dict, List, Optional, Sequence, Tuple
+
+from ..features import HANDCRAFTED as DETECTORS
+
+
+def register(sub) -> None:
+    p = sub.add_parser("pose-quality", help="paired two-view pose failures of equal-count selections",
+                       description=__doc__.split("\n\n", 1)[1])
+    p.add_argument("seq_dirs", nargs="+", help="posed sequences (any format `pixer-cv vo` reads, or 'sample')")
+    p.add_argument("--out", required=True, help="output folder")
+    p.add_argument("--step", default="1",
+                   help="pair step: one value, or one per sequence (comma-separated), e.g. 1,5")
+    p.add_argument("--frames", default=None, help="A:B — only frames A..B-1 of every sequence")
+    p.add_argument("--stride", type=int, default=1, help="every N-th frame starts a pair")
+    p.add_argument("--detectors", default=",".join(DETECTORS))
+    p.add_argument("--policy", default="auto", help="the PIXER selection measured as `pixer`")
+    p.add_argument("--weights", default=None, help="its weight file (.pt or .onnx; default: shipped)")
+    p.add_argument("--candidate", action="append", default=[], metavar="NAME=POLICY[@WEIGHTS]",
+                   help="another PIXER selection (repeatable), e.g. 'cal=auto@W.pt'")
+    p.add_argument("--seeds", type=int, default=3)
+    p.add_argument("--matcher", default="crosscheck", choices=("crosscheck", "ratio"))
+    p.add_argument("--estimator", default="usac", choices=("ransac", "usac", "prosac"))
+    p.add_argument("--position-prior", default=None, help="a PositionPrior JSON: adds that control")
+    p.add_argument("--jobs", type=int, default=2, help="sequence × detector tasks in parallel processes")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=run)
+
+
+def parse_candidate(text: str) -> Tuple[str, str, Optional[str]]:
+    """``NAME=POLICY[@WEIGHTS]`` → (name, policy text, weights path or None)."""
+    name, sep, rest = text.partition("=")
+    policy, _, weights = rest.partition("@")
+    if not sep or not name.strip() or not policy.strip():
+        raise ValueError(f"--candidate must look like NAME=POLICY[@WEIGHTS], got {text!r}")
+    return name.strip(), policy.strip(), (weights.strip() or None)
+
+
+def parse_frames(text: Optional[str]) -> Optional[Tuple[int, int]]:
+    """``"A:B"`` → (A, B) with 0 ≤ A < B (None → None)."""
+    if text is None:
+        return None
+    a, sep, b = text.partition(":")
+    try:
+        lo, hi = int(a), int(b)
+    except ValueError:
+        lo, hi = -1, -1
+    if not sep or lo < 0 or hi <= lo:
+        raise ValueError(f"--frames must look like A:B with 0 <= A < B, got {text!r}")
+    return lo, hi
+
+
+def cut(seq: Any, frames: Optional[Tuple[int, int]]) -> Any:
+    """Frames A..B−1 of a sequence (the whole sequence for None)."""
+    if frames is None:
+        return seq
+    from ..data.sequences import Sequence
+
+    a, b = frames
+    if b > len(seq):
+        raise ValueError(f"{seq.name}: --frames {a}:{b} beyond its {len(seq)} frames")
+    return Sequence(seq.name, seq.image_paths[a:b], seq.K, seq.poses[a:b], seq.timestamps[a:b],
+                    seq.source_format, dict(seq.meta))
+
+
+def _choices(policy: str, weights: Optional[str], candidates: Sequence[str]) -> List[Any]:
+    from ..eval.pose_quality import Choice
+    from ..policies import resolve_policy
+    from ..runtime.pixer import Pixer
+
+    models: Dict[Optional[str], Any] = {}
+
+    def model(path: Optional[str]) -> Any:
+        if path not in models:
+            models[path] = Pixer.load(path)
+        return models[path]
+
+    out = [Choice("pixer", resolve_policy(policy=policy, model=model(weights)), model(weights))]
+    for text in candidates:
+        name, pol, w = parse_candidate(text)
+        out.append(Choice(name, resolve_policy(policy=pol, model=model(w)), model(w)))
+    return out
+
+
+def _task(seq_dir: str, frames: Optional[Tuple[int, int]], step: int, det: str, policy: str,
+          weights: Optional[str], candidates: Sequence[str], config: Dict[str, Any],
+          position_prior: Optional[str]) -> Dict[str, Any]:
+    from .. import features
+    from ..data.sequences import load_sequence
+    from ..eval.pose_quality import PoseQualityConfig, evaluate_pose_quality
+
+    seq = cut(load_sequence(seq_dir), frames)
+    prior = None
+    if position_prior is not None:
+        from ..eval.position_prior import PositionPrior
+
+        prior = PositionPrior.load(position_prior)
+    res = evaluate_pose_quality(seq, features.create(det), _choices(policy, weights, candidates),
+                                PoseQualityConfig(step=step, **config), prior=prior)
+    return {"sequence": seq.name, "path": seq_dir, "detector": det, "step": step, **res}
+
+
+def _steps(text: str, n: int) -> List[int]:
+    try:
+        steps = [int(s) for s in text.split(",") if s.strip()]
+    except ValueError:
+        steps = []
+    if len(steps) == 1:
+        steps *= n
+    if len(steps) != n or min(steps) < 1:
+        raise ValueError(f"--step needs one value >= 1, or one per sequence ({n}), got {text!r}")
+    return steps
+
+
+def _check(args: argparse.Namespace, dets: List[str]) -> None:
+    from .. import features
+    from ..data.sequences import load_sequence
+    from ..eval.pose_quality import PoseQualityConfig
+
+    unknown = [d for d in dets if d.upper() not in features.available()]
+    if unknown or not dets:
+        raise ValueError(f"unknown feature type(s) {unknown or dets}; available: {', '.join(features.available())}")
+    if args.jobs < 1:
+        raise ValueError(f"--jobs must be >= 1, got {args.jobs}")
+    PoseQualityConfig(seeds=args.seeds, matcher=args.matcher, estimator=args.estimator, stride=args.stride)
+    frames = parse_frames(args.frames)
+    for d in args.seq_dirs:
+        cut(load_sequence(d), frames)  # a format or range error now, not in a worker
+    for path in [args.weights] + [parse_candidate(c)[2] for c in args.candidate]:
+        if path is not None and not Path(path).is_file():
+            raise FileNotFoundError(f"weight file not found: {path}")
+    names = ["pixer"] + [parse_candidate(c)[0] for c in args.candidate]
+    if len(set(names)) != len(names):
+        raise ValueError(f"candidate names must be unique (and not 'pixer'): {names}")
+    _choices(args.policy, args.weights, args.candidate)  # policy errors now
+    if args.position_prior is not None:
+        from ..eval.position_prior import PositionPrior
+
+        PositionPrior.load(args.position_prior)
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..eval.pose_quality import paired_vs
+    from ..eval.table import process_pool
+
+    dets = [d for d in args.detectors.split(",") if d]
+    _check(args, dets)
+    steps = _steps(args.step, len(args.seq_dirs))
+    frames = parse_frames(args.frames)
+    config = {"seeds": args.seeds, "matcher": args.matcher, "estimator": args.estimator,
+              "stride": args.stride}
+    tasks = [(d, frames, s, det, args.policy, args.weights, tuple(args.candidate), config, args.position_prior)
+             for d, s in zip(args.seq_dirs, steps) for det in dets]
+    rows = _run_tasks(tasks, args.jobs, args.quiet)
+    by_seq: Dict[str, List[Dict[str, Any]]] = {}
+    for r in rows:
+        by_seq.setdefault(r["sequence"], []).append(r)
+    pooled = {"by_sequence": {s: paired_vs(rs) for s, rs in by_seq.items()}, "all": paired_vs(rows)}
+    meta = {"seq_dirs": args.seq_dirs, "steps": steps, "frames": args.frames, "detectors": dets,
+            "policy": _policy_text(args.policy, args.weights), "weights": args.weights,
+            "candidates": args.candidate, **config, "position_prior": args.position_prior}
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "pose_quality.json").write_text(json.dumps({"meta": meta, "rows": rows, "pooled": pooled}) + "\n")
+    from ..eval.pose_report import cdf_plot, markdown
+
+    text = markdown(rows, pooled, meta)
+    (out / "pose_quality.md").write_text(text)
+    if not cdf_plot(rows, out / "pose_cdf.png"):
+        print("pixer-cv pose-quality: matplotlib not installed, no pose_cdf.png", file=sys.stderr)
+    print(text, end="")
+    return 0
+
+
+def _policy_text(policy: str, weights: Optional[str]) -> str:
+    if policy.strip().lower() != "auto":
+        return policy
+    from ..policies import resolve_policy
+    from ..runtime.pixer import Pixer
+
+    return f"auto = {resolve_policy(policy='auto', model=Pixer.load(weights))!r}"
+
+
+def _run_tasks(tasks: List[tuple], jobs: int, quiet: bool) -> List[Dict[str, Any]]:
+    """Tasks in the evaluation's process pool (in order when ``jobs`` is 1), a progress bar as
+    they finish; rows in task order."""
+    from tqdm import tqdm
+
+    from ..eval.table import process_pool
+
+    bar = tqdm(total=len(tasks), desc="pose-quality", unit="task", disable=quiet, file=sys.stderr)
+    with bar:
+        if jobs == 1:
+            rows = []
+            for t in tasks:
+                rows.append(_task(*t))
+                bar.update(1)
+            return rows
+        from concurrent.futures import as_completed
+
+        with process_pool(jobs) as pool:
+            futures = {pool.submit(_task, *t): k for k, t in enumerate(tasks)}
+            done: Dict[int, Dict[str, Any]] = {}
+            for f in as_completed(futures):
+                done[futures[f]] = f.result()
+                bar.update(1)
+    return [done[k] for k in range(len(tasks))]

@@ -1,0 +1,319 @@
+"""``pose-quality``: two-view relative pose of equal-count keypoint selections, pair by pair,
+against ground truth — what a frame-to-frame VO feels, without the trajectory's chaos (issue #34).
+
+For every pair (i, i + step) of a posed sequence and every selection, the selected keypoints
+of both frames are matched with the VO front-end's matcher (cross-check or ratio test) and the
+relative pose is estimated by the VO's own pose core (:func:`pixer_cv.eval.core.estimate_relative_pose`,
+the same estimator, threshold and seeds as ``pixer-cv vo``). Errors and the failure rule:
+:mod:`pixer_cv.eval.pose_stats`.
+
+Selections, all drawn from the same over-detected candidates at the same count (the first
+PIXER choice's target, the bare count for the count-preserving default):
+
+* ``bare`` — the bare detector's own output (its own count, no over-detection);
+* each PIXER choice (:class:`Choice`: ``pixer`` = the policy, ``auto`` by default; more with
+  ``--candidate``: another policy or a calibrated model);
+* ``spread`` — the detector's response over the 32-px grid (the no-learning control);
+* ``random``; ``position-prior`` (with a :class:`~pixer_cv.eval.position_prior.PositionPrior`).
+
+Seeds: seed 0 is OpenCV's plain run, seeds ≥ 1 shuffle the correspondences as the VO does
+(:func:`pixer_cv.eval.core.frame_seed` of the pair's second frame); matching is done once.
+"""
+from __future__ import annotations
+
+from collections import OrderedDict
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any, Callable, Dict, List, Optional, Sequence, Tuple
+
+import cv2
+import numpy as np
+
+from ..overdetect import over_detect
+from ..policies import Policy
+from ..protocols import Describer
+from .controls import select
+from .core import ESTIMATORS, MATCHERS, estimate_relative_pose, frame_seed
+from .matching import crosscheck_best_n, ratio_test_match
+from .pose_stats import (FAILURE_DEG, NO_POSE_DEG, cluster_bootstrap, direction_error_deg,
+                         gt_relative_pose, rotation_error_deg, sign_test, summarise)
+
+if TYPE_CHECKING:  # annotations only
+    from ..data.sequences import Sequence as ImageSequence
+    from ..runtime.pixer import Pixer
+    from .position_prior import PositionPrior
+
+CONTROL_SELECTIONS = ("spread", "random")
+"""Controls every run measures (``position-prior`` too when a prior is given)."""
+
+REFERENCE = "spread"
+"""The selection every other one is paired against."""
+
+
+@dataclass(frozen=True)
+class Choice:
+    """A PIXER selection to measure: its name in the tables, its policy and its model."""
+
+    name: str
+    policy: Policy
+    pixer: "Pixer"
+
+
+@dataclass(frozen=True)
+class PoseQualityConfig:
+    """Settings of a pose-quality run (validated here).
+
+    Attributes:
+        step: pairs are (i, i + step).
+        seeds: RANSAC seeds per pair (0 … seeds − 1).
+        matcher: ``"crosscheck"`` (all cross-checked matches) or ``"ratio"`` (Lowe's test at ``ratio``).
+        estimator / prob / threshold_px / min_inliers: the pose core's (:class:`~pixer_cv.eval.core.VOConfig`).
+        coverage_cell: cell size (px) of the inlier coverage.
+        failure_deg: the failure threshold (:data:`~pixer_cv.eval.pose_stats.FAILURE_DEG`).
+        stride: every ``stride``-th frame starts a pair.
+    """
+
+    step: int = 1
+    seeds: int = 3
+    matcher: str = "crosscheck"
+    estimator: str = "usac"
+    ratio: float = 0.8
+    prob: float = 0.999
+    threshold_px: float = 1.0
+    min_inliers: int = 5
+    coverage_cell: int = 64
+    failure_deg: float = FAILURE_DEG
+    stride: int = 1
+
+    def __post_init__(self) -> None:
+        if int(self.step) < 1 or int(self.seeds) < 1 or int(self.stride) < 1:
+            raise ValueError(f"step, seeds and stride must be >= 1, got {self.step}, {self.seeds}, {self.stride}")
+        if self.matcher not in MATCHERS:
+            raise ValueError(f"unknown matcher {self.matcher!r}; choose from {MATCHERS}")
+        if self.estimator not in ESTIMATORS:
+            raise ValueError(f"unknown estimator {self.estimator!r}; choose from {ESTIMATORS}")
+        if int(self.min_inliers) < 5 or float(self.threshold_px) <= 0 or int(self.coverage_cell) < 1:
+            raise ValueError("min_inliers must be >= 5, threshold_px > 0, coverage_cell >= 1")
+        if not 0.0 < float(self.failure_deg) < 180.0:
+            raise ValueError(f"failure_deg must be in (0, 180), got {self.failure_deg}")
+
+    def pairs(self, n_frames: int) -> List[Tuple[int, int]]:
+        """(i, i + step) for i = 0, stride, 2·stride, … while i + step < ``n_frames``."""
+        return [(i, i + int(self.step)) for i in range(0, int(n_frames) - int(self.step), int(self.stride))]
+
+
+Selected = Tuple[np.ndarray, Optional[np.ndarray]]
+"""(points (k, 2) float64, descriptors (k, D) or None) of one selection on one frame."""
+
+
+def _points(kps: Sequence[cv2.KeyPoint]) -> np.ndarray:
+    if not len(kps):
+        return np.zeros((0, 2))
+    return cv2.KeyPoint_convert(list(kps)).reshape(-1, 2).astype(np.float64)
+
+
+def frame_selections(detector: Describer, image: np.ndarray, choices: Sequence[Choice],
+                     rng: np.random.Generator, prior: Optional["PositionPrior"] = None,
+                     cell: int = 32) -> Dict[str, Selected]:
+    """Every selection's keypoints on one frame (see the module docstring).
+
+    The candidates are over-detected once by the first choice's pool (every choice must use
+    the same pool, so that all draw from the same candidates); each distinct model runs once.
+    """
+    first = choices[0].policy
+    factor, widen = first.over_detection(), first.widens_short_caps()
+    for c in choices[1:]:
+        if c.policy.over_detection() != factor or c.policy.widens_short_caps() != widen:
+            raise ValueError(f"choice {c.name!r} over-detects differently from {choices[0].name!r}: "
+                             "every selection must draw from the same candidates")
+    cands = over_detect(detector, "detectAndCompute", image, None, factor, widen=widen)
+    pts, des = _points(cands.keypoints), cands.descriptors
+    resp = np.asarray([kp.response for kp in cands.keypoints], np.float64)
+    m, shape = len(pts), image.shape[:2]
+    n_bare = cands.n_bare
+    k = min(m, first.target(n_bare))
+    out: Dict[str, Selected] = {}
+    if factor > 1.0:
+        bare = over_detect(detector, "detectAndCompute", image, None, 1.0)
+        out["bare"] = (_points(bare.keypoints), bare.descriptors)
+    else:
+        out["bare"] = (pts, des)
+    maps: Dict[int, Any] = {}
+    for c in choices:
+        if id(c.pixer) not in maps:
+            maps[id(c.pixer)] = c.pixer.featureness(image)
+        feat = maps[id(c.pixer)]
+        if m == 0:
+            idx = np.arange(0)
+        else:
+            prob, unc, _ = feat.at(pts)
+            util = feat.utility_at(pts) if feat.has_utility else None
+            chosen = c.policy.select(pts, prob, unc, resp, shape, n_bare=n_bare, utility_at=util)
+            idx = np.arange(m) if chosen is None else np.sort(np.asarray(chosen, np.int64))
+        out[c.name] = _take(pts, des, idx)
+    names = CONTROL_SELECTIONS + (("position-prior",) if prior is not None else ())
+    for name in names:
+        idx = select(name, pts, resp, k, rng, cell, prior=prior, shape=shape)
+        out[name] = _take(pts, des, idx)
+    return out
+
+
+def _take(pts: np.ndarray, des: Optional[np.ndarray], idx: np.ndarray) -> Selected:
+    return pts[idx], (None if des is None else np.ascontiguousarray(des[idx]))
+
+
+@dataclass
+class PairResult:
+    """One selection on one pair, over seeds: (seeds,) float64 pose / rotation /
+    translation-direction errors (degrees; :data:`NO_POSE_DEG` without a pose), (seeds,) int
+    inliers and inlier coverage (cells), and the number of matches."""
+
+    error: np.ndarray
+    rot: np.ndarray
+    direction: np.ndarray
+    inliers: np.ndarray
+    coverage: np.ndarray
+    matches: int
+
+
+def match_points(ref: Selected, cur: Selected, norm: int, config: PoseQualityConfig
+                 ) -> Tuple[np.ndarray, np.ndarray]:
+    """(reference points, current points), each (M, 2), matched as the VO front-end does."""
+    (p_ref, d_ref), (p_cur, d_cur) = ref, cur
+    if d_ref is None or d_cur is None or len(d_ref) < 2 or len(d_cur) < 1:
+        return np.zeros((0, 2)), np.zeros((0, 2))
+    if config.matcher == "crosscheck":
+        q, t = crosscheck_best_n(d_cur, d_ref, norm, 0)
+    else:
+        q, t = ratio_test_match(cv2.BFMatcher(int(norm)), d_cur, d_ref, config.ratio)
+    return p_ref[t], p_cur[q]
+
+
+def pair_pose(p_ref: np.ndarray, p_cur: np.ndarray, K: np.ndarray, R_gt: np.ndarray, t_gt: np.ndarray,
+              frame: int, config: PoseQualityConfig) -> PairResult:
+    """Pose errors of matched points over the run's seeds (seed 0: OpenCV's plain run)."""
+    n = int(config.seeds)
+    err, rot, dirs = (np.full(n, NO_POSE_DEG) for _ in range(3))
+    inl, cov = np.zeros(n, np.int64), np.zeros(n, np.int64)
+    for s in range(n):
+        rel = estimate_relative_pose(p_ref, p_cur, K, seed=frame_seed(s, frame) if s else None,
+                                     prob=config.prob, threshold_px=config.threshold_px,
+                                     estimator=config.estimator)
+        if rel is None:
+            continue
+        inl[s] = rel.n_inliers
+        cells = (p_cur[rel.inliers] // int(config.coverage_cell)).astype(np.int64)
+        cov[s] = len({(int(a), int(b)) for a, b in cells})
+        if rel.n_inliers < int(config.min_inliers):
+            continue
+        rot[s] = rotation_error_deg(rel.R, R_gt)
+        dirs[s] = direction_error_deg(rel.t, t_gt)
+        err[s] = max(rot[s], dirs[s])
+    return PairResult(err, rot, dirs, inl, cov, len(p_ref))
+
+
+class _Frames:
+    """``frames(i)``: frame ``i``'s selections, computed once (an LRU of ``size`` frames)."""
+
+    def __init__(self, fn: Callable[[int], Dict[str, Selected]], size: int) -> None:
+        self.fn, self.size = fn, int(size)
+        self.cache: "OrderedDict[int, Dict[str, Selected]]" = OrderedDict()
+
+    def __call__(self, i: int) -> Dict[str, Selected]:
+        if i not in self.cache:
+            self.cache[i] = self.fn(i)
+            while len(self.cache) > self.size:
+                self.cache.popitem(last=False)
+        self.cache.move_to_end(i)
+        return self.cache[i]
+
+
+def evaluate_pose_quality(sequence: "ImageSequence", detector: Describer, choices: Sequence[Choice],
+                          config: PoseQualityConfig = PoseQualityConfig(), *,
+                          prior: Optional["PositionPrior"] = None, seed: int = 0,
+                          progress: Optional[Callable[[int], Any]] = None) -> Dict[str, Any]:
+    """One sequence × detector: per-pair errors of every selection, their summaries and the
+    paired comparison with :data:`REFERENCE`.
+
+    Returns:
+        ``{"pairs": [[i, j], …], "selections": names, "per_pair": {name: {"error": (P, S) list,
+        "rot", "direction", "inliers", "coverage", "keypoints": (P,)}}, "summary": {name: …},
+        "vs_spread": {name: …}}`` (JSON-ready).
+    """
+    if not choices:
+        raise ValueError("pose quality needs at least one PIXER choice (the policy)")
+    names = [c.name for c in choices]
+    if len(set(names)) != len(names) or set(names) & {"bare", "position-prior", *CONTROL_SELECTIONS}:
+        raise ValueError(f"choice names must be unique and not a control's: {names}")
+    rng = np.random.default_rng(seed)
+    frames = _Frames(lambda i: frame_selections(detector, sequence.image(i), choices, rng, prior),
+                     size=int(config.step) + 2)
+    pairs = config.pairs(len(sequence))
+    if not pairs:
+        raise ValueError(f"{sequence.name}: {len(sequence)} frames give no pair at step {config.step}")
+    norm = int(detector.defaultNorm())
+    per: Dict[str, Dict[str, list]] = {}
+    for i, j in pairs:
+        ref, cur = frames(i), frames(j)
+        R_gt, t_gt = gt_relative_pose(sequence.poses[i], sequence.poses[j])
+        for name, sel in cur.items():
+            p_ref, p_cur = match_points(ref[name], sel, norm, config)
+            r = pair_pose(p_ref, p_cur, sequence.K, R_gt, t_gt, j, config)
+            rec = per.setdefault(name, {k: [] for k in ("error", "rot", "direction", "inliers",
+                                                         "coverage", "keypoints", "matches")})
+            for key in ("error", "rot", "direction", "inliers", "coverage"):
+                rec[key].append(getattr(r, key).tolist())
+            rec["keypoints"].append(int(len(sel[0])))
+            rec["matches"].append(int(r.matches))
+        if progress is not None:
+            progress(1)
+    return {"pairs": [list(p) for p in pairs], "selections": list(per), "per_pair": per,
+            "summary": {n: summary_of(rec, config.failure_deg) for n, rec in per.items()},
+            "vs_spread": paired_vs([{"per_pair": per, "sequence": sequence.name}], config.failure_deg)}
+
+
+def summary_of(rec: Dict[str, list], failure_deg: float = FAILURE_DEG) -> Dict[str, Any]:
+    """:func:`~pixer_cv.eval.pose_stats.summarise` of one selection's per-pair record, with the
+    median direction error, inliers, coverage and keypoints."""
+    out = summarise(np.asarray(rec["error"]), np.asarray(rec["rot"]), failure_deg)
+    out["median_dir_deg"] = float(np.median(rec["direction"]))
+    out["median_inliers"] = float(np.median(rec["inliers"]))
+    out["median_coverage"] = float(np.median(rec["coverage"]))
+    out["keypoints_mean"] = float(np.mean(rec["keypoints"]))
+    return out
+
+
+def paired_vs(rows: Sequence[Dict[str, Any]], failure_deg: float = FAILURE_DEG,
+              reference: str = REFERENCE, n_boot: int = 2000) -> Dict[str, Dict[str, Any]]:
+    """Every selection against ``reference`` over ``rows`` (each ``{"sequence", "per_pair",
+    "pairs"?}``, e.g. one sequence × detector, or all detectors of a sequence: pooled).
+
+    A case is a (row, pair, seed); a cluster is a (sequence, pair): a pair's detectors and
+    seeds are resampled together. Returns per selection: ``failure_diff`` (mean failure of the
+    selection minus the reference's), its bootstrap ``interval``, the failure rates, ``cases``,
+    ``clusters`` and the sign test on per-pair median errors (over seeds).
+    """
+    out: Dict[str, Dict[str, Any]] = {}
+    names = [n for n in rows[0]["per_pair"] if n != reference]
+    for name in names:
+        sums: Dict[Tuple[str, int], float] = {}
+        counts: Dict[Tuple[str, int], int] = {}
+        a_med, b_med, fa, fb = [], [], 0.0, 0.0
+        for row in rows:
+            ea = np.asarray(row["per_pair"][name]["error"], np.float64)
+            eb = np.asarray(row["per_pair"][reference]["error"], np.float64)
+            da = (ea > failure_deg).astype(np.float64)
+            db = (eb > failure_deg).astype(np.float64)
+            fa, fb = fa + da.sum(), fb + db.sum()
+            for p in range(len(ea)):
+                key = (str(row.get("sequence", "")), p)
+                sums[key] = sums.get(key, 0.0) + float((da[p] - db[p]).sum())
+                counts[key] = counts.get(key, 0) + int(da.shape[1])
+            a_med.extend(np.median(ea, axis=1).tolist())
+            b_med.extend(np.median(eb, axis=1).tolist())
+        keys = sorted(sums)
+        mean, lo, hi = cluster_bootstrap([sums[k] for k in keys], [counts[k] for k in keys], n_boot=n_boot)
+        total = float(sum(counts.values()))
+        out[name] = {"failure_diff": mean, "interval": [lo, hi], "failure_rate": fa / total,
+                     "reference_failure_rate": fb / total, "cases": int(total), "clusters": len(keys),
+                     "sign_test": sign_test(a_med, b_med)}
+    return out
