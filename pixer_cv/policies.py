@@ -235,9 +235,10 @@ class Spread(Policy):
         pool: over-detection factor (:mod:`pixer_cv.overdetect`): the detector is asked for
             about ``pool`` × its configured count and the target is chosen from those
             candidates (1 = choose from the bare detector's own keypoints).
-        rank: ``"score"`` (PIXER's S = P·(1−U), ties by response) or ``"response"`` (the
-            detector's own, ties by S); with ``rank="response"`` and ``veto=0`` this is the
-            no-learning ``spread`` control (the network is not run).
+        rank: ``"score"`` (PIXER's S = P·(1−U), ties by response), ``"response"`` (the
+            detector's own, ties by S) or ``"utility"`` (the utility head's map, ties by
+            response: weights with a utility head); with ``rank="response"`` and ``veto=0``
+            this is the no-learning ``spread`` control (the network is not run).
         veto: fraction of the candidates with the lowest ``veto_by`` excluded before ranking
             (never so many that fewer than the target remain).
         veto_by: ``"score"`` (S) or ``"utility"`` (the utility head's map, issue #27: needs
@@ -245,6 +246,9 @@ class Spread(Policy):
         cell: grid cell size in pixels.
         floor: never return fewer than ``min(floor, n_bare)`` (a fewer-keypoints mode that
             leaves sparse frames alone); 0 = no floor.
+        veto_in: ``"image"`` (the lowest ``veto`` fraction of all candidates) or ``"cell"``
+            (the lowest fraction of each grid cell's candidates, never a cell's last one:
+            :func:`cell_veto`) — a veto inside the grid never empties a region.
 
     Returned keypoints keep the detector's order.
     """
@@ -257,6 +261,7 @@ class Spread(Policy):
     cell: int = 32
     floor: int = 0
     veto_by: str = "score"
+    veto_in: str = "image"
     name = "spread"
 
     def __post_init__(self) -> None:
@@ -273,6 +278,8 @@ class Spread(Policy):
             raise ValueError(f"veto must be in [0, 1), got {self.veto}")
         if self.veto_by not in VETO_KEYS:
             raise ValueError(f"veto_by must be one of {VETO_KEYS}, got {self.veto_by!r}")
+        if self.veto_in not in VETO_SCOPES:
+            raise ValueError(f"veto_in must be one of {VETO_SCOPES}, got {self.veto_in!r}")
 
     def target(self, n_bare: int) -> int:
         n_bare = int(n_bare)
@@ -283,16 +290,17 @@ class Spread(Policy):
         return max(k, min(int(self.floor), n_bare))
 
     def needs_maps(self) -> bool:
-        return self.rank == "score" or float(self.veto) > 0
+        return self.rank in ("score", "utility") or float(self.veto) > 0
 
     def keeps_bare_count(self) -> bool:
         return int(self.n) == 0 and float(self.keep) == 1.0
 
     def needs_utility(self) -> bool:
-        return float(self.veto) > 0 and self.veto_by == "utility"
+        return (float(self.veto) > 0 and self.veto_by == "utility") or self.rank == "utility"
 
     def widens_short_caps(self) -> bool:
-        return self.needs_utility()
+        """Only the image-wide utility veto (issue #28) widens short caps."""
+        return float(self.veto) > 0 and self.veto_by == "utility" and self.veto_in == "image"
 
     def select(self, points, prob_at, unc_at, responses, shape, n_bare=None, utility_at=None):
         m = len(points)
@@ -305,19 +313,24 @@ class Spread(Policy):
         s = None
         if self.needs_maps():
             s = featureness_score(np.asarray(prob_at), np.asarray(unc_at)).astype(np.float64)
+        util = None
+        if self.needs_utility():
+            if utility_at is None:
+                raise ValueError(f"{self!r} needs the utility map (weights with a utility head)")
+            util = np.asarray(utility_at, np.float64).reshape(-1)
         if float(self.veto) > 0:
-            n_veto = min(int(math.ceil(float(self.veto) * m - 1e-9)), m - k)
-            if n_veto > 0:
-                if self.veto_by == "utility":
-                    if utility_at is None:
-                        raise ValueError("veto_by='utility' needs the utility map (weights with a utility head)")
-                    bad = np.asarray(utility_at, np.float64).reshape(-1)
-                else:
-                    bad = s
-                worst_first = np.lexsort((resp, bad))  # lowest first, ties: lowest response
-                allowed = np.sort(worst_first[n_veto:])
+            bad = util if self.veto_by == "utility" else s
+            if self.veto_in == "cell":
+                allowed = cell_veto(pts, bad, resp, float(self.veto), int(self.cell), k)
+            else:
+                n_veto = min(int(math.ceil(float(self.veto) * m - 1e-9)), m - k)
+                if n_veto > 0:
+                    worst_first = np.lexsort((resp, bad))  # lowest first, ties: lowest response
+                    allowed = np.sort(worst_first[n_veto:])
         if self.rank == "score":
             key, tie = s[allowed], resp[allowed]
+        elif self.rank == "utility":
+            key, tie = util[allowed], resp[allowed]
         else:
             key, tie = resp[allowed], (None if s is None else s[allowed])
         chosen = spread_select(pts[allowed], key, k, int(self.cell), tie)
@@ -346,8 +359,36 @@ class Spread(Policy):
         return out
 
 
-RANK_KEYS = ("score", "response")
+RANK_KEYS = ("score", "response", "utility")
 VETO_KEYS = ("score", "utility")
+VETO_SCOPES = ("image", "cell")
+
+
+def cell_veto(points: np.ndarray, bad: np.ndarray, responses: np.ndarray, fraction: float,
+              cell: int, k: int) -> np.ndarray:
+    """Indices (sorted) left after vetoing, in every ``cell``-px cell of ``n_c`` candidates, its
+    ``min(⌈fraction · n_c⌉, n_c − 1)`` lowest by ``bad`` (ties: the lower response first): a
+    cell keeps at least one candidate. When fewer than ``k`` remain, the vetoed ones come back
+    best ``bad`` first (ties: higher response) until ``k`` do.
+
+    Args:
+        points: (N, 2) float (x, y); bad / responses: (N,) float; fraction in [0, 1); k ≥ 0.
+    """
+    m = len(points)
+    pts = np.asarray(points, np.float64).reshape(-1, 2)
+    bad, resp = np.asarray(bad, np.float64).reshape(-1), np.asarray(responses, np.float64).reshape(-1)
+    cells = (pts[:, 1] // cell).astype(np.int64) * 1_000_003 + (pts[:, 0] // cell).astype(np.int64)
+    vetoed = np.zeros(m, bool)
+    order = np.lexsort((resp, bad))  # worst first
+    for c in np.unique(cells):
+        mine = order[cells[order] == c]
+        n_veto = min(int(math.ceil(fraction * len(mine) - 1e-9)), len(mine) - 1)
+        vetoed[mine[:n_veto]] = True
+    short = int(k) - int((~vetoed).sum())
+    if short > 0:
+        back = [i for i in order[::-1] if vetoed[i]][:short]  # best vetoed first
+        vetoed[back] = False
+    return np.flatnonzero(~vetoed)
 
 
 POLICIES: Registry[type] = Registry("policy")

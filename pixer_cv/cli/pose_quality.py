@@ -37,6 +37,8 @@ def register(sub) -> None:
                    help="another PIXER selection (repeatable), e.g. 'cal=auto@W.pt'")
     p.add_argument("--seeds", type=int, default=3)
     p.add_argument("--matcher", default="crosscheck", choices=("crosscheck", "ratio"))
+    p.add_argument("--best-n", type=int, default=0,
+                   help="crosscheck matcher: keep the N best matches (0 = all), as client code does")
     p.add_argument("--estimator", default="usac", choices=("ransac", "usac", "prosac"))
     p.add_argument("--position-prior", default=None, help="a PositionPrior JSON: adds that control")
     p.add_argument("--jobs", type=int, default=2, help="sequence × detector tasks in parallel processes")
@@ -139,7 +141,8 @@ def _check(args: argparse.Namespace, dets: List[str]) -> None:
         raise ValueError(f"unknown feature type(s) {unknown or dets}; available: {', '.join(features.available())}")
     if args.jobs < 1:
         raise ValueError(f"--jobs must be >= 1, got {args.jobs}")
-    PoseQualityConfig(seeds=args.seeds, matcher=args.matcher, estimator=args.estimator, stride=args.stride)
+    PoseQualityConfig(seeds=args.seeds, matcher=args.matcher, estimator=args.estimator, stride=args.stride,
+                      best_n=args.best_n)
     frames = parse_frames(args.frames)
     for d in args.seq_dirs:
         cut(load_sequence(d), frames)  # a format or range error now, not in a worker
@@ -165,7 +168,7 @@ def run(args: argparse.Namespace) -> int:
     steps = _steps(args.step, len(args.seq_dirs))
     frames = parse_frames(args.frames)
     config = {"seeds": args.seeds, "matcher": args.matcher, "estimator": args.estimator,
-              "stride": args.stride}
+              "stride": args.stride, "best_n": args.best_n}
     tasks = [(d, frames, s, det, args.policy, args.weights, tuple(args.candidate), config, args.position_prior)
              for d, s in zip(args.seq_dirs, steps) for det in dets]
     rows = _run_tasks(tasks, args.jobs, args.quiet)

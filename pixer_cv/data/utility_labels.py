@@ -170,8 +170,17 @@ def save_labels(frames: Sequence[FrameLabels], path: Union[str, Path], meta: Dic
         labels=cat("labels", np.int8, (0, k)),
         partners=np.asarray([f.partners for f in frames], np.int32).reshape(-1, k),
         shapes=np.asarray([f.shape for f in frames], np.int64).reshape(-1, 2),
-        meta=np.asarray(json.dumps(meta)))
+        meta=np.asarray(json.dumps(meta)), **_extra_arrays(frames))
     tmp.replace(path)  # atomic: a killed run never leaves a half-written cache
+
+
+EXTRA_ARRAYS = ("parallax",)
+"""Per-keypoint arrays in ``FrameLabels.extra`` that :func:`save_labels` keeps (when every frame has one)."""
+
+
+def _extra_arrays(frames: Sequence[FrameLabels]) -> Dict[str, np.ndarray]:
+    return {f"extra_{name}": np.concatenate([np.asarray(f.extra[name], np.float32) for f in frames])
+            for name in EXTRA_ARRAYS if frames and all(name in f.extra for f in frames)}
 
 
 def load_labels(path: Union[str, Path]) -> Tuple[List[FrameLabels], Dict[str, Any]]:
@@ -179,9 +188,11 @@ def load_labels(path: Union[str, Path]) -> Tuple[List[FrameLabels], Dict[str, An
     with np.load(path, allow_pickle=False) as z:
         ends = np.cumsum(z["counts"])
         starts = ends - z["counts"]
+        extras = {name: z[f"extra_{name}"] for name in EXTRA_ARRAYS if f"extra_{name}" in z.files}
         frames = [FrameLabels(int(fr), z["points"][a:b], z["responses"][a:b], z["sizes"][a:b],
                               z["octaves"][a:b], z["labels"][a:b], z["partners"][n],
-                              tuple(int(v) for v in z["shapes"][n]))
+                              tuple(int(v) for v in z["shapes"][n]),
+                              {name: arr[a:b] for name, arr in extras.items()})
                   for n, (fr, a, b) in enumerate(zip(z["frame"], starts, ends))]
         return frames, json.loads(str(z["meta"]))
 

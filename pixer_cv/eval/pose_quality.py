@@ -65,7 +65,8 @@ class PoseQualityConfig:
     Attributes:
         step: pairs are (i, i + step).
         seeds: RANSAC seeds per pair (0 … seeds − 1).
-        matcher: ``"crosscheck"`` (all cross-checked matches) or ``"ratio"`` (Lowe's test at ``ratio``).
+        matcher: ``"crosscheck"`` (cross-checked matches, the ``best_n`` smallest distances;
+            0 = all) or ``"ratio"`` (Lowe's test at ``ratio``).
         estimator / prob / threshold_px / min_inliers: the pose core's (:class:`~pixer_cv.eval.core.VOConfig`).
         coverage_cell: cell size (px) of the inlier coverage.
         failure_deg: the failure threshold (:data:`~pixer_cv.eval.pose_stats.FAILURE_DEG`).
@@ -83,8 +84,11 @@ class PoseQualityConfig:
     coverage_cell: int = 64
     failure_deg: float = FAILURE_DEG
     stride: int = 1
+    best_n: int = 0
 
     def __post_init__(self) -> None:
+        if int(self.best_n) < 0 or (self.matcher == "ratio" and int(self.best_n) != 0):
+            raise ValueError("best_n must be >= 0, and is only used by the crosscheck matcher")
         if int(self.step) < 1 or int(self.seeds) < 1 or int(self.stride) < 1:
             raise ValueError(f"step, seeds and stride must be >= 1, got {self.step}, {self.seeds}, {self.stride}")
         if self.matcher not in MATCHERS:
@@ -182,7 +186,7 @@ def match_points(ref: Selected, cur: Selected, norm: int, config: PoseQualityCon
     if d_ref is None or d_cur is None or len(d_ref) < 2 or len(d_cur) < 1:
         return np.zeros((0, 2)), np.zeros((0, 2))
     if config.matcher == "crosscheck":
-        q, t = crosscheck_best_n(d_cur, d_ref, norm, 0)
+        q, t = crosscheck_best_n(d_cur, d_ref, norm, int(config.best_n))
     else:
         q, t = ratio_test_match(cv2.BFMatcher(int(norm)), d_cur, d_ref, config.ratio)
     return p_ref[t], p_cur[q]

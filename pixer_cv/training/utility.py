@@ -78,7 +78,9 @@ def prepare_frames(net: Any, sequence: Any, labelled: Sequence[Any], group: str)
     Args:
         net: a ``PixerNet`` (eval mode).
         sequence: the :class:`~pixer_cv.data.sequences.Sequence` the labels came from.
-        labelled: :class:`~pixer_cv.data.utility_labels.FrameLabels` (any detectors).
+        labelled: :class:`~pixer_cv.data.utility_labels.FrameLabels` (any detectors); a
+            frame whose ``extra["target"]`` is set ((N,) in [0, 1], −1 = none) uses it instead
+            of the mean of its labels.
         group: the sequence's name (held-out split by frame index within it).
     """
     by_frame: Dict[int, List[Any]] = {}
@@ -94,7 +96,12 @@ def prepare_frames(net: Any, sequence: Any, labelled: Sequence[Any], group: str)
         prob = torch.sigmoid(res.logits)
         pts, tgt = [], []
         for f in by_frame[i]:
-            t, has = frame_target(f.labels)
+            if "target" in f.extra:  # a target of its own (pixer_cv.data.step_labels)
+                tgt_all = np.asarray(f.extra["target"], np.float32)
+                has = tgt_all >= 0
+                t = tgt_all[has]
+            else:
+                t, has = frame_target(f.labels)
             pts.append(np.asarray(f.points)[has])
             tgt.append(t)
         points = np.concatenate(pts) if pts else np.zeros((0, 2))

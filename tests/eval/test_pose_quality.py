@@ -51,7 +51,8 @@ def test_config_pairs_and_refusals():
     assert PoseQualityConfig(step=1, stride=2).pairs(5) == [(0, 1), (2, 3)]
     assert PoseQualityConfig(step=5).pairs(5) == []
     for bad in ({"step": 0}, {"seeds": 0}, {"matcher": "flann"}, {"estimator": "lmeds"},
-                {"min_inliers": 4}, {"failure_deg": 180.0}):
+                {"min_inliers": 4}, {"failure_deg": 180.0}, {"best_n": -1},
+                {"matcher": "ratio", "best_n": 300}):
         with pytest.raises(ValueError):
             PoseQualityConfig(**bad)
 

@@ -1,0 +1,74 @@
+"""Step labels weighted by translational parallax (issue #34 item 3): exact values by hand,
+then real frames, the cache round trip and the training target."""
+from __future__ import annotations
+
+import math
+
+import cv2
+import numpy as np
+import pytest
+
+from pixer_cv.data.step_labels import (frames_with_targets, label_steps, parallax_target,
+                                       translational_parallax)
+from pixer_cv.data.utility_labels import load_labels, save_labels
+
+
+def test_parallax_by_hand():
+    """f = 100, principal point 0: the infinite homography of Rz(90°) is the rotation itself,
+    (10, 0) → (0, 10); the match sits at (3, 14): parallax |(3, 4)| = 5. No rotation: the flow."""
+    K = np.diag([100.0, 100.0, 1.0])
+    a = math.radians(90)
+    Rz = np.array([[math.cos(a), -math.sin(a), 0], [math.sin(a), math.cos(a), 0], [0, 0, 1]])
+    assert translational_parallax([[10.0, 0.0]], [[3.0, 14.0]], K, Rz)[0] == pytest.approx(5.0, abs=1e-12)
+    assert translational_parallax([[1.0, 2.0], [0, 0]], [[4.0, 6.0], [0, 0]], K, np.eye(3)).tolist() == [5.0, 0.0]
+
+
+def test_parallax_target_by_hand():
+    """correct parallaxes 2, 4, 6 → median 4 → ½, 1, 1; wrong 0; no partner −1."""
+    t = parallax_target([1, 1, 1, 0, -1], [2, 4, 6, 9, 9])
+    assert t.tolist() == [0.5, 1.0, 1.0, 0.0, -1.0] and t.dtype == np.float32
+    assert parallax_target([0, -1], [1, 1]).tolist() == [0.0, -1.0]  # nothing correct
+    assert parallax_target([1, 1], [0, 0]).tolist() == [1.0, 1.0]  # no parallax at all
+
+
+@pytest.fixture(scope="module")
+def labelled():
+    from pixer_cv.cli.pose_quality import cut
+    from pixer_cv.data.sequences import load_sequence
+
+    return label_steps(cut(load_sequence("sample"), (0, 3)), cv2.ORB_create(500), 1)
+
+
+def test_label_steps_on_real_frames(labelled, tmp_path):
+    assert [f.frame for f in labelled] == [0, 1] and [f.partners.tolist() for f in labelled] == [[1], [2]]
+    for f in labelled:
+        lab, par = f.labels[:, 0], f.extra["parallax"]
+        assert set(np.unique(lab)) <= {0, 1} and 0.2 < lab.mean() < 0.9
+        assert np.all(par[lab == 0] == 0) and np.all(par[lab == 1] > 0)
+    save_labels(labelled, tmp_path / "l.npz", {"x": 1})
+    back, meta = load_labels(tmp_path / "l.npz")
+    assert meta == {"x": 1}
+    assert np.array_equal(back[1].extra["parallax"], labelled[1].extra["parallax"])
+    t = frames_with_targets(back)[0].extra["target"]
+    assert np.all((t >= 0) & (t <= 1)) and np.array_equal(t > 0, back[0].labels[:, 0] == 1)
+
+
+def test_evaluation_sequences_are_refused():
+    class Seq:
+        name = "kitti_00_first200"
+
+    with pytest.raises(ValueError, match="evaluation sequence"):
+        label_steps(Seq(), cv2.ORB_create(10), 1)
+    with pytest.raises(ValueError, match="step and stride"):
+        label_steps(type("S", (), {"name": "x"})(), cv2.ORB_create(10), 0)
+
+
+def test_prepare_frames_uses_the_weighted_target(labelled, random_pixer):
+    from pixer_cv.cli.pose_quality import cut
+    from pixer_cv.data.sequences import load_sequence
+    from pixer_cv.training.utility import prepare_frames
+
+    seq = cut(load_sequence("sample"), (0, 3))
+    frames = prepare_frames(random_pixer.net.eval(), seq, frames_with_targets(labelled[:1]), "s")
+    expect = frames_with_targets(labelled[:1])[0].extra["target"]
+    assert np.array_equal(frames[0].target.numpy(), expect)
