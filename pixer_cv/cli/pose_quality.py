@@ -33,8 +33,9 @@ def register(sub) -> None:
     p.add_argument("--detectors", default=",".join(DETECTORS))
     p.add_argument("--policy", default="auto", help="the PIXER selection measured as `pixer`")
     p.add_argument("--weights", default=None, help="its weight file (.pt or .onnx; default: shipped)")
-    p.add_argument("--candidate", action="append", default=[], metavar="NAME=POLICY[@WEIGHTS]",
-                   help="another PIXER selection (repeatable), e.g. 'cal=auto@W.pt'")
+    p.add_argument("--candidate", action="append", default=[], metavar="NAME=POLICY[@WEIGHTS][@scale=S]",
+                   help="another PIXER selection (repeatable), e.g. 'cal=auto@W.pt' or "
+                        "'half=auto@scale=0.5' (the network at inference_scale 0.5)")
     p.add_argument("--seeds", type=int, default=3)
     p.add_argument("--matcher", default="crosscheck", choices=("crosscheck", "ratio"))
     p.add_argument("--best-n", type=int, default=0,
@@ -46,13 +47,27 @@ def register(sub) -> None:
     p.set_defaults(func=run)
 
 
-def parse_candidate(text: str) -> Tuple[str, str, Optional[str]]:
-    """``NAME=POLICY[@WEIGHTS]`` → (name, policy text, weights path or None)."""
+def parse_candidate(text: str) -> Tuple[str, str, Optional[str], float]:
+    """``NAME=POLICY[@WEIGHTS][@scale=S]`` → (name, policy text, weights path or None,
+    inference scale)."""
     name, sep, rest = text.partition("=")
-    policy, _, weights = rest.partition("@")
+    policy, *tail = rest.split("@")
+    weights, scale = None, 1.0
+    for part in tail:
+        if part.strip().startswith("scale="):
+            try:
+                scale = float(part.strip()[len("scale="):])
+            except ValueError:
+                scale = float("nan")
+            if not 0.0 < scale <= 1.0:
+                raise ValueError(f"--candidate scale must be in (0, 1], got {part!r}")
+        elif part.strip() and weights is None:
+            weights = part.strip()
+        else:
+            raise ValueError(f"--candidate must look like NAME=POLICY[@WEIGHTS][@scale=S], got {text!r}")
     if not sep or not name.strip() or not policy.strip():
-        raise ValueError(f"--candidate must look like NAME=POLICY[@WEIGHTS], got {text!r}")
-    return name.strip(), policy.strip(), (weights.strip() or None)
+        raise ValueError(f"--candidate must look like NAME=POLICY[@WEIGHTS][@scale=S], got {text!r}")
+    return name.strip(), policy.strip(), weights, scale
 
 
 def parse_frames(text: Optional[str]) -> Optional[Tuple[int, int]]:
@@ -87,17 +102,17 @@ def _choices(policy: str, weights: Optional[str], candidates: Sequence[str]) -> 
     from ..policies import resolve_policy
     from ..runtime.pixer import Pixer
 
-    models: Dict[Optional[str], Any] = {}
+    models: Dict[Tuple[Optional[str], float], Any] = {}
 
-    def model(path: Optional[str]) -> Any:
-        if path not in models:
-            models[path] = Pixer.load(path)
-        return models[path]
+    def model(path: Optional[str], scale: float = 1.0) -> Any:
+        if (path, scale) not in models:
+            models[(path, scale)] = Pixer.load(path, **({} if scale == 1.0 else {"inference_scale": scale}))
+        return models[(path, scale)]
 
     out = [Choice("pixer", resolve_policy(policy=policy, model=model(weights)), model(weights))]
     for text in candidates:
-        name, pol, w = parse_candidate(text)
-        out.append(Choice(name, resolve_policy(policy=pol, model=model(w)), model(w)))
+        name, pol, w, scale = parse_candidate(text)
+        out.append(Choice(name, resolve_policy(policy=pol, model=model(w, scale)), model(w, scale)))
     return out
 
 

@@ -131,6 +131,18 @@ def test_choices_must_share_the_candidates(sample4):
                           Choice("b", parse_policy("spread:keep=1,pool=2"), pixer)], np.random.default_rng(0))
 
 
+def test_parse_candidate():
+    from pixer_cv.cli.pose_quality import parse_candidate
+
+    assert parse_candidate("a=auto") == ("a", "auto", None, 1.0)
+    assert parse_candidate("b=spread:keep=1,pool=1.5@W.pt") == ("b", "spread:keep=1,pool=1.5", "W.pt", 1.0)
+    assert parse_candidate("c=auto@scale=0.5") == ("c", "auto", None, 0.5)
+    assert parse_candidate("d=auto@W.pt@scale=0.25") == ("d", "auto", "W.pt", 0.25)
+    for bad in ("auto", "=auto", "e=", "f=auto@scale=0", "g=auto@scale=x", "h=auto@a@b"):
+        with pytest.raises(ValueError):
+            parse_candidate(bad)
+
+
 def test_cli_writes_the_report_and_refuses_bad_flags(tmp_path, capsys):
     from pixer_cv.cli import main
 
