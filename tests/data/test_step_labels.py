@@ -53,6 +53,15 @@ def test_label_steps_on_real_frames(labelled, tmp_path):
     assert np.all((t >= 0) & (t <= 1)) and np.array_equal(t > 0, back[0].labels[:, 0] == 1)
 
 
+def test_the_partner_is_step_frames_later():
+    from pixer_cv.cli.pose_quality import cut
+    from pixer_cv.data.sequences import load_sequence
+
+    frames = label_steps(cut(load_sequence("sample"), (0, 4)), cv2.ORB_create(200), 2)
+    assert [(f.frame, f.partners.tolist()) for f in frames] == [(0, [2]), (1, [3])]
+    assert label_steps(cut(load_sequence("sample"), (0, 4)), cv2.ORB_create(200), 1, stride=2)[1].frame == 2
+
+
 def test_evaluation_sequences_are_refused():
     class Seq:
         name = "kitti_00_first200"

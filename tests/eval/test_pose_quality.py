@@ -40,6 +40,42 @@ def test_pair_pose_recovers_a_known_motion():
     assert r.direction[0] == pytest.approx(expect, abs=1e-3) and r.error[0] == r.direction[0]
 
 
+def test_seeds_coverage_and_the_inlier_floor(monkeypatch):
+    """Seed 0 is OpenCV's plain run, seed s ≥ 1 the VO's frame_seed(s, frame); coverage counts
+    the 64-px cells of the current frame's inliers; fewer inliers than min_inliers is no pose."""
+    import pixer_cv.eval.pose_quality as pq
+    from pixer_cv.eval.core import frame_seed
+
+    R, t = _rz(1.0), np.array([0.0, 0.0, 1.0])
+    p_ref, p_cur = _scene(R, t, n=50, seed=3)
+    seen = []
+    real = pq.estimate_relative_pose
+    monkeypatch.setattr(pq, "estimate_relative_pose", lambda *a, **k: seen.append(k["seed"]) or real(*a, **k))
+    r = pair_pose(p_ref, p_cur, K, R, t, frame=7, config=PoseQualityConfig(seeds=3))
+    assert seen == [None, frame_seed(1, 7), frame_seed(2, 7)]
+    cells = {(int(x) // 64, int(y) // 64) for x, y in p_cur}
+    assert r.coverage.tolist() == [len(cells)] * 3
+    r = pair_pose(p_ref, p_cur, K, R, t, frame=7, config=PoseQualityConfig(seeds=1, min_inliers=51))
+    assert r.error.tolist() == [NO_POSE_DEG] and r.inliers.tolist() == [50]
+
+
+def test_match_points_by_hand():
+    """Binary descriptors: cur = (C, A), ref = (A, B, C) → cross-checked matches cur0↔ref2,
+    cur1↔ref0 (distance 0, ties in query order)."""
+    from pixer_cv.eval.pose_quality import match_points
+
+    A, B, C = (np.full(32, v, np.uint8) for v in (0, 0x0F, 0xFF))
+    ref = (np.array([[0.0, 0], [1, 1], [2, 2]]), np.stack([A, B, C]))
+    cur = (np.array([[10.0, 10], [20, 20]]), np.stack([C, A]))
+    import cv2
+
+    p_ref, p_cur = match_points(ref, cur, cv2.NORM_HAMMING, PoseQualityConfig())
+    assert p_ref.tolist() == [[2, 2], [0, 0]] and p_cur.tolist() == [[10, 10], [20, 20]]
+    p_ref, _ = match_points(ref, cur, cv2.NORM_HAMMING, PoseQualityConfig(best_n=1))
+    assert p_ref.tolist() == [[2, 2]]
+    assert match_points(ref, (cur[0], None), cv2.NORM_HAMMING, PoseQualityConfig())[0].shape == (0, 2)
+
+
 def test_too_few_points_is_no_pose():
     r = pair_pose(np.zeros((4, 2)), np.ones((4, 2)), K, np.eye(3), np.array([0, 0, 1.0]), 1,
                   PoseQualityConfig(seeds=3))
@@ -71,6 +107,8 @@ def test_paired_vs_by_hand():
     # two detectors of one sequence share a pair's cluster: still 2 clusters, 8 cases
     both = paired_vs([row, row])["A"]
     assert both["clusters"] == 2 and both["cases"] == 8 and both["failure_diff"] == -0.25
+    other = dict(row, sequence="t")  # another sequence's pairs are other clusters
+    assert paired_vs([row, other])["A"]["clusters"] == 4
 
 
 @pytest.fixture(scope="module")

@@ -76,6 +76,7 @@ def test_cluster_bootstrap_by_hand():
     assert cluster_bootstrap([3.0], [4]) == (0.75, 0.75, 0.75)  # one cluster: no spread
     mean, lo, hi = cluster_bootstrap([1.0, -1.0], [2, 2], n_boot=4000)
     assert mean == 0.0 and lo == -0.5 and hi == 0.5  # resamples of 2 clusters: -½, 0, ½
+    assert cluster_bootstrap([1.0, 0.0], [1, 3])[0] == 0.25  # cases weigh, not clusters (not ½)
     a = cluster_bootstrap([1.0, 0.0, 2.0], [1, 1, 1], seed=7)
     assert a == cluster_bootstrap([1.0, 0.0, 2.0], [1, 1, 1], seed=7)  # reproducible
     with pytest.raises(ValueError, match="at least one case"):

@@ -186,6 +186,9 @@ def test_quantize_another_model(tmp_path, camera, kitti_frame):
     fp32 = export_onnx(trained.net)
     data = quantize_onnx(fp32, [camera, kitti_frame], out=tmp_path / "m.int8.onnx")
     assert is_quantized(data) and not is_quantized(fp32)
+    graph = onnx.load_from_string(data).graph
+    producer = {o: n.op_type for n in graph.node for o in n.output}
+    assert {producer[o.name] for o in graph.output} == {"Sigmoid"}  # the tail is float (issue #33)
     meta = {p.key: p.value for p in onnx.load_from_string(data).metadata_props}
     assert meta["pixer_cv.preset"] == "lite" and meta["pixer_cv.quantized"] == "int8"
     q = Pixer.from_onnx(tmp_path / "m.int8.onnx")
