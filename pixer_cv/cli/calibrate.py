@@ -41,7 +41,8 @@ def register(sub) -> None:
     p.add_argument("--out", required=True, help="weight file to write (.pt)")
     p.add_argument("--detector", default="ORB",
                    help="feature type(s) whose keypoints are labelled, comma-separated (default ORB)")
-    p.add_argument("--minutes", type=float, default=5.0, help="training time cap (default 5)")
+    p.add_argument("--minutes", type=float, default=None,
+                   help="training time cap in minutes (default: CalibrateConfig's, 5)")
     p.add_argument("--steps", type=int, default=1500, help="training steps (default 1500)")
     p.add_argument("--frames", default=None, help="START:STOP frames to use (default all)")
     p.add_argument("--stride", type=int, default=1, help="read every N-th frame")
@@ -49,6 +50,8 @@ def register(sub) -> None:
                    help="label at most this many frames (evenly spaced)")
     p.add_argument("--offsets", default=None,
                    help="label offsets in frames, e.g. 2,6 (default: chosen from the motion)")
+    p.add_argument("--max-gap", type=int, default=None,
+                   help="the largest frame gap tried when choosing offsets (default 30)")
     p.add_argument("--fx", type=float, default=None,
                    help="focal length (px) when there is no calib.txt; without either, a "
                         "fundamental matrix is fitted (no intrinsics needed)")
@@ -71,9 +74,13 @@ def run(args: argparse.Namespace) -> int:
     unknown = [d for d in dets if d not in features.available()]
     if unknown or not dets:
         raise ValueError(f"unknown feature type(s) {unknown or dets}; available: {', '.join(features.available())}")
-    config = CalibrateConfig(detectors=dets, steps=args.steps, minutes=args.minutes, seed=args.seed,
+    label_args = {"offsets": _offsets(args.offsets)}
+    if args.max_gap is not None:
+        label_args["max_gap"] = args.max_gap
+    timing = {} if args.minutes is None else {"minutes": args.minutes}
+    config = CalibrateConfig(detectors=dets, steps=args.steps, seed=args.seed,
                              max_labelled_frames=args.max_labelled_frames,
-                             labels=RansacLabelConfig(offsets=_offsets(args.offsets)))
+                             labels=RansacLabelConfig(**label_args), **timing)
     footage = open_footage(args.footage, frames=_frames(args.frames), stride=args.stride)
     if args.fx is not None:
         footage.K = intrinsics_matrix(args.fx, args.fy, args.cx, args.cy, footage.image(0).shape[:2])

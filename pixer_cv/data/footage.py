@@ -55,6 +55,23 @@ class Footage:
     def __len__(self) -> int:
         return len(self.frame_ids)
 
+    def content_digest(self) -> str:
+        """A digest of what the frames *are* (issue #35): each image file's bytes (a folder) or
+        each decoded frame's pixels (a video), in order, and the intrinsics. Re-recorded footage
+        in the same place gets another digest; the same footage by another path the same."""
+        import hashlib
+
+        h = hashlib.blake2b(digest_size=12)
+        h.update(repr(None if self.K is None else np.round(np.asarray(self.K, np.float64), 9).tolist()).encode())
+        if self._decoded is not None:
+            for frame in self._decoded:
+                h.update(repr(frame.shape).encode())
+                h.update(np.ascontiguousarray(frame).tobytes())
+        else:
+            for path in self._files or []:
+                h.update(Path(path).read_bytes())
+        return h.hexdigest()
+
     def image(self, i: int) -> np.ndarray:
         """Frame ``i`` (0-based, after the cut) as (H, W) uint8."""
         if not 0 <= int(i) < len(self):

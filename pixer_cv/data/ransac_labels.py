@@ -186,7 +186,8 @@ def choose_offsets(n_frames: int, detection: Callable[[int], Detection], matcher
 
 
 def label_footage(footage: Any, detector: Any, config: RansacLabelConfig = RansacLabelConfig(),
-                  progress: Optional[Callable[[int], None]] = None) -> Tuple[List[FrameLabels], Dict[str, Any]]:
+                  progress: Optional[Callable[[int], None]] = None,
+                  done: Sequence[FrameLabels] = ()) -> Tuple[List[FrameLabels], Dict[str, Any]]:
     """Label ``detector``'s keypoints on every ``config.stride``-th frame of ``footage``.
 
     Args:
@@ -196,6 +197,9 @@ def label_footage(footage: Any, detector: Any, config: RansacLabelConfig = Ransa
             :class:`pixer_cv.overdetect.CandidateDetector`: the candidates a policy chooses from).
         config: :class:`RansacLabelConfig`.
         progress: called with 1 after each labelled frame.
+        done: frames an interrupted run finished (with ``config.offsets`` set to its offsets):
+            kept as they are, the rest labelled. On KeyboardInterrupt the exception carries
+            ``labelled`` (the frames finished so far) and ``offsets``, so a caller can save them.
 
     Returns:
         (frames, info): one :class:`FrameLabels` per labelled frame (``labels`` (N, K) int8,
@@ -223,9 +227,31 @@ def label_footage(footage: Any, detector: Any, config: RansacLabelConfig = Ransa
     else:
         offsets, flows = choose_offsets(n, detection, matcher, K, config)
         cache.clear()
-    out: List[FrameLabels] = []
-    pairs = without = 0
-    for i in range(0, n - 1, int(config.stride)):
+    out: List[FrameLabels] = list(done)
+    finished = {int(f.frame) for f in done}
+    try:
+        _label_frames(range(0, n - 1, int(config.stride)), finished, detection, matcher, K, offsets,
+                      n, config, out, progress, cache)
+    except KeyboardInterrupt as exc:
+        exc.labelled, exc.offsets = sorted(out, key=lambda f: f.frame), offsets  # type: ignore[attr-defined]
+        raise
+    out.sort(key=lambda f: f.frame)
+    pairs = sum(1 for f in out for g in offsets if f.frame + int(g) < n)
+    without = sum(1 for f in out for c, g in enumerate(offsets) if f.frame + int(g) < n and f.partners[c] < 0)
+    info = {"offsets": list(offsets), "flow_px_by_gap": {str(g): round(v, 2) for g, v in flows.items()},
+            "geometry": "essential matrix (intrinsics known)" if K is not None
+            else "fundamental matrix (no intrinsics)", "pairs": pairs, "pairs_without_verdict": without}
+    return out, info
+
+
+def _label_frames(frames: Sequence[int], finished: set, detection: Callable[[int], Detection], matcher: Any,
+                  K: Optional[np.ndarray], offsets: Tuple[int, ...], n: int, config: RansacLabelConfig,
+                  out: List[FrameLabels], progress: Optional[Callable[[int], None]],
+                  cache: Dict[int, Detection]) -> None:
+    """Label each frame of ``frames`` not in ``finished``, appending to ``out``."""
+    for i in frames:
+        if i in finished:
+            continue
         a = detection(i)
         labels = np.full((len(a.points), len(offsets)), -1, np.int8)
         partners = np.full(len(offsets), -1, np.int32)
@@ -233,14 +259,12 @@ def label_footage(footage: Any, detector: Any, config: RansacLabelConfig = Ransa
             j = i + int(g)
             if j >= n:
                 continue
-            pairs += 1
             qi, ti = _match(matcher, a, detection(j), config.ratio)
             inl = None
             if len(qi):
                 inl = fit_inliers(a.points[qi].astype(np.float64), detection(j).points[ti].astype(np.float64),
                                   K, config, config.seed + i * 1000 + int(g))
             if inl is None:
-                without += 1
                 continue
             partners[c] = j
             labels[:, c] = 0
@@ -251,7 +275,3 @@ def label_footage(footage: Any, detector: Any, config: RansacLabelConfig = Ransa
                                octaves=a.octaves, labels=labels, partners=partners, shape=a.shape))
         if progress is not None:
             progress(1)
-    info = {"offsets": list(offsets), "flow_px_by_gap": {str(g): round(v, 2) for g, v in flows.items()},
-            "geometry": "essential matrix (intrinsics known)" if K is not None
-            else "fundamental matrix (no intrinsics)", "pairs": pairs, "pairs_without_verdict": without}
-    return out, info

@@ -44,6 +44,13 @@ written into their card."""
 MIN_LABELLED = 2000
 """Fewer labelled keypoints (with a verdict) than this: refused, too little to learn from."""
 
+MIN_LABELLED_FRAMES = 5
+"""``max_labelled_frames`` below this is refused: a held-out fifth needs a frame of its own
+and the head frames to learn from."""
+
+DEFAULT_MINUTES = 5.0
+"""The training time cap, the one default of the CLI and :class:`CalibrateConfig`."""
+
 
 @dataclass
 class CalibrateConfig:
@@ -65,7 +72,7 @@ class CalibrateConfig:
     labels: RansacLabelConfig = field(default_factory=RansacLabelConfig)
     max_labelled_frames: int = 300
     steps: int = 1500
-    minutes: float = 6.0
+    minutes: float = DEFAULT_MINUTES
     held_out: float = 0.2
     grid: Tuple[int, int] = (8, 16)
     seed: int = 0
@@ -75,8 +82,8 @@ class CalibrateConfig:
             raise ValueError("name at least one detector")
         if not float(self.pool) >= 1.0:
             raise ValueError(f"pool must be >= 1, got {self.pool}")
-        if int(self.max_labelled_frames) < 2 or int(self.steps) < 1 or not float(self.minutes) > 0:
-            raise ValueError("need max_labelled_frames >= 2, steps >= 1, minutes > 0")
+        if int(self.max_labelled_frames) < MIN_LABELLED_FRAMES or int(self.steps) < 1 or not float(self.minutes) > 0:
+            raise ValueError(f"need max_labelled_frames >= {MIN_LABELLED_FRAMES}, steps >= 1, minutes > 0")
         if not 0.0 < float(self.held_out) < 1.0:
             raise ValueError(f"held_out must be in (0, 1), got {self.held_out}")
         if len(self.grid) != 2 or min(int(g) for g in self.grid) < 1:
@@ -103,39 +110,61 @@ def build_labels(footage: Any, config: CalibrateConfig, work: Path,
     Returns:
         (frames of all detectors, {detector: label info}).
     """
-    from .. import features
-    from ..overdetect import CandidateDetector
-
     stride = label_stride(len(footage), config)
     cfg = RansacLabelConfig(**{**asdict(config.labels), "stride": stride})
+    content = footage.content_digest()  # what the images are, not where (issue #35)
     frames: List[FrameLabels] = []
     infos: Dict[str, Any] = {}
     for n, name in enumerate(config.detectors):
         if n == 1 and cfg.offsets is None:  # the footage's motion, measured once (first detector)
             cfg = RansacLabelConfig(**{**asdict(cfg), "offsets": tuple(infos[config.detectors[0].upper()]["offsets"])})
         key = _digest({"labels": asdict(cfg), "pool": config.pool, "detector": name.upper(),
-                       "frames": list(footage.frame_ids), "source": footage.source})
+                       "content": content})
         path = work / f"labels_{name.upper()}_{key}.npz"
         if path.is_file():
             mine, meta = load_labels(path)
             info = meta["info"]
         else:
-            det = features.create(name)
-            if float(config.pool) > 1.0:
-                det = CandidateDetector(det, float(config.pool), widen=True)  # as the calibrated policy
-            total = len(range(0, len(footage) - 1, stride))
-            done = [0]
-
-            def tick(k: int) -> None:
-                done[0] += k
-                if progress is not None:
-                    progress(name.upper(), done[0], total)
-
-            mine, info = label_footage(footage, det, cfg, progress=tick)
-            save_labels(mine, path, {"info": info, "detector": name.upper()})
+            mine, info = _label_one(footage, name, cfg, config.pool, path, stride, progress)
         infos[name.upper()] = {**info, "labelled_frames": len(mine), **label_stats(mine), "file": path.name}
         frames += mine
     return frames, infos
+
+
+def _label_one(footage: Any, name: str, cfg: RansacLabelConfig, pool: float, path: Path, stride: int,
+               progress: Optional[Callable[[str, int, int], None]]) -> Tuple[List[FrameLabels], Dict[str, Any]]:
+    """One detector's labels, resumable: an interrupted labelling (Ctrl-C) saves the frames it
+    finished to ``<path>.partial.npz`` (with its offsets), and the next run labels only the rest."""
+    from .. import features
+    from ..overdetect import CandidateDetector
+
+    det = features.create(name)
+    if float(pool) > 1.0:
+        det = CandidateDetector(det, float(pool), widen=True)  # as the calibrated policy
+    partial = path.with_name(path.stem + ".partial.npz")
+    done: List[FrameLabels] = []
+    if partial.is_file():
+        done, meta = load_labels(partial)
+        cfg = RansacLabelConfig(**{**asdict(cfg), "offsets": tuple(meta["offsets"])})
+    total = len(range(0, len(footage) - 1, stride))
+    count = [len(done)]
+
+    def tick(k: int) -> None:
+        count[0] += k
+        if progress is not None:
+            progress(name.upper(), count[0], total)
+
+    try:
+        mine, info = label_footage(footage, det, cfg, progress=tick, done=done)
+    except KeyboardInterrupt as exc:
+        finished = getattr(exc, "labelled", None)
+        if finished and getattr(exc, "offsets", None) is not None:
+            save_labels(finished, partial, {"offsets": list(exc.offsets), "detector": name.upper()})
+        raise
+    save_labels(mine, path, {"info": info, "detector": name.upper()})
+    if partial.is_file():
+        partial.unlink()
+    return mine, info
 
 
 def label_stats(frames: Sequence[FrameLabels]) -> Dict[str, Any]:
@@ -179,7 +208,10 @@ def split_labels(frames: Sequence[FrameLabels], held_out: float) -> Tuple[List[F
     """(held-in, held-out) by frame index: the last ``held_out`` of the labelled frame indices
     (all detectors' labels of a frame fall on the same side)."""
     ids = sorted({int(f.frame) for f in frames})
-    cut = ids[int(round(len(ids) * (1.0 - float(held_out))))] if len(ids) > 1 else ids[-1] + 1
+    if len(ids) < 2:
+        raise ValueError(f"{len(ids)} labelled frame(s): a held-out split needs at least 2")
+    # at least one frame on each side
+    cut = ids[min(max(int(round(len(ids) * (1.0 - float(held_out)))), 1), len(ids) - 1)]
     return [f for f in frames if f.frame < cut], [f for f in frames if f.frame >= cut]
 
 
@@ -206,42 +238,52 @@ def calibrate(footage: Any, out: PathLike, config: CalibrateConfig = CalibrateCo
     from ..runtime.pixer import Pixer
     from ..runtime.weights import pretrained_path, read_weights, save_weights
     from .checkpoint import load_checkpoint, save_checkpoint, write_json
-    from .utility import UtilityConfig, evaluate, prepare_frames, split_held_out, train_head
+    from .utility import UtilityConfig, evaluate, prepare_frames, train_head
 
     t_start = time.time()
     out = Path(out)
     if out.suffix.lower() != ".pt":
         raise ValueError(f"--out must be a .pt weight file, got {out} (export it to ONNX afterwards)")
     work = out.with_name(out.name + ".calib")
-    work.mkdir(parents=True, exist_ok=True)
     base = Path(base_weights) if base_weights is not None else pretrained_path("default")[0]
     log(f"footage: {footage.source} ({len(footage)} frames, intrinsics: {footage.intrinsics_from})")
     if getattr(footage, "truncated", False):
         log(f"note: only the first {len(footage)} frames of the video were read (choose others with --frames / --stride)")
     t0 = time.time()
-    labelled, infos = build_labels(footage, config, work, progress)
+    created = not work.exists()
+    work.mkdir(parents=True, exist_ok=True)
+    try:
+        labelled, infos = build_labels(footage, config, work, progress)
+        stats = label_stats(labelled)
+        if stats["labelled"] < MIN_LABELLED:
+            raise FootageError(f"only {stats['labelled']} keypoints got a verdict (at least {MIN_LABELLED} "
+                               "needed): longer or more textured footage, or more detectors")
+    except KeyboardInterrupt:
+        log(f"interrupted: finished labels are kept in {work}; run the same command again to resume")
+        raise
+    except (FootageError, ValueError):
+        if created and not any(work.iterdir()):
+            work.rmdir()  # a refused run leaves nothing behind
+        raise
     label_s = time.time() - t0
     for det, info in infos.items():
         log(f"labels {det}: offsets {info['offsets']} frames, {info['labelled']} of {info['keypoints']} "
             f"candidates labelled, positive rate {info['positive_rate']:.3f} ({info['geometry']})")
-    stats = label_stats(labelled)
-    if stats["labelled"] < MIN_LABELLED:
-        raise FootageError(f"only {stats['labelled']} keypoints got a verdict (at least {MIN_LABELLED} "
-                           "needed): longer or more textured footage, or more detectors")
+    # one held-out split (by labelled frame index) for the head, its AUC and the position table's
     in_labels, out_labels = split_labels(labelled, config.held_out)
     t0 = time.time()
     net = Pixer.load(base, backend="torch").net.eval()
     if getattr(net, "utility_head", None) is not None:
         net.utility_head = None  # a fresh head: this rig's labels only
-    frames = prepare_frames(net, footage, labelled, footage.name)
-    held_in, held_out = split_held_out(frames, config.held_out)
+    held_in = prepare_frames(net, footage, in_labels, footage.name)
+    held_out = prepare_frames(net, footage, out_labels, footage.name)
+    frames = held_in + held_out
     prep_s = time.time() - t0
     log(f"network features of {len(frames)} frames ({prep_s:.0f} s); training {len(held_in)}, "
         f"holding out {len(held_out)}")
     ucfg = UtilityConfig(steps=int(config.steps), grid_rows=int(config.grid[0]),
                          grid_cols=int(config.grid[1]), seed=int(config.seed))
-    settings_key = _digest({"config": asdict(config), "frames": list(footage.frame_ids),
-                            "source": footage.source, "base": str(base),
+    settings_key = _digest({"config": asdict(config), "content": footage.content_digest(), "base": str(base),
                             "labels": sorted(info["file"] for info in infos.values())})
     ckpt_path = work / f"train_{settings_key}.pt"
     resume = load_checkpoint(ckpt_path)["state"] if ckpt_path.is_file() else None
@@ -253,7 +295,8 @@ def calibrate(footage: Any, out: PathLike, config: CalibrateConfig = CalibrateCo
                             resume=resume, checkpoint=lambda st: save_checkpoint(ckpt_path, {"state": st}),
                             max_seconds=60.0 * float(config.minutes), select_on=held_out)
     except KeyboardInterrupt:
-        log(f"interrupted: run the same command again to resume ({work})")
+        log(f"interrupted: labels and the training checkpoint are saved in {work}; run the same "
+            "command again to resume")
         raise
     head = net.utility_head
     ev_in, ev_out = evaluate(head, held_in), evaluate(head, held_out)

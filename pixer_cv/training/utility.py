@@ -251,34 +251,40 @@ def train_head(net: Any, frames: Sequence[UtilityFrame], config: UtilityConfig,
             best.update(auc=float(score), step=step,
                         head={k: v.detach().clone() for k, v in head.state_dict().items()})
 
-    step = start
-    for step in range(start, int(config.steps)):
-        if max_seconds is not None and wall0 + time.time() - t0 > float(max_seconds):
-            stopped = True
-            break
-        rng = np.random.default_rng([int(config.seed), step])
-        idx = rng.choice(len(frames), size=min(int(config.batch), len(frames)), replace=False)
-        loss = torch.zeros(())
-        for i in idx:
-            f = frames[int(i)]
-            logit = sample_logits(head(f.features.float(), f.prob.float()), f.grid)
-            loss = loss + F.binary_cross_entropy_with_logits(logit, f.target, pos_weight=pos_weight)
-        loss = loss / len(idx)
-        opt.zero_grad()
-        loss.backward()
-        opt.step()
-        sched.step()
-        loss_v = float(loss.detach())
-        if step % 50 == 0 or step == int(config.steps) - 1:
-            curve.append((step, loss_v))
-            if progress is not None:
-                progress(step, loss_v)
-        if (step + 1) % int(checkpoint_every) == 0:
-            consider(step + 1)
-            if checkpoint is not None:
-                checkpoint(state(step + 1))
-    else:
-        step = int(config.steps)
+    step = finished = start
+    try:
+        for step in range(start, int(config.steps)):
+            if max_seconds is not None and wall0 + time.time() - t0 > float(max_seconds):
+                stopped = True
+                break
+            rng = np.random.default_rng([int(config.seed), step])
+            idx = rng.choice(len(frames), size=min(int(config.batch), len(frames)), replace=False)
+            loss = torch.zeros(())
+            for i in idx:
+                f = frames[int(i)]
+                logit = sample_logits(head(f.features.float(), f.prob.float()), f.grid)
+                loss = loss + F.binary_cross_entropy_with_logits(logit, f.target, pos_weight=pos_weight)
+            loss = loss / len(idx)
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            sched.step()
+            finished = step + 1
+            loss_v = float(loss.detach())
+            if step % 50 == 0 or step == int(config.steps) - 1:
+                curve.append((step, loss_v))
+                if progress is not None:
+                    progress(step, loss_v)
+            if (step + 1) % int(checkpoint_every) == 0:
+                consider(step + 1)
+                if checkpoint is not None:
+                    checkpoint(state(step + 1))
+        else:
+            step = int(config.steps)
+    except KeyboardInterrupt:
+        if checkpoint is not None:  # Ctrl-C: the steps finished are saved, then stop
+            checkpoint(state(finished))
+        raise
     if step % int(checkpoint_every) != 0 or step == start:
         consider(step)
     if stopped and checkpoint is not None:

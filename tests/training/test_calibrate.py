@@ -161,3 +161,122 @@ def test_calibrated_weights_in_match_quality_and_int8_export(calibrated, kitti_f
     err = np.abs(q.featureness(kitti_frame).utility_at(pts) - ref.featureness(kitti_frame).utility_at(pts))
     assert err.max() < 0.15, f"int8 utility error {err.max():.3f} ({pixer_cv.runtime.cpu.isa_summary()})"
     assert pixer_cv.wrap(cv2.ORB_create(500), model=q).policy.veto_by == "utility"
+
+
+# ---------------------------------------------------------------- issue #35: defects a user would hit
+def test_small_splits_and_the_labelled_frame_floor():
+    from pixer_cv.data.utility_labels import FrameLabels
+    from pixer_cv.training.calibrate import MIN_LABELLED_FRAMES
+
+    def fl(i):
+        return FrameLabels(i, np.zeros((1, 2), np.float32), np.zeros(1, np.float32), np.zeros(1, np.float32),
+                           np.zeros(1, np.int32), np.ones((1, 1), np.int8), np.zeros(1, np.int32), (4, 4))
+
+    held_in, held_out = split_labels([fl(3), fl(9)], 0.2)  # was an IndexError
+    assert [f.frame for f in held_in] == [3] and [f.frame for f in held_out] == [9]
+    assert [f.frame for f in split_labels([fl(i) for i in range(5)], 0.2)[1]] == [4]
+    with pytest.raises(ValueError, match="at least 2"):
+        split_labels([fl(1)], 0.2)
+    with pytest.raises(ValueError, match=f"max_labelled_frames >= {MIN_LABELLED_FRAMES}"):
+        CalibrateConfig(max_labelled_frames=MIN_LABELLED_FRAMES - 1)
+
+
+def test_the_label_cache_is_keyed_by_content_not_path(tmp_path, monkeypatch):
+    from pixer_cv.training.calibrate import build_labels
+
+    src = tmp_path / "rig"
+    shutil.copytree(SAMPLE, src)
+    cfg = CalibrateConfig(detectors=("ORB",), max_labelled_frames=5, labels=RansacLabelConfig(offsets=(1,)))
+    work = tmp_path / "work"
+    work.mkdir()
+    first, _ = build_labels(open_footage(src), cfg, work)
+    monkeypatch.chdir(tmp_path)
+    again, _ = build_labels(open_footage("rig"), cfg, work)  # the same footage by a relative path
+    assert len(list(work.glob("labels_*.npz"))) == 1
+    assert all(np.array_equal(a.labels, b.labels) for a, b in zip(first, again))
+    for f in sorted((src / "images").iterdir()):  # re-recorded in the same folder
+        cv2.imwrite(str(f), cv2.flip(cv2.imread(str(f), cv2.IMREAD_GRAYSCALE), 1))
+    assert open_footage(src).content_digest() != open_footage(SAMPLE).content_digest()
+    redone, _ = build_labels(open_footage(src), cfg, work)
+    assert len(list(work.glob("labels_*.npz"))) == 2
+    assert not np.array_equal(redone[0].points, first[0].points)
+
+
+def test_ctrl_c_while_labelling_keeps_the_finished_frames_and_resumes(tmp_path):
+    from pixer_cv.training.calibrate import build_labels
+
+    cfg = CalibrateConfig(detectors=("ORB",), max_labelled_frames=6, labels=RansacLabelConfig(offsets=(1, 3)))
+    (tmp_path / "whole").mkdir()
+    want, want_info = build_labels(open_footage(SAMPLE), cfg, tmp_path / "whole")
+    work = tmp_path / "work"
+    work.mkdir()
+
+    def stop_at_3(stage, done, total):
+        if done == 3:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        build_labels(open_footage(SAMPLE), cfg, work, stop_at_3)
+    (partial,) = work.glob("*.partial.npz")
+    from pixer_cv.data.utility_labels import load_labels
+
+    assert len(load_labels(partial)[0]) == 3
+    seen = []
+    got, info = build_labels(open_footage(SAMPLE), cfg, work, lambda s, d, t: seen.append(d))
+    assert seen == [4, 5, 6]  # only the rest was labelled
+    assert [f.frame for f in got] == [f.frame for f in want]
+    assert all(np.array_equal(a.labels, b.labels) and np.array_equal(a.points, b.points) for a, b in zip(got, want))
+    # frames 0, 6, …, 30, two offsets each, every partner inside the 35 frames
+    assert info["ORB"]["pairs"] == want_info["ORB"]["pairs"] == 12 and not list(work.glob("*.partial.npz"))
+
+
+def test_ctrl_c_while_training_saves_the_finished_steps():
+    from pixer_cv import Pixer
+    from pixer_cv.training.utility import UtilityConfig, UtilityFrame, sample_grid, train_head
+
+    torch.manual_seed(0)
+    net = Pixer(preset="lite", backend="torch").net.eval()
+    rng = np.random.default_rng(1)
+    frames = []
+    for i in range(4):
+        res = net(torch.from_numpy(rng.random((1, 1, 32, 48), dtype=np.float32)))
+        pts = np.column_stack([rng.uniform(0, 47, 20), rng.uniform(0, 31, 20)])
+        frames.append(UtilityFrame(res.features.detach().half(), torch.sigmoid(res.logits).detach().half(),
+                                   sample_grid(pts, (32, 48), (32, 48)),
+                                   torch.from_numpy((pts[:, 0] < 24).astype(np.float32)), "g", i))
+    cfg = UtilityConfig(steps=15, batch=2)
+    train_head(net, frames, cfg)
+    want = {k: v.clone() for k, v in net.utility_head.state_dict().items()}
+    saved = {}
+
+    def interrupt(step, loss):
+        if step == 14:  # the last curve point: Ctrl-C after 15 steps finished
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        train_head(net, frames, cfg, progress=interrupt, checkpoint=saved.update, checkpoint_every=1000)
+    assert saved["step"] == 15
+    train_head(net, frames, cfg, resume=saved)
+    assert all(torch.allclose(net.utility_head.state_dict()[k], want[k], atol=1e-6) for k in want)
+
+
+def test_refusals_name_real_flags_and_leave_no_folder(tmp_path, kitti_frame, capsys):
+    import re
+
+    from pixer_cv.cli import build_parser, main
+    from pixer_cv.training.calibrate import DEFAULT_MINUTES
+
+    small = cv2.resize(kitti_frame, (413, 125), interpolation=cv2.INTER_AREA)
+    for i in range(25):
+        cv2.imwrite(str(tmp_path / f"{i:03d}.png"), small)
+    assert main(["calibrate", str(tmp_path), "--out", str(tmp_path / "w.pt"), "--quiet", "--max-gap", "8"]) == 2
+    err = capsys.readouterr().err
+    assert "within 8 frames" in err
+    parser = build_parser()
+    calib = next(a for a in parser._subparsers._group_actions[0].choices.items() if a[0] == "calibrate")[1]
+    known = {o for a in calib._actions for o in a.option_strings}
+    named = set(re.findall(r"--[a-z][a-z-]+", err))
+    assert named and named <= known, named - known
+    assert not (tmp_path / "w.pt.calib").exists()  # a refused run leaves no folder
+    args = parser.parse_args(["calibrate", str(tmp_path), "--out", "x.pt"])
+    assert args.minutes is None and CalibrateConfig().minutes == DEFAULT_MINUTES == 5.0
