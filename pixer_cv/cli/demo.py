@@ -18,6 +18,8 @@ def register(sub) -> None:
     p.add_argument("--policy", default="auto",
                    help="PIXER policy (default: auto, the sweep-chosen default of wrap())")
     p.add_argument("--quiet", action="store_true")
+    p.add_argument("--save-trajectories", default=None, metavar="DIR",
+                   help="also write every run's trajectory and the ground truth (KITTI, TUM) under DIR")
     p.set_defaults(func=run)
 
 
@@ -44,7 +46,8 @@ def run(args) -> int:
               file=sys.stderr) as bar:
         make = functools.partial(default_make_detector, policy=args.policy)
         rows = run_table([seq], detectors, out, seeds=args.seeds, make_detector=make,
-                         progress=lambda text: (bar.set_postfix_str(text), bar.update(1)))
+                         progress=lambda text: (bar.set_postfix_str(text), bar.update(1)),
+                         trajectories=args.save_trajectories)
     print((out / "table.md").read_text(encoding="utf-8"))
     plot = trajectory_plot(seq, detectors[0], rows, out / "trajectory.png")
     print(f"wrote {out / 'table.md'}, {out / 'table.csv'}, overlays {maps['P']}, {maps['U']}, {maps['F']}"

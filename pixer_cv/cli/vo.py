@@ -98,6 +98,9 @@ def _common(p: argparse.ArgumentParser) -> None:
                    help="PIXER weight file (.pt or .onnx; default: the shipped weights)")
     p.add_argument("--backend", default="auto",
                    help="inference backend: auto (default), onnxruntime, onnxruntime-int8, torch, cv2.dnn")
+    p.add_argument("--save-trajectories", default=None, metavar="DIR",
+                   help="write the ground truth and every run's trajectory (KITTI and TUM files) "
+                        "under DIR/<sequence>/, e.g. for evo_ape kitti DIR/SEQ/gt.kitti DIR/SEQ/RUN.kitti -a")
 
 
 def _klt_options(args: argparse.Namespace):
@@ -156,6 +159,11 @@ def cmd_vo(args: argparse.Namespace) -> int:
         with _progress_bar(len(seq), f"{seq.name} {args.detector} seed {seed}", args.quiet) as bar:
             results.append(frontend.run(seq, detector, options, seed=seed, control=control,
                                         shared=None, progress=bar.update))
+        if args.save_trajectories:
+            from ..eval.table import save_result
+
+            variant = f"control-{args.control}" if args.control else ("pixer" if args.pixer else "baseline")
+            save_result(args.save_trajectories, seq, results[-1], args.detector, variant)
 
     from ..eval.report import median_of
 
@@ -270,6 +278,7 @@ def cmd_table(args: argparse.Namespace) -> int:
             seqs, detectors, args.out, make_detector=make, seeds=args.seeds, progress=_tick,
             jobs=args.jobs, estimator=args.estimator, order=args.order, variants=variants,
             frontend=args.frontend, klt=klt, matcher=args.matcher, best_n=args.best_n,
+            trajectories=args.save_trajectories,
         )
     print(Path(args.out, "table.md").read_text(encoding="utf-8"))
     print(f"wrote {Path(args.out, 'table.md')} and {Path(args.out, 'table.csv')} ({len(rows)} rows)")

@@ -34,11 +34,14 @@ class RunOptions:
         frontend: a registered :data:`FRONTENDS` name.
         config: the pose core and matcher (:class:`~pixer_cv.eval.core.VOConfig`).
         klt: the KLT tracker's settings (used by ``klt`` only).
+        trajectories: a folder every run's trajectory is written to (KITTI and TUM files,
+            :mod:`pixer_cv.eval.trajectory_io`), or None.
     """
 
     frontend: FrontEndName = "matching"
     config: VOConfig = field(default_factory=VOConfig)
     klt: KLTOptions = field(default_factory=KLTOptions)
+    trajectories: Optional[str] = None
 
     def __post_init__(self) -> None:
         FRONTENDS.get(self.frontend)  # unknown names raise, listing the registered ones

@@ -105,16 +105,41 @@ def ate_rmse(
     return float(np.sqrt(np.mean(np.sum((p_est - p_gt) ** 2, axis=1))))
 
 
-def rotation_angle_deg(R: np.ndarray) -> np.ndarray:
-    """Rotation angle(s) in degrees of (3, 3) or (N, 3, 3) rotation matrices."""
+def nearest_rotation(R: np.ndarray) -> np.ndarray:
+    """The rotation(s) nearest (Frobenius) to (3, 3) or (N, 3, 3) matrices: ``U · diag(1, 1,
+    det(U Vᵀ)) · Vᵀ`` of their SVD. Ground truth stored with 9 digits (KITTI) has rotations
+    ~2e-7 off orthonormal, which the trace formula turns into ~0.005° at 0.2° angles."""
     R = np.asarray(R, dtype=np.float64)
-    tr = np.trace(R, axis1=-2, axis2=-1)
-    return np.degrees(np.arccos(np.clip((tr - 1.0) / 2.0, -1.0, 1.0)))
+    U, _, Vt = np.linalg.svd(R)
+    D = np.ones(R.shape[:-1])
+    D[..., -1] = np.sign(np.linalg.det(U @ Vt))
+    return (U * D[..., None, :]) @ Vt
+
+
+def rotation_angle_deg(R: np.ndarray) -> np.ndarray:
+    """Rotation angle(s) in degrees of (3, 3) or (N, 3, 3) matrices: of the nearest rotation,
+    as ``atan2(|vee(R − Rᵀ)| / 2, (tr R − 1) / 2)`` (well conditioned at small and large angles;
+    evo's ``so3_log_angle`` agrees to ~1e-12, tests/eval/test_evo_agreement.py)."""
+    Q = nearest_rotation(R)
+    tr = np.trace(Q, axis1=-2, axis2=-1)
+    v = np.stack([Q[..., 2, 1] - Q[..., 1, 2], Q[..., 0, 2] - Q[..., 2, 0], Q[..., 1, 0] - Q[..., 0, 1]], axis=-1)
+    return np.degrees(np.arctan2(np.linalg.norm(v, axis=-1) / 2.0, (tr - 1.0) / 2.0))
+
+
+def se3_inverse(T: np.ndarray) -> np.ndarray:
+    """``[Rᵀ | −Rᵀ t]`` of (4, 4) or (N, 4, 4) poses (the SE(3) inverse, as evo takes it; a
+    general matrix inverse differs where stored rotations are not exactly orthonormal)."""
+    T = np.asarray(T, dtype=np.float64)
+    out = np.zeros_like(T)
+    Rt = np.swapaxes(T[..., :3, :3], -1, -2)
+    out[..., :3, :3] = Rt
+    out[..., :3, 3] = -(Rt @ T[..., :3, 3:4])[..., 0]
+    out[..., 3, 3] = 1.0
+    return out
 
 
 def _relative(poses: np.ndarray, delta: int) -> np.ndarray:
-    inv = np.linalg.inv(poses[:-delta])
-    return inv @ poses[delta:]
+    return se3_inverse(poses[:-delta]) @ poses[delta:]
 
 
 @dataclass

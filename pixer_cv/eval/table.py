@@ -174,7 +174,19 @@ def seed_runs(
             progress(f"{seq.name} {name} {variant} seed {s}")
         detector, recording = frontend.recorder(lambda: make_detector(name, pixer), recording)
         res.append(frontend.run(seq, detector, options, seed=s, control=control, shared=shared))
+        if options.trajectories is not None:
+            save_result(options.trajectories, seq, res[-1], name, variant)
     return res, recording
+
+
+def save_result(directory: Union[str, Path], seq: "Sequence", result: VOResult, detector: str,
+                variant: str) -> None:
+    """Write one run's trajectory (and the ground truth once) as KITTI and TUM files."""
+    from .trajectory_io import run_name, save_run
+
+    n = len(result.poses)
+    save_run(directory, seq.name, seq.timestamps[:n], result.gt_poses, result.poses,
+             run_name(detector, variant, result.seed))
 
 
 def run_table(
@@ -194,6 +206,7 @@ def run_table(
     klt: Optional[KLTOptions] = None,
     matcher: str = "ratio",
     best_n: int = 0,
+    trajectories: Optional[Union[str, Path]] = None,
 ) -> List[TableRow]:
     """Run the comparison and write ``table.md`` and ``table.csv`` into ``out_dir``.
 
@@ -212,6 +225,8 @@ def run_table(
             start frame; ``order`` must then be ``none``).
         klt: :class:`~pixer_cv.eval.klt.KLTOptions` (default settings when None).
         matcher / best_n: the matching front-end's matcher (:class:`~pixer_cv.eval.core.VOConfig`).
+        trajectories: write every run's trajectory and the ground truth here
+            (:mod:`pixer_cv.eval.trajectory_io`: ``<sequence>/<detector>_<variant>_seed<k>.kitti|.tum``).
 
     Returns:
         The rows, in output order.
@@ -222,7 +237,8 @@ def run_table(
     config = VOConfig(estimator=estimator, order=order, matcher=matcher, best_n=best_n)
     if klt is not None and not isinstance(klt, KLTOptions):
         raise TypeError(f"klt must be KLTOptions, got {type(klt).__name__}")
-    options = RunOptions(frontend, config, klt or KLTOptions())  # validates the combination
+    options = RunOptions(frontend, config, klt or KLTOptions(),  # validates the combination
+                         None if trajectories is None else str(trajectories))
     if "pixer" in variants:  # fail fast (e.g. no weights) before the baseline runs
         for name in detectors:
             make_detector(name, True)

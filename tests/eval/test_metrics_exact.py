@@ -170,3 +170,24 @@ def test_rpe_too_short_and_all_static():
     r = rpe(still, gt)
     assert r.n_pairs == 4 and r.rot_deg == pytest.approx(0.0, abs=1e-9)
     assert r.n_dir_pairs == 0 and math.isnan(r.trans_dir_deg)
+
+
+def test_rotation_angle_of_a_slightly_non_orthonormal_matrix():
+    """KITTI stores poses with 9 digits: rotations ~2e-7 off orthonormal. At 0.2° the trace
+    formula turns that into ~0.01° of error; the nearest rotation's angle stays exact."""
+    import math
+
+    from pixer_cv.eval.metrics import nearest_rotation, rotation_angle_deg, se3_inverse
+
+    a = math.radians(0.2)
+    R = np.array([[math.cos(a), -math.sin(a), 0], [math.sin(a), math.cos(a), 0], [0, 0, 1.0]])
+    bent = R + np.diag([3e-7, 3e-7, 3e-7])
+    trace_formula = math.degrees(math.acos((np.trace(bent) - 1) / 2))
+    assert abs(trace_formula - 0.2) > 5e-3
+    assert rotation_angle_deg(bent) == pytest.approx(0.2, abs=1e-6)  # 6e-8° here
+    assert np.allclose(nearest_rotation(bent), R, atol=1e-9)
+    assert rotation_angle_deg(np.diag([1.0, -1, -1])) == pytest.approx(180.0)
+    T = np.eye(4)
+    T[:3, :3], T[:3, 3] = R, [1.0, 2.0, 3.0]
+    assert np.allclose(se3_inverse(T) @ T, np.eye(4), atol=1e-15)
+    assert np.allclose(se3_inverse(T)[:3, 3], -R.T @ [1.0, 2.0, 3.0])
