@@ -5,7 +5,7 @@
 Labels (:mod:`pixer_cv.data.step_labels`): the over-detected candidates (pool 1.5, what the
 count-preserving default chooses from) of ORB, SIFT, BRISK, FAST and GFTT on the *training*
 sequences only — KITTI 06 and 01 (first 51 frames, step 1: the matching VO's step) and 7-Scenes
-RedKitchen (step 5: the VO tables' indoor keyframe step, every 4th frame labelled). Target =
+RedKitchen (step 5: the VO tables' indoor keyframe step, every 10th frame labelled). Target =
 correct at the step × min(1, parallax / the frame's median). The shipped backbone, P and U are
 frozen; only the head learns (no position table: it is used inside the 32-px grid, where
 position says nothing). The last 20 % of each sequence's frames are held out; the step with the
@@ -22,7 +22,7 @@ from pathlib import Path
 TRAINING = (
     ("../shared/data/kitti_06_first51", 1, 1),
     ("../shared/data/kitti_01_first51", 1, 1),
-    ("../shared/data/7scenes_redkitchen_1000", 5, 4),
+    ("../shared/data/7scenes_redkitchen_1000", 5, 10),
 )
 """(sequence, step, stride): training sequences only (never KITTI 00 or the desk)."""
 
