@@ -236,7 +236,8 @@ class Spread(Policy):
             about ``pool`` × its configured count and the target is chosen from those
             candidates (1 = choose from the bare detector's own keypoints).
         rank: ``"score"`` (PIXER's S = P·(1−U), ties by response), ``"response"`` (the
-            detector's own, ties by S) or ``"utility"`` (the utility head's map, ties by
+            detector's own; ties by S where S is computed — a veto — else in the detector's
+            order) or ``"utility"`` (the utility head's map, ties by
             response: weights with a utility head); with ``rank="response"`` and ``veto=0``
             this is the no-learning ``spread`` control (the network is not run).
         veto: fraction of the candidates with the lowest ``veto_by`` excluded before ranking
