@@ -30,6 +30,8 @@ def register(sub) -> None:
     p.add_argument("--stride", type=int, default=1, help="take every N-th frame as a pair's first")
     p.add_argument("--threshold", type=float, default=1.0, help="Sampson distance (px) of a correct match")
     p.add_argument("--jobs", type=int, default=2, help="detectors in parallel processes")
+    p.add_argument("--executor", default="local",
+                   help="local (a process pool, default) or ray[:ADDRESS] (pip install 'pixer_cv[cluster]')")
     p.add_argument("--position-prior", default=None,
                    help="a PositionPrior JSON (experiments/fit_position_prior.py): adds the "
                         "position-prior control")
@@ -109,20 +111,17 @@ def markdown(res: Dict[str, Dict[str, Any]], meta: Dict[str, Any]) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..eval.table import process_pool
+    from ..eval.executor import parse_executor, run_tasks
 
     dets = [d for d in args.detectors.split(",") if d]
     _check(args, dets)
+    parse_executor(args.executor)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     task_args = (args.policy, args.weights, args.keep, args.min_baseline, args.stride, args.threshold,
                  args.position_prior)
-    if args.jobs == 1:
-        res = {d: _task(args.seq_dir, d, *task_args) for d in dets}
-    else:
-        with process_pool(args.jobs) as pool:
-            futures = {d: pool.submit(_task, args.seq_dir, d, *task_args) for d in dets}
-            res = {d: f.result() for d, f in futures.items()}
+    rows = run_tasks(_task, [(args.seq_dir, d, *task_args) for d in dets], args.jobs, args.executor)
+    res = dict(zip(dets, rows))
     meta = {k: getattr(args, k) for k in ("seq_dir", "policy", "weights", "keep", "min_baseline",
                                           "stride", "threshold", "position_prior")}
     if args.policy.strip().lower() == "auto":  # what "auto" meant with these weights

@@ -43,6 +43,8 @@ def register(sub) -> None:
     p.add_argument("--estimator", default="usac", choices=("ransac", "usac", "prosac"))
     p.add_argument("--position-prior", default=None, help="a PositionPrior JSON: adds that control")
     p.add_argument("--jobs", type=int, default=2, help="sequence × detector tasks in parallel processes")
+    p.add_argument("--executor", default="local",
+                   help="local (a process pool, default) or ray[:ADDRESS] (pip install 'pixer_cv[cluster]')")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
 
@@ -156,6 +158,9 @@ def _check(args: argparse.Namespace, dets: List[str]) -> None:
         raise ValueError(f"unknown feature type(s) {unknown or dets}; available: {', '.join(features.available())}")
     if args.jobs < 1:
         raise ValueError(f"--jobs must be >= 1, got {args.jobs}")
+    from ..eval.executor import parse_executor
+
+    parse_executor(args.executor)
     PoseQualityConfig(seeds=args.seeds, matcher=args.matcher, estimator=args.estimator, stride=args.stride,
                       best_n=args.best_n)
     frames = parse_frames(args.frames)
@@ -176,7 +181,6 @@ def _check(args: argparse.Namespace, dets: List[str]) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from ..eval.pose_quality import paired_vs
-    from ..eval.table import process_pool
 
     dets = [d for d in args.detectors.split(",") if d]
     _check(args, dets)
@@ -186,7 +190,7 @@ def run(args: argparse.Namespace) -> int:
               "stride": args.stride, "best_n": args.best_n}
     tasks = [(d, frames, s, det, args.policy, args.weights, tuple(args.candidate), config, args.position_prior)
              for d, s in zip(args.seq_dirs, steps) for det in dets]
-    rows = _run_tasks(tasks, args.jobs, args.quiet)
+    rows = _run_tasks(tasks, args.jobs, args.quiet, args.executor)
     by_seq: Dict[str, List[Dict[str, Any]]] = {}
     for r in rows:
         by_seq.setdefault(r["sequence"], []).append(r)
@@ -216,27 +220,12 @@ def _policy_text(policy: str, weights: Optional[str]) -> str:
     return f"auto = {resolve_policy(policy='auto', model=Pixer.load(weights))!r}"
 
 
-def _run_tasks(tasks: List[tuple], jobs: int, quiet: bool) -> List[Dict[str, Any]]:
-    """Tasks in the evaluation's process pool (in order when ``jobs`` is 1), a progress bar as
-    they finish; rows in task order."""
+def _run_tasks(tasks: List[tuple], jobs: int, quiet: bool, executor: Optional[str] = None) -> List[Dict[str, Any]]:
+    """Tasks on the executor (:mod:`pixer_cv.eval.executor`; in this process when ``jobs`` is 1
+    and it is local), a progress bar as they finish; rows in task order."""
     from tqdm import tqdm
 
-    from ..eval.table import process_pool
+    from ..eval.executor import run_tasks
 
-    bar = tqdm(total=len(tasks), desc="pose-quality", unit="task", disable=quiet, file=sys.stderr)
-    with bar:
-        if jobs == 1:
-            rows = []
-            for t in tasks:
-                rows.append(_task(*t))
-                bar.update(1)
-            return rows
-        from concurrent.futures import as_completed
-
-        with process_pool(jobs) as pool:
-            futures = {pool.submit(_task, *t): k for k, t in enumerate(tasks)}
-            done: Dict[int, Dict[str, Any]] = {}
-            for f in as_completed(futures):
-                done[futures[f]] = f.result()
-                bar.update(1)
-    return [done[k] for k in range(len(tasks))]
+    with tqdm(total=len(tasks), desc="pose-quality", unit="task", disable=quiet, file=sys.stderr) as bar:
+        return run_tasks(_task, tasks, jobs, executor, progress=lambda k: bar.update(1))
