@@ -50,6 +50,10 @@ def register(sub) -> None:
                    help="label at most this many frames (evenly spaced)")
     p.add_argument("--offsets", default=None,
                    help="label offsets in frames, e.g. 2,6 (default: chosen from the motion)")
+    p.add_argument("--step", type=int, default=None,
+                   help="label at the client's frame step (the VO's: 1, or its keyframe step) instead "
+                        "of offsets chosen from the motion, with positives weighted by translational "
+                        "parallax (issue #35)")
     p.add_argument("--max-gap", type=int, default=None,
                    help="the largest frame gap tried when choosing offsets (default 30)")
     p.add_argument("--fx", type=float, default=None,
@@ -74,7 +78,13 @@ def run(args: argparse.Namespace) -> int:
     unknown = [d for d in dets if d not in features.available()]
     if unknown or not dets:
         raise ValueError(f"unknown feature type(s) {unknown or dets}; available: {', '.join(features.available())}")
+    if args.step is not None and args.offsets is not None:
+        raise ValueError("give --step or --offsets, not both")
+    if args.step is not None and args.step < 1:
+        raise ValueError(f"--step must be >= 1, got {args.step}")
     label_args = {"offsets": _offsets(args.offsets)}
+    if args.step is not None:
+        label_args.update(offsets=(int(args.step),), parallax=True)
     if args.max_gap is not None:
         label_args["max_gap"] = args.max_gap
     timing = {} if args.minutes is None else {"minutes": args.minutes}

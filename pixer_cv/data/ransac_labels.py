@@ -56,6 +56,10 @@ class RansacLabelConfig:
             stall: a car waiting, a camera held still) — the ratio of the two GT baselines the
             training labels of issue #27 used is 2–3.
         seed: OpenCV's RNG seed for RANSAC (per pair: ``seed`` + pair index).
+        parallax: also record each inlier's translational parallax (issue #35): its distance
+            from where the fitted rotation alone would move it (``K R K⁻¹``, R from the
+            essential matrix; without intrinsics, its raw displacement) — what a keypoint tells
+            about the translation (:func:`pixer_cv.data.step_labels.parallax_target`).
     """
 
     offsets: Optional[Tuple[int, ...]] = None
@@ -70,6 +74,7 @@ class RansacLabelConfig:
     min_frames: int = 20
     max_ratio: int = 3
     seed: int = 0
+    parallax: bool = False
 
     def __post_init__(self) -> None:
         if self.offsets is not None and (not self.offsets or any(int(g) < 1 for g in self.offsets)):
@@ -85,7 +90,10 @@ class RansacLabelConfig:
 
     def key(self) -> str:
         """A short stable digest of the settings (cache file names)."""
-        text = json.dumps(asdict(self), sort_keys=True)
+        settings = asdict(self)
+        if not settings["parallax"]:  # the digest of labels made before the option existed
+            del settings["parallax"]
+        text = json.dumps(settings, sort_keys=True)
         return hashlib.blake2b(text.encode(), digest_size=6).hexdigest()
 
 
@@ -119,11 +127,20 @@ def fit_inliers(p: np.ndarray, q: np.ndarray, K: Optional[np.ndarray], config: R
     """Bool (M,) inliers of the geometry RANSAC fits to matched points ``p`` ↔ ``q`` ((M, 2)
     float64): an essential matrix with ``K``, else a fundamental matrix; None when the fit
     fails or keeps fewer than ``min_inliers``."""
+    fit = fit_geometry(p, q, K, config, seed)
+    return None if fit is None else fit[0]
+
+
+def fit_geometry(p: np.ndarray, q: np.ndarray, K: Optional[np.ndarray], config: RansacLabelConfig,
+                 seed: int) -> Optional[Tuple[np.ndarray, Optional[np.ndarray]]]:
+    """(inliers (M,) bool, R (3, 3) with ``X_q = R · X_p + t`` or None without ``K``) of the
+    geometry RANSAC fits to ``p`` ↔ ``q``; None as :func:`fit_inliers`."""
     if len(p) < max(8, int(config.min_inliers)):
         return None
     cv2.setRNGSeed(int(seed))
+    E = None
     if K is not None:
-        _, mask = cv2.findEssentialMat(p, q, np.asarray(K, np.float64), method=cv2.USAC_DEFAULT,
+        E, mask = cv2.findEssentialMat(p, q, np.asarray(K, np.float64), method=cv2.USAC_DEFAULT,
                                        prob=float(config.confidence), threshold=float(config.threshold_px))
     else:
         _, mask = cv2.findFundamentalMat(p, q, cv2.USAC_DEFAULT, float(config.threshold_px),
@@ -131,7 +148,12 @@ def fit_inliers(p: np.ndarray, q: np.ndarray, K: Optional[np.ndarray], config: R
     if mask is None or mask.shape[0] != len(p):  # degenerate input, or several solutions stacked
         return None
     inl = mask.reshape(-1).astype(bool)
-    return inl if int(inl.sum()) >= int(config.min_inliers) else None
+    if int(inl.sum()) < int(config.min_inliers):
+        return None
+    R = None
+    if E is not None and config.parallax and E.shape == (3, 3):
+        _, R, _, _ = cv2.recoverPose(E, p, q, np.asarray(K, np.float64), mask=mask.copy())
+    return inl, R
 
 
 def _match(matcher: Any, a: Detection, b: Detection, ratio: float) -> Tuple[np.ndarray, np.ndarray]:
@@ -244,6 +266,17 @@ def label_footage(footage: Any, detector: Any, config: RansacLabelConfig = Ransa
     return out, info
 
 
+def inlier_parallax(p: np.ndarray, q: np.ndarray, K: Optional[np.ndarray], R: Optional[np.ndarray]) -> np.ndarray:
+    """(M,) translational parallax (px) of inlier matches ``p`` → ``q``: the distance from
+    where the fitted rotation alone moves ``p`` (:func:`pixer_cv.data.step_labels.translational_parallax`),
+    or the raw displacement without intrinsics or a rotation."""
+    if K is None or R is None:
+        return np.linalg.norm(np.asarray(q, np.float64) - np.asarray(p, np.float64), axis=1)
+    from .step_labels import translational_parallax
+
+    return translational_parallax(p, q, K, R)
+
+
 def _label_frames(frames: Sequence[int], finished: set, detection: Callable[[int], Detection], matcher: Any,
                   K: Optional[np.ndarray], offsets: Tuple[int, ...], n: int, config: RansacLabelConfig,
                   out: List[FrameLabels], progress: Optional[Callable[[int], None]],
@@ -255,23 +288,28 @@ def _label_frames(frames: Sequence[int], finished: set, detection: Callable[[int
         a = detection(i)
         labels = np.full((len(a.points), len(offsets)), -1, np.int8)
         partners = np.full(len(offsets), -1, np.int32)
+        parallax = np.zeros((len(a.points), len(offsets)), np.float32) if config.parallax else None
         for c, g in enumerate(offsets):
             j = i + int(g)
             if j >= n:
                 continue
             qi, ti = _match(matcher, a, detection(j), config.ratio)
-            inl = None
+            fit = None
             if len(qi):
-                inl = fit_inliers(a.points[qi].astype(np.float64), detection(j).points[ti].astype(np.float64),
-                                  K, config, config.seed + i * 1000 + int(g))
-            if inl is None:
+                p, q = a.points[qi].astype(np.float64), detection(j).points[ti].astype(np.float64)
+                fit = fit_geometry(p, q, K, config, config.seed + i * 1000 + int(g))
+            if fit is None:
                 continue
+            inl, R = fit
             partners[c] = j
             labels[:, c] = 0
             labels[qi[inl], c] = 1
+            if parallax is not None:
+                parallax[qi[inl], c] = inlier_parallax(p[inl], q[inl], K, R)
         for stale in [k for k in cache if k <= i]:
             del cache[stale]
         out.append(FrameLabels(frame=i, points=a.points, responses=a.responses, sizes=a.sizes,
-                               octaves=a.octaves, labels=labels, partners=partners, shape=a.shape))
+                               octaves=a.octaves, labels=labels, partners=partners, shape=a.shape,
+                               extra={} if parallax is None else {"parallax": parallax}))
         if progress is not None:
             progress(1)

@@ -137,11 +137,17 @@ def step_labels_cached(seq_dir: Union[str, Path], detector_name: str, cache_dir:
 
 
 def frames_with_targets(frames: Sequence[FrameLabels]) -> List[FrameLabels]:
-    """Copies whose ``labels`` column is replaced by the :func:`parallax_target` in [0, 1]
-    encoded for :func:`pixer_cv.training.utility.prepare_frames` (``extra["target"]``)."""
+    """Copies with ``extra["target"]``: the :func:`parallax_target` in [0, 1] (the mean over the
+    label columns that have a verdict; −1 where none has), which
+    :func:`pixer_cv.training.utility.prepare_frames` trains on."""
     out = []
     for f in frames:
-        t = parallax_target(f.labels[:, 0], f.extra.get("parallax", np.zeros(len(f.points))))
+        lab = np.asarray(f.labels).reshape(len(f.points), -1)
+        par = np.asarray(f.extra.get("parallax", np.zeros(lab.shape, np.float32))).reshape(lab.shape)
+        cols = np.stack([parallax_target(lab[:, c], par[:, c]) for c in range(lab.shape[1])], axis=1)
+        valid = cols >= 0
+        t = np.where(valid.any(axis=1), np.where(valid, cols, 0).sum(axis=1) / np.maximum(valid.sum(axis=1), 1),
+                     -1.0).astype(np.float32)
         out.append(FrameLabels(f.frame, f.points, f.responses, f.sizes, f.octaves, f.labels, f.partners,
                                f.shape, {**f.extra, "target": t}))
     return out

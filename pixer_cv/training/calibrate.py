@@ -275,6 +275,10 @@ def calibrate(footage: Any, out: PathLike, config: CalibrateConfig = CalibrateCo
     net = Pixer.load(base, backend="torch").net.eval()
     if getattr(net, "utility_head", None) is not None:
         net.utility_head = None  # a fresh head: this rig's labels only
+    if config.labels.parallax:  # targets weighted by translational parallax (issue #35)
+        from ..data.step_labels import frames_with_targets
+
+        in_labels, out_labels = frames_with_targets(in_labels), frames_with_targets(out_labels)
     held_in = prepare_frames(net, footage, in_labels, footage.name)
     held_out = prepare_frames(net, footage, out_labels, footage.name)
     frames = held_in + held_out
@@ -307,7 +311,10 @@ def calibrate(footage: Any, out: PathLike, config: CalibrateConfig = CalibrateCo
                     "frame_range": [int(footage.frame_ids[0]), int(footage.frame_ids[-1]) + 1],
                     "intrinsics": footage.intrinsics_from},
         "label": "1 = the ratio-test (0.8) match to the frame `offset` later is an inlier of the "
-                 "RANSAC two-view fit (1 px); mean over offsets; no poses read",
+                 "RANSAC two-view fit (1 px); mean over offsets; no poses read"
+                 + ("; positives weighted by min(1, translational parallax / the frame's median)"
+                    if config.labels.parallax else ""),
+        "parallax_weighted": bool(config.labels.parallax),
         "detectors": list(infos), "pool": float(config.pool), "labels": infos,
         "labels_total": stats, "labels_wall_s": round(label_s, 1),
         "split": f"last {config.held_out:g} of the labelled frames (in time) held out",

@@ -280,3 +280,32 @@ def test_refusals_name_real_flags_and_leave_no_folder(tmp_path, kitti_frame, cap
     assert not (tmp_path / "w.pt.calib").exists()  # a refused run leaves no folder
     args = parser.parse_args(["calibrate", str(tmp_path), "--out", "x.pt"])
     assert args.minutes is None and CalibrateConfig().minutes == DEFAULT_MINUTES == 5.0
+
+
+def test_labels_at_the_clients_step_weighted_by_parallax(tmp_path):
+    """Issue #35 item 1: --step 1 labels each frame against the next one, records each
+    inlier's translational parallax (rotation removed with the fitted essential matrix) and
+    trains on the parallax-weighted target; no pose is read."""
+    from pixer_cv.data.step_labels import frames_with_targets
+    from pixer_cv.training.calibrate import build_labels
+
+    cfg = CalibrateConfig(detectors=("ORB",), steps=6, max_labelled_frames=6,
+                          labels=RansacLabelConfig(offsets=(1,), parallax=True))
+    (tmp_path / "w").mkdir()
+    frames, info = build_labels(open_footage(SAMPLE), cfg, tmp_path / "w")
+    assert info["ORB"]["offsets"] == [1]
+    for f in frames:
+        par, lab = f.extra["parallax"][:, 0], f.labels[:, 0]
+        assert np.all(par[lab != 1] == 0) and np.all(par[lab == 1] >= 0) and par[lab == 1].mean() > 1.0
+    t = frames_with_targets(frames)[0].extra["target"]
+    assert np.all(t[frames[0].labels[:, 0] == 0] == 0) and 0 < t[frames[0].labels[:, 0] == 1].mean() < 1
+    card = calibrate(open_footage(SAMPLE), tmp_path / "s.pt", cfg, log=lambda m: None)
+    assert card["parallax_weighted"] is True and "parallax" in card["label"]
+
+
+def test_cli_step_and_offsets_exclude_each_other(tmp_path, capsys):
+    from pixer_cv.cli import main
+
+    assert main(["calibrate", str(SAMPLE), "--out", str(tmp_path / "w.pt"), "--step", "1", "--offsets", "1,3"]) == 2
+    assert "not both" in capsys.readouterr().err
+    assert main(["calibrate", str(SAMPLE), "--out", str(tmp_path / "w.pt"), "--step", "0"]) == 2
