@@ -23,6 +23,7 @@ def test_rotation_and_direction_errors_closed_form():
     a = math.radians(20.0)
     assert direction_error_deg([1, 0, 0], [math.cos(a), math.sin(a), 0]) == pytest.approx(20.0, abs=1e-9)
     assert direction_error_deg([0, 0, 2.0], [0, 0, -5.0]) == pytest.approx(180.0, abs=1e-9)
+    assert direction_error_deg([3.0, 0, 0], [1.0, 1.0, 0]) == pytest.approx(45.0, abs=1e-9)  # lengths do not count
     with pytest.raises(ValueError, match="length 0"):
         direction_error_deg([0, 0, 0], [1, 0, 0])
 
