@@ -26,7 +26,23 @@ run() {  # name seq detectors matcher-args...
     --detectors "$dets" --seeds 3 --jobs 2 --quiet "${CANDS[@]}" "$@" --out "$out" > /dev/null
   echo "$out: $((SECONDS - t0)) s" | tee -a results/pose_quality/timings.txt
 }
+# the paper's claim (issue #34 item 5): half the count — `pixer` = S-ranked half, `spread`/`random`
+# at the same half, `bare` at its full count — with the learned ranking at half as a candidate
+HALF=(--policy "spread:keep=0.5,pool=1.5"
+      --candidate "step-rank-half=spread:keep=0.5,pool=1.5,rank=utility@$W"
+      --candidate "step-cellveto-half=spread:keep=0.5,pool=1.5,rank=response,veto=0.2,veto_by=utility,veto_in=cell@$W")
+half() {  # name seq
+  local out=results/pose_quality/$1_half seq=$2
+  [ -f "$out/pose_quality.json" ] && return 0
+  local t0=$SECONDS
+  $PY -m pixer_cv pose-quality "${DIR[$seq]}" --step "${STEP[$seq]}" --stride "${STEP[$seq]}" \
+    --detectors ORB,SIFT,BRISK,FAST,GFTT --seeds 3 --jobs 2 --quiet --matcher ratio "${HALF[@]}" --out "$out" > /dev/null
+  echo "$out: $((SECONDS - t0)) s" | tee -a results/pose_quality/timings.txt
+}
 for name in ${@:-kitti06 kitti01 7scenes kitti desk}; do
   run "${name}_ratio" "$name" ORB,SIFT,BRISK,FAST,GFTT,FAST25 --matcher ratio
   run "${name}_cc300" "$name" ORB_FT2 --matcher crosscheck --best-n 300
+done
+for name in ${HALF_RUNS:-kitti desk}; do
+  half "$name" "$name"
 done
