@@ -66,15 +66,9 @@ def gt_fundamental(T_wc_ref: np.ndarray, T_wc_cur: np.ndarray, K: np.ndarray) ->
         T_wc_ref, T_wc_cur: (4, 4) or (3, 4) camera-to-world poses.
         K: (3, 3) intrinsics.
     """
-    def full(T):
-        T = np.asarray(T, np.float64)
-        if T.shape == (3, 4):
-            T = np.vstack([T, [0.0, 0.0, 0.0, 1.0]])
-        if T.shape != (4, 4):
-            raise ValueError(f"pose must be 3x4 or 4x4, got {T.shape}")
-        return T
+    from .pose_stats import as_4x4
 
-    T_ref_cur = np.linalg.inv(full(T_wc_ref)) @ full(T_wc_cur)
+    T_ref_cur = np.linalg.inv(as_4x4(T_wc_ref)) @ as_4x4(T_wc_cur)
     R, t = T_ref_cur[:3, :3], T_ref_cur[:3, 3]
     if np.linalg.norm(t) < 1e-12:
         raise ValueError("the two poses have the same camera centre: epipolar geometry is undefined")

@@ -40,7 +40,8 @@ AUC_DEG = (5.0, 10.0, 20.0)
 """Thresholds of the pose AUC (SuperGlue / LightGlue)."""
 
 
-def _full(T: np.ndarray) -> np.ndarray:
+def as_4x4(T: np.ndarray) -> np.ndarray:
+    """A (3, 4) or (4, 4) pose as (4, 4) float64 (ValueError for any other shape)."""
     T = np.asarray(T, np.float64)
     if T.shape == (3, 4):
         T = np.vstack([T, [0.0, 0.0, 0.0, 1.0]])
@@ -55,7 +56,7 @@ def gt_relative_pose(T_wc_ref: np.ndarray, T_wc_cur: np.ndarray) -> Tuple[np.nda
     Raises:
         ValueError: the two camera centres coincide (no translation direction).
     """
-    T = np.linalg.inv(_full(T_wc_ref)) @ _full(T_wc_cur)
+    T = np.linalg.inv(as_4x4(T_wc_ref)) @ as_4x4(T_wc_cur)
     t = T[:3, 3]
     norm = float(np.linalg.norm(t))
     if norm < 1e-12:

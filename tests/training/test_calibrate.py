@@ -81,22 +81,30 @@ def test_labels_split_by_time_with_every_detector_on_one_side():
     assert sorted({f.frame for f in held_out}) == [8, 9] and len(held_out) == 4 and len(held_in) == 16
 
 
-def test_training_resumes_where_it_stopped():
-    """A run interrupted at step 7 and resumed from its checkpoint ends with the same head as
-    an uninterrupted one."""
+def _toy_frames(n, seed, label):
+    """A random lite net and ``n`` 32 × 48 frames of 20 points labelled by ``label(points)``."""
     from pixer_cv import Pixer
-    from pixer_cv.training.utility import UtilityConfig, UtilityFrame, sample_grid, train_head
+    from pixer_cv.training.utility import UtilityFrame, sample_grid
 
     torch.manual_seed(0)
     net = Pixer(preset="lite", backend="torch").net.eval()
-    rng = np.random.default_rng(0)
+    rng = np.random.default_rng(seed)
     frames = []
-    for i in range(5):
+    for i in range(n):
         res = net(torch.from_numpy(rng.random((1, 1, 32, 48), dtype=np.float32)))
         pts = np.column_stack([rng.uniform(0, 47, 20), rng.uniform(0, 31, 20)])
         frames.append(UtilityFrame(res.features.detach().half(), torch.sigmoid(res.logits).detach().half(),
                                    sample_grid(pts, (32, 48), (32, 48)),
-                                   torch.from_numpy((pts[:, 1] < 16).astype(np.float32)), "g", i))
+                                   torch.from_numpy(label(pts).astype(np.float32)), "g", i))
+    return net, frames
+
+
+def test_training_resumes_where_it_stopped():
+    """A run interrupted at step 7 and resumed from its checkpoint ends with the same head as
+    an uninterrupted one."""
+    from pixer_cv.training.utility import UtilityConfig, train_head
+
+    net, frames = _toy_frames(5, seed=0, label=lambda pts: pts[:, 1] < 16)
     cfg = UtilityConfig(steps=15, batch=3, grid_rows=2, grid_cols=3)
     train_head(net, frames, cfg)
     want = {k: v.clone() for k, v in net.utility_head.state_dict().items()}
@@ -231,19 +239,9 @@ def test_ctrl_c_while_labelling_keeps_the_finished_frames_and_resumes(tmp_path):
 
 
 def test_ctrl_c_while_training_saves_the_finished_steps():
-    from pixer_cv import Pixer
-    from pixer_cv.training.utility import UtilityConfig, UtilityFrame, sample_grid, train_head
+    from pixer_cv.training.utility import UtilityConfig, train_head
 
-    torch.manual_seed(0)
-    net = Pixer(preset="lite", backend="torch").net.eval()
-    rng = np.random.default_rng(1)
-    frames = []
-    for i in range(4):
-        res = net(torch.from_numpy(rng.random((1, 1, 32, 48), dtype=np.float32)))
-        pts = np.column_stack([rng.uniform(0, 47, 20), rng.uniform(0, 31, 20)])
-        frames.append(UtilityFrame(res.features.detach().half(), torch.sigmoid(res.logits).detach().half(),
-                                   sample_grid(pts, (32, 48), (32, 48)),
-                                   torch.from_numpy((pts[:, 0] < 24).astype(np.float32)), "g", i))
+    net, frames = _toy_frames(4, seed=1, label=lambda pts: pts[:, 0] < 24)
     cfg = UtilityConfig(steps=15, batch=2)
     train_head(net, frames, cfg)
     want = {k: v.clone() for k, v in net.utility_head.state_dict().items()}
