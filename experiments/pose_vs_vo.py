@@ -6,8 +6,9 @@ For the 27 count-table rows (3 sequences × matching ORB/SIFT/BRISK/FAST/GFTT, K
 cross-check-300 ORB_FT2), the pose-quality failure-rate difference of a selection and `spread`
 (default − spread, bare − spread; pairs of the same frames the table's VO steps over) against the
 table's ATE ratio to `spread` (median of 5 seeds), and the same for RPE rotation. Reports the
-Spearman rank correlation (54 points: both comparisons of every row) and a scatter plot.
-The KLT rows have no descriptor matching: their pose quality is the ratio-test matching proxy.
+Spearman rank correlation (48 points: both comparisons of 24 rows; FAST25 has no descriptor) and a scatter plot.
+The KLT rows have no descriptor matching: their pose quality is the ratio-test matching proxy
+(FAST = FAST + ORB, GFTT = GFTT + ORB; the client's FAST25 has no descriptor and is left out).
 Writes results/pose_quality/pose_vs_vo.md and pose_vs_vo.png.
 """
 from __future__ import annotations
@@ -23,7 +24,8 @@ COUNT = ROOT / "results" / "count_default"
 PQ = ROOT / "results" / "pose_quality"
 SEQS = ("kitti", "7scenes", "desk")
 ROWS = [("matching", d, "ratio") for d in ("ORB", "SIFT", "BRISK", "FAST", "GFTT")] + \
-       [("klt", d, "ratio") for d in ("FAST", "GFTT", "FAST25")] + [("crosscheck300", "ORB_FT2", "cc300")]
+       [("klt", d, "ratio") for d in ("FAST", "GFTT")] + [("crosscheck300", "ORB_FT2", "cc300")]
+"""24 of the 27 rows: the KLT client's FAST25 has no descriptor, so pose-quality cannot match it."""
 
 
 def _table(seq: str, frontend: str):

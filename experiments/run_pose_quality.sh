@@ -40,7 +40,7 @@ half() {  # name seq
   echo "$out: $((SECONDS - t0)) s" | tee -a results/pose_quality/timings.txt
 }
 for name in ${@:-kitti06 kitti01 7scenes kitti desk}; do
-  run "${name}_ratio" "$name" ORB,SIFT,BRISK,FAST,GFTT,FAST25 --matcher ratio
+  run "${name}_ratio" "$name" ORB,SIFT,BRISK,FAST,GFTT --matcher ratio
   run "${name}_cc300" "$name" ORB_FT2 --matcher crosscheck --best-n 300
 done
 for name in ${HALF_RUNS:-kitti desk}; do

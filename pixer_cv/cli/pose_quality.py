@@ -118,6 +118,20 @@ def _choices(policy: str, weights: Optional[str], candidates: Sequence[str]) -> 
     return out
 
 
+def describes(detector: Any) -> bool:
+    """Whether ``detector.detectAndCompute`` returns descriptors (a bare FAST or GFTT does not)."""
+    import cv2
+    import numpy as np
+
+    probe = np.zeros((96, 96), np.uint8)
+    probe[24:72, 24:72] = 255
+    try:
+        _, des = detector.detectAndCompute(probe, None)
+    except cv2.error:
+        return False
+    return des is not None or int(getattr(detector, "descriptorSize", lambda: 0)() or 0) > 0
+
+
 def _task(seq_dir: str, frames: Optional[Tuple[int, int]], step: int, det: str, policy: str,
           weights: Optional[str], candidates: Sequence[str], config: Dict[str, Any],
           position_prior: Optional[str]) -> Dict[str, Any]:
@@ -156,6 +170,10 @@ def _check(args: argparse.Namespace, dets: List[str]) -> None:
     unknown = [d for d in dets if d.upper() not in features.available()]
     if unknown or not dets:
         raise ValueError(f"unknown feature type(s) {unknown or dets}; available: {', '.join(features.available())}")
+    blind = [d for d in dets if not describes(features.create(d))]
+    if blind:
+        raise ValueError(f"{', '.join(blind)}: no descriptor, and pose-quality matches descriptors "
+                         "(a detector paired with one, e.g. FAST = FAST + ORB)")
     if args.jobs < 1:
         raise ValueError(f"--jobs must be >= 1, got {args.jobs}")
     from ..eval.executor import parse_executor

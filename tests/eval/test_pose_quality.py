@@ -196,6 +196,6 @@ def test_cli_writes_the_report_and_refuses_bad_flags(tmp_path, capsys):
     capsys.readouterr()
     for bad in (["--step", "0"], ["--step", "1,2"], ["--frames", "3:1"], ["--frames", "0:999"],
                 ["--candidate", "nopolicy"], ["--candidate", "pixer=auto"], ["--detectors", "NOPE"],
-                ["--weights", str(tmp_path / "missing.pt")]):
+                ["--weights", str(tmp_path / "missing.pt")], ["--detectors", "FAST25"]):
         assert main(["pose-quality", "sample", "--out", str(out), "--quiet", *bad]) == 2, bad
         assert "error:" in capsys.readouterr().err
