@@ -1,29 +1,50 @@
 """Over-detection: ask a detector for more candidates than it was configured for, and know how
-many keypoints the bare detector would have returned.
+many keypoints the bare detector would have returned — one idea, one entry point
+(:class:`OverDetector`).
 
 The drop-in contract of :func:`pixer_cv.wrap` is *the count the client configured, chosen
 better*: PIXER can only choose better keypoints if it has more candidates than the bare
 detector returns. Each detector type exposes one lever (a :class:`Knob`):
 
 * a **cap** (``ORB.nfeatures``, ``SIFT.nfeatures``, ``GFTT.maxCorners``, a learned adapter's
-  ``max_keypoints``): raised to ``ceil(factor · cap)`` (on a private twin, see below); the bare
-  count is ``min(cap, candidates)`` (ORB: its per-level quotas, :func:`orb_bare_count`);
+  ``max_keypoints``): raised to ``ceil(factor · cap)``; the bare count is ``min(cap, candidates)``
+  (ORB: its per-level quotas, :func:`orb_bare_count`; learned adapters: a bare pass);
 * a **threshold** (FAST, AGAST, BRISK, AKAZE/KAZE, an uncapped SIFT): lowered to
-  ``threshold / factor`` (on the twin); the candidates are then cut to the
-  ``ceil(factor · N)`` strongest by response. The bare count N comes from the response where that
-  is exact (FAST: ``response ≥ threshold`` selects exactly the bare detector's keypoints,
-  measured on KITTI 06 and 7-Scenes frames) and from a second, bare ``detect`` pass otherwise
-  (BRISK's and AGAST's responses do not reproduce their threshold test: up to +10 % / −28 %).
+  ``threshold / factor``; the candidates are cut to the ``ceil(factor · N)`` strongest by
+  response. The bare count N comes from the response where that is exact (FAST: ``response ≥
+  threshold`` selects exactly the bare detector's keypoints, measured on KITTI 06 and 7-Scenes
+  frames) and from a bare ``detect`` pass otherwise (BRISK's and AGAST's responses do not
+  reproduce their threshold test: up to +10 % / −28 %).
 
-Types with no known lever (MSER, a user's own class without ``getMaxFeatures``, a BRISK with
-a custom pattern that no twin reproduces) are not over-detected: their candidates are their
-bare output (factor 1). Knobs are looked up by the detector's type name in :data:`KNOBS`, then
-duck-typed (``getMaxFeatures``/``setMaxFeatures``); of composite objects only pixer_cv's own
-detector/extractor pair (``pixer_cv.create("FAST")``) is descended into.
+The lever is never moved on the caller's object: it is moved on a **twin**, a private copy
+(:mod:`pixer_cv.twin`) rebuilt when the original's parameters change. A cap the image never
+reaches (SIFT's contrast, GFTT's quality on a low-texture frame) adds no candidate; where the
+policy asks for it (``widen``, :meth:`pixer_cv.policies.Policy.widens`), a second copy, the
+**widened twin**, also lowers the cap knob's ``widen`` threshold, and its candidates are used
+when the first twin's fall short of ``factor`` × the bare count. Types with no lever (MSER, a
+user's class without ``getMaxFeatures``, a BRISK with a custom pattern no twin reproduces) are
+not over-detected: their candidates are their bare output (factor 1). Of composite objects only
+pixer_cv's own detector/extractor pair (``pixer_cv.create("FAST")``) is descended into.
 
-The lever is never moved on the caller's object: an :class:`OverDetector` keeps a private twin
-(:mod:`pixer_cv.twin`) with the lever set, rebuilt when the original's parameters change. The
-caller's detector is only read (its getters, and a bare ``detect`` pass where one is needed).
+The path of one over-detecting ``detectAndCompute`` (:meth:`OverDetector.candidates`):
+
+    caller's detector D ──(getters only)──► twin T (lever moved) [+ widened twin W]
+    cap, e.g. ORB(2000):   T.detectAndCompute → 3000 candidates + descriptors      1 call
+                           bare count = Σ_level min(quota, candidates)   (no call)
+    cap, learned adapter:  T.detectAndCompute, then D.detect (bare count; the
+                           network output is cached and shared)                       2 calls
+    cap not reached:       + W.detectAndCompute (cut to ⌈factor·N⌉ by response)      +1 call
+    threshold, FAST:       T.detectAndCompute, cut to ⌈factor·N⌉;
+                           N = #(response ≥ threshold)                                 1 call
+    threshold, BRISK:      T.detectAndCompute, then D.detect for N                    2 calls
+    pair (GFTT + ORB):     T.detect (inner detector), [W.detect,] the cut, then the
+                           pair's compute describes; N = bare keypoints that survive  2 calls
+    no lever / factor 1:   D.detectAndCompute                                          1 call
+
+``detect`` follows the same path without descriptors. :class:`OverDetector` serves the wrapper
+(:meth:`~OverDetector.candidates` → :class:`Candidates`) and, as a Feature2D-like detector that
+returns its candidates and records ``last_n_bare``, the equal-count controls and the label
+builders that must choose from the same candidates PIXER chooses from.
 """
 from __future__ import annotations
 
@@ -60,11 +81,11 @@ class Knob:
         bare_pass: cap knobs: count the bare keypoints by a bare ``detect`` pass instead
             (learned adapters, whose twin also suppresses over a smaller radius; the pass
             reuses the twin's cached network output).
-        short: cap knobs: a threshold knob of the same detector, lowered (on a second twin,
-            cap raised too) when the raised cap is not reached — the image has fewer
+        widen: cap knobs: a threshold knob of the same detector, lowered on the **widened
+            twin** (cap raised too) when the raised cap is not reached — the image has fewer
             keypoints above the threshold than the cap (SIFT's contrast, GFTT's quality on a
             low-texture indoor frame), so a cap alone adds no candidate. The bare count is
-            still the first twin's (every keypoint above the threshold); the second twin's
+            still the twin's (every keypoint above the threshold); the widened twin's
             candidates are cut to the ``ceil(factor · N)`` strongest.
     """
 
@@ -75,7 +96,7 @@ class Knob:
     count_by_response: bool = False
     bare_count: Optional[Callable[[Any, float, Sequence[cv2.KeyPoint]], int]] = None
     bare_pass: bool = False
-    short: Optional["Knob"] = None
+    widen: Optional["Knob"] = None
 
     def __post_init__(self) -> None:
         if self.kind not in ("cap", "threshold"):
@@ -130,8 +151,8 @@ KNOBS: Registry[Tuple[Knob, ...]] = Registry("over-detection knob")
 KNOBS.register("ORB", (Knob("getMaxFeatures", "setMaxFeatures", "cap", bare_count=orb_bare_count),))
 _GFTT_QUALITY = Knob("getQualityLevel", "setQualityLevel", "threshold", integer=False)
 _SIFT_CONTRAST = Knob("getContrastThreshold", "setContrastThreshold", "threshold", integer=False)
-KNOBS.register("GFTTDetector", (Knob("getMaxFeatures", "setMaxFeatures", "cap", short=_GFTT_QUALITY),))
-KNOBS.register("SIFT", (Knob("getNFeatures", "setNFeatures", "cap", short=_SIFT_CONTRAST), _SIFT_CONTRAST))
+KNOBS.register("GFTTDetector", (Knob("getMaxFeatures", "setMaxFeatures", "cap", widen=_GFTT_QUALITY),))
+KNOBS.register("SIFT", (Knob("getNFeatures", "setNFeatures", "cap", widen=_SIFT_CONTRAST), _SIFT_CONTRAST))
 KNOBS.register("FastFeatureDetector", (Knob("getThreshold", "setThreshold", "threshold",
                                             count_by_response=True),))
 KNOBS.register("AgastFeatureDetector", (Knob("getThreshold", "setThreshold", "threshold"),))
@@ -196,26 +217,32 @@ class Lever:
         knob: its :class:`Knob`.
         twin: the private copy of ``target`` with the lever at its over-detecting value.
         original: the lever's value on ``target`` when the twin was made.
-        short_twin: a second copy with the knob's ``short`` threshold lowered as well (None
-            without one): used when ``twin`` does not reach its raised cap.
+        widened: the widened twin — a second copy with the knob's ``widen`` threshold
+            lowered as well (None without one): used when ``twin`` does not reach its raised cap.
     """
 
     target: Any
     knob: Knob
     twin: Any
     original: float
-    short_twin: Any = None
+    widened: Any = None
 
 
 class OverDetector:
     """Over-detects ``detector`` by ``factor`` on private twins: the caller's object is only
-    read, never changed (:mod:`pixer_cv.twin`). One per owner (a wrapper, a candidate
-    detector); safe to call from several threads (a twin is built under a lock when the
-    original's parameters changed, calls themselves take none).
+    read, never changed (:mod:`pixer_cv.twin`). Safe to call from several threads (a twin is
+    built under a lock when the original's parameters changed, calls themselves take none).
+
+    Two faces: :meth:`candidates` (the wrapper: :class:`Candidates` with the bare count), and a
+    Feature2D-like ``detect`` / ``detectAndCompute`` that return the candidates and record the
+    bare count in ``last_n_bare`` (the equal-count controls and the label builders, which must
+    choose from the candidates PIXER chooses from).
 
     Args:
         detector: the caller's Feature2D-like detector.
         factor: over-detection factor (≥ 1; 1 = the bare detector).
+        widen: use a widened twin where the raised cap is not reached (the policy says,
+            :meth:`pixer_cv.policies.Policy.widens`).
     """
 
     def __init__(self, detector: Feature2DLike, factor: float, widen: bool = False) -> None:
@@ -223,8 +250,33 @@ class OverDetector:
         if not factor >= 1.0:
             raise ValueError(f"over-detection factor must be ≥ 1, got {factor}")
         self.detector, self.factor, self.widen = detector, factor, bool(widen)
+        self.last_n_bare: Optional[int] = None
         self._lock = threading.Lock()
         self._lever: Optional[Tuple[Hashable, Optional[Lever]]] = None
+
+    # -- the Feature2D-like face (controls, labels)
+    def detect(self, image: np.ndarray, mask: Mask = None) -> Tuple[cv2.KeyPoint, ...]:
+        cands = self.candidates("detect", image, mask)
+        self.last_n_bare = cands.n_bare
+        return cands.keypoints
+
+    def detectAndCompute(self, image: np.ndarray, mask: Mask = None, descriptors: Optional[np.ndarray] = None,
+                         useProvidedKeypoints: bool = False) -> Tuple[Tuple[cv2.KeyPoint, ...], Optional[np.ndarray]]:
+        if useProvidedKeypoints:
+            raise ValueError("OverDetector: use compute() with provided keypoints")
+        cands = self.candidates("detectAndCompute", image, mask)
+        self.last_n_bare = cands.n_bare
+        return cands.keypoints, cands.descriptors
+
+    def compute(self, image: np.ndarray, keypoints: KeyPoints, descriptors: Optional[np.ndarray] = None
+                ) -> Tuple[KeyPoints, Optional[np.ndarray]]:
+        return self.detector.compute(image, keypoints, descriptors)
+
+    def defaultNorm(self) -> int:
+        return int(self.detector.defaultNorm())
+
+    def getDefaultName(self) -> str:
+        return detector_name(self.detector)
 
     def lever(self) -> Optional[Lever]:
         """The current :class:`Lever` (None when the detector has none, or factor is 1)."""
@@ -258,21 +310,22 @@ class OverDetector:
         if knob.value(target) != original:  # a copy that shares its state: not private
             getattr(target, knob.setter)(original)
             return None
-        short_twin = None
-        if self.widen and knob.short is not None and knob.kind == "cap":
-            short_twin = clone(target)
-            if short_twin is not None:
-                low = knob.short.value(target)
-                getattr(short_twin, knob.setter)(knob.over_value(original, self.factor))
-                getattr(short_twin, knob.short.setter)(knob.short.over_value(low, self.factor))
-                if knob.short.value(target) != low:
-                    getattr(target, knob.short.setter)(low)
-                    short_twin = None
-        return Lever(target, knob, twin, original, short_twin)
+        widened = None
+        if self.widen and knob.widen is not None and knob.kind == "cap":
+            widened = clone(target)
+            if widened is not None:
+                low = knob.widen.value(target)
+                getattr(widened, knob.setter)(knob.over_value(original, self.factor))
+                getattr(widened, knob.widen.setter)(knob.widen.over_value(low, self.factor))
+                if knob.widen.value(target) != low:
+                    getattr(target, knob.widen.setter)(low)
+                    widened = None
+        return Lever(target, knob, twin, original, widened)
 
-    def __call__(self, method: str, image: np.ndarray, mask: Optional[np.ndarray], *args: Any,
-                 call: Any = None, **kwargs: Any) -> Candidates:
-        """Run ``<detector>.<method>(image, mask, *args, **kwargs)`` over-detecting.
+    def candidates(self, method: str, image: np.ndarray, mask: Optional[np.ndarray], *args: Any,
+                   call: Any = None, **kwargs: Any) -> Candidates:
+        """Run ``<detector>.<method>(image, mask, *args, **kwargs)`` over-detecting (the path in
+        the module docstring).
 
         Args:
             method: ``"detect"`` or ``"detectAndCompute"``.
@@ -297,20 +350,20 @@ class OverDetector:
                 return self._paired(lever, image, mask, invoke)
             kps = _bare_detect(lever.twin, image, mask, invoke)
             return self._widen(lever, self._finish(lever, kps, None, image, mask, invoke),
-                               lambda: (_bare_detect(lever.short_twin, image, mask, invoke), None))
+                               lambda: (_bare_detect(lever.widened, image, mask, invoke), None))
         kps, des = unpack(invoke(lever.twin, method, image, mask, *args, **kwargs))
         return self._widen(lever, self._finish(lever, kps, des, image, mask, invoke),
-                           lambda: unpack(invoke(lever.short_twin, method, image, mask, *args, **kwargs)))
+                           lambda: unpack(invoke(lever.widened, method, image, mask, *args, **kwargs)))
 
     def _widen(self, lever: Lever, cands: Candidates,
-               short_call: Callable[[], Tuple[Tuple[cv2.KeyPoint, ...], Optional[np.ndarray]]]) -> Candidates:
+               widened_call: Callable[[], Tuple[Tuple[cv2.KeyPoint, ...], Optional[np.ndarray]]]) -> Candidates:
         """Where the raised cap was not reached (fewer candidates than ``factor`` × the bare
         count), the candidates of the second twin (threshold lowered too), cut to the
         ``ceil(factor · N)`` strongest; the bare count stays the first twin's."""
         limit = int(math.ceil(self.factor * cands.n_bare))
-        if lever.short_twin is None or len(cands.keypoints) >= limit:
+        if lever.widened is None or len(cands.keypoints) >= limit:
             return cands
-        kps, des = short_call()
+        kps, des = widened_call()
         if len(kps) > limit:
             keep = _strongest(kps, limit)
             kps = tuple(kps[i] for i in keep)
@@ -353,8 +406,8 @@ class OverDetector:
         else:
             bare = _bare_detect(lever.target, image, mask, invoke)
         limit = int(math.ceil(self.factor * len(bare)))
-        if lever.short_twin is not None and knob.kind == "cap" and len(raw) < limit:
-            raw = _bare_detect(lever.short_twin, image, mask, invoke)  # the cap was not reached
+        if lever.widened is not None and knob.kind == "cap" and len(raw) < limit:
+            raw = _bare_detect(lever.widened, image, mask, invoke)  # the cap was not reached
         if len(raw) > limit:
             raw = tuple(raw[i] for i in _strongest(raw, limit))
         kps, des = invoke(self.detector, "compute", image, raw)
@@ -362,23 +415,6 @@ class OverDetector:
         bare_pos = {_position(kp) for kp in bare}
         n_bare = sum(1 for kp in kps if _position(kp) in bare_pos)
         return Candidates(kps, des, n_bare, self.factor)
-
-
-def has_lever(detector: Feature2DLike) -> bool:
-    """Whether ``detector`` can be over-detected (a known lever and a verified private twin)."""
-    return OverDetector(detector, 2.0).lever() is not None
-
-
-def over_detect(detector: Feature2DLike, method: str, image: np.ndarray, mask: Optional[np.ndarray],
-                factor: float, *args: object, call: Optional[Invoke] = None, widen: bool = False,
-                **kwargs: object) -> Candidates:
-    """One over-detecting call (:class:`OverDetector`; builds its twin each time — owners
-    that call repeatedly keep an :class:`OverDetector`).
-
-    Returns:
-        :class:`Candidates`.
-    """
-    return OverDetector(detector, factor, widen)(method, image, mask, *args, call=call, **kwargs)
 
 
 def _bare_detect(target: Any, image: np.ndarray, mask: Optional[np.ndarray], invoke: Any) -> tuple:
@@ -389,45 +425,3 @@ def _bare_detect(target: Any, image: np.ndarray, mask: Optional[np.ndarray], inv
 
 def _position(kp: cv2.KeyPoint) -> Tuple[float, float]:
     return round(kp.pt[0], 3), round(kp.pt[1], 3)
-
-
-class CandidateDetector:
-    """A detector returning its over-detected candidates; ``last_n_bare`` is the bare count of
-    the last call. The equal-count controls of the evaluation draw from these candidates (the
-    same pool PIXER chooses from) and return ``last_n_bare`` keypoints.
-
-    Args:
-        detector: a Feature2D-like detector.
-        factor: over-detection factor (≥ 1).
-    """
-
-    def __init__(self, detector: Feature2DLike, factor: float, widen: bool = False) -> None:
-        if not float(factor) >= 1.0:
-            raise ValueError(f"over-detection factor must be ≥ 1, got {factor}")
-        self.detector = detector
-        self.factor = float(factor)
-        self.last_n_bare: Optional[int] = None
-        self._over = OverDetector(detector, self.factor, widen)
-
-    def detect(self, image: np.ndarray, mask: Mask = None) -> Tuple[cv2.KeyPoint, ...]:
-        cands = self._over("detect", image, mask)
-        self.last_n_bare = cands.n_bare
-        return cands.keypoints
-
-    def detectAndCompute(self, image: np.ndarray, mask: Mask = None, descriptors: Optional[np.ndarray] = None,
-                         useProvidedKeypoints: bool = False) -> Tuple[Tuple[cv2.KeyPoint, ...], Optional[np.ndarray]]:
-        if useProvidedKeypoints:
-            raise ValueError("CandidateDetector: use compute() with provided keypoints")
-        cands = self._over("detectAndCompute", image, mask)
-        self.last_n_bare = cands.n_bare
-        return cands.keypoints, cands.descriptors
-
-    def compute(self, image: np.ndarray, keypoints: KeyPoints, descriptors: Optional[np.ndarray] = None
-                ) -> Tuple[KeyPoints, Optional[np.ndarray]]:
-        return self.detector.compute(image, keypoints, descriptors)
-
-    def defaultNorm(self) -> int:
-        return int(self.detector.defaultNorm())
-
-    def getDefaultName(self) -> str:
-        return detector_name(self.detector)

@@ -100,9 +100,9 @@ class Policy:
         1 = the bare detector's keypoints. Only a keypoint rule with a ``pool`` over-detects."""
         return float(getattr(self, "pool", 1.0)) if self.selects() else 1.0
 
-    def widens_short_caps(self) -> bool:
-        """Whether a cap the image does not reach is widened by a lowered threshold
-        (:class:`pixer_cv.overdetect.Knob` ``short``): only for the utility veto of a
+    def widens(self) -> bool:
+        """Whether a cap the image does not reach is widened by a lowered threshold on the
+        widened twin (:class:`pixer_cv.overdetect.Knob` ``widen``): only for the utility veto of a
         calibrated model — the S-ranked default keeps the pool it was measured with (widened,
         it lost ATE on 7-Scenes SIFT: 1.56 × bare)."""
         return False
@@ -299,7 +299,7 @@ class Spread(Policy):
     def needs_utility(self) -> bool:
         return (float(self.veto) > 0 and self.veto_by == "utility") or self.rank == "utility"
 
-    def widens_short_caps(self) -> bool:
+    def widens(self) -> bool:
         """Only the image-wide utility veto (issue #28) widens short caps."""
         return float(self.veto) > 0 and self.veto_by == "utility" and self.veto_in == "image"
 

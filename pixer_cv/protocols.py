@@ -41,7 +41,7 @@ class Describer(Feature2DLike, Protocol):
 @runtime_checkable
 class ReportsBareCount(Protocol):
     """Returns over-detected candidates and says how many the bare detector would have
-    returned on the last image (:class:`pixer_cv.overdetect.CandidateDetector`, replays)."""
+    returned on the last image (:class:`pixer_cv.overdetect.OverDetector`, replays)."""
 
     last_n_bare: Optional[int]
 

@@ -195,7 +195,7 @@ class FeaturenessDetector:
         set_(self, "_policy", policy)
         set_(self, "_local", threading.local())
         set_(self, "_concurrent", bool(concurrent) and spec.concurrent)
-        over = OverDetector(detector, policy.over_detection(), policy.widens_short_caps())
+        over = OverDetector(detector, policy.over_detection(), policy.widens())
         set_(self, "_over", over)
         if over.factor > 1.0 and over.lever() is None:
             _warn_no_lever(detector)
@@ -261,7 +261,7 @@ class FeaturenessDetector:
     def _detector_call(self, method: str, image: np.ndarray, det_mask: Optional[np.ndarray],
                        *args: Any, **extra: Any) -> Candidates:
         """The wrapped detector's ``method``, over-detecting by the policy's pool factor."""
-        return self._over(method, image, det_mask, *args, call=_call, **extra)
+        return self._over.candidates(method, image, det_mask, *args, call=_call, **extra)
 
     def _passes_through(self) -> bool:
         """The policy keeps the bare count and the detector has no lever: nothing to choose

@@ -31,7 +31,7 @@ def test_spread_ranked_by_utility_inside_the_grid():
     util = np.array([0.9, 0.1, 0.2, 0.8])
     resp = np.array([1.0, 5.0, 5.0, 1.0])  # response would pick the others
     pol = parse_policy("spread:n=2,pool=1,rank=utility")
-    assert pol.needs_utility() and pol.needs_maps() and not pol.widens_short_caps()
+    assert pol.needs_utility() and pol.needs_maps() and not pol.widens()
     chosen = pol.select(pts, np.full(4, 0.5), np.zeros(4), resp, (64, 64), utility_at=util)
     assert chosen.tolist() == [0, 3]
     assert parse_policy("spread:n=2,pool=1,rank=response").select(
@@ -47,8 +47,8 @@ def test_spread_cell_veto_then_response():
     util = np.array([0.9, 0.1, 0.2, 0.8])
     resp = np.array([1.0, 5.0, 5.0, 1.0])
     pol = Spread(n=2, pool=1.0, rank="response", veto=0.5, veto_by="utility", veto_in="cell")
-    assert not pol.widens_short_caps()  # only the image-wide utility veto widens
-    assert Spread(veto=0.2, veto_by="utility").widens_short_caps()
+    assert not pol.widens()  # only the image-wide utility veto widens
+    assert Spread(veto=0.2, veto_by="utility").widens()
     assert pol.select(pts, np.full(4, 0.5), np.zeros(4), resp, (64, 64), utility_at=util).tolist() == [0, 3]
     with pytest.raises(ValueError, match="veto_in"):
         Spread(veto_in="row")

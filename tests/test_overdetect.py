@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from pixer_cv import features
-from pixer_cv.overdetect import CandidateDetector, Knob, find_knob, over_detect
+from pixer_cv.overdetect import Knob, OverDetector, find_knob
 
 
 def _positions(kps):
@@ -23,7 +23,7 @@ def test_bare_count_is_exact_and_levers_are_restored(kitti_frame, name):
     bare_kps = bare[0] if method == "detectAndCompute" else bare
     target, knob = find_knob(det)
     before = knob.value(target)
-    cands = over_detect(det, method, kitti_frame, None, 2.0)
+    cands = OverDetector(det, 2.0).candidates(method, kitti_frame, None)
     assert knob.value(target) == before  # restored
     assert cands.n_bare == len(bare_kps)
     assert len(cands.keypoints) > 1.3 * len(bare_kps)  # really more candidates
@@ -36,14 +36,14 @@ def test_bare_count_is_exact_and_levers_are_restored(kitti_frame, name):
 
 def test_factor_one_is_the_bare_detector(kitti_frame):
     orb = cv2.ORB_create(500)
-    cands = over_detect(orb, "detect", kitti_frame, None, 1.0)
+    cands = OverDetector(orb, 1.0).candidates("detect", kitti_frame, None)
     assert cands.factor == 1.0 and cands.n_bare == len(cands.keypoints) == 500
 
 
 def test_lever_is_restored_when_the_detector_raises():
     orb = cv2.ORB_create(700)
     with pytest.raises(cv2.error):
-        over_detect(orb, "detect", np.zeros((64, 64), np.float64), None, 2.0)
+        OverDetector(orb, 2.0).candidates("detect", np.zeros((64, 64), np.float64), None)
     assert orb.getMaxFeatures() == 700
 
 
@@ -52,7 +52,7 @@ def test_unknown_detector_is_not_over_detected(kitti_frame):
         def detect(self, image, mask=None):
             return cv2.FastFeatureDetector_create(40).detect(image, mask)
 
-    cands = over_detect(Custom(), "detect", kitti_frame, None, 2.0)
+    cands = OverDetector(Custom(), 2.0).candidates("detect", kitti_frame, None)
     assert cands.factor == 1.0 and cands.n_bare == len(cands.keypoints)
 
 
@@ -76,13 +76,13 @@ def test_knob_values_closed_form():
 
 def test_bad_factor_raises(kitti_frame):
     with pytest.raises(ValueError, match="factor"):
-        over_detect(cv2.ORB_create(), "detect", kitti_frame, None, 0.5)
+        OverDetector(cv2.ORB_create(), 0.5).candidates("detect", kitti_frame, None)
     with pytest.raises(ValueError, match="factor"):
-        CandidateDetector(cv2.ORB_create(), float("nan"))
+        OverDetector(cv2.ORB_create(), float("nan"))
 
 
 def test_candidate_detector_reports_the_bare_count(kitti_frame):
-    cd = CandidateDetector(cv2.ORB_create(800), 2.0)
+    cd = OverDetector(cv2.ORB_create(800), 2.0)
     kps, des = cd.detectAndCompute(kitti_frame, None)
     assert cd.last_n_bare == 800 and len(kps) == len(des) > 1200
     assert cd.detector.getMaxFeatures() == 800
@@ -104,7 +104,7 @@ def test_orb_bare_count_when_levels_run_short(kitti_frame):
     img = np.ascontiguousarray(kitti_frame[100:300, 300:700])
     orb = cv2.ORB_create(2000)
     bare = len(orb.detect(img, None))
-    cands = over_detect(orb, "detect", img, None, 1.5)
+    cands = OverDetector(orb, 1.5).candidates("detect", img, None)
     assert bare < 2000 and cands.n_bare == bare
     assert min(2000, len(cands.keypoints)) > bare  # the naive count would overshoot
 
@@ -119,17 +119,55 @@ def test_a_cap_not_reached_lowers_the_threshold_on_a_second_twin(kitti_frame, na
     keypoint is a candidate, the caller's detector unchanged."""
     det = features.create(name, nfeatures=5000)
     target, knob = find_knob(det)
-    assert knob.kind == "cap" and knob.short is not None
-    low = knob.short.value(target)
+    assert knob.kind == "cap" and knob.widen is not None
+    low = knob.widen.value(target)
     bare = getattr(det, method)(kitti_frame, None)
     bare_kps = bare[0] if method == "detectAndCompute" else bare
     assert len(bare_kps) < 5000
-    plain = over_detect(det, method, kitti_frame, None, 1.5)  # the default keeps its pool
+    plain = OverDetector(det, 1.5).candidates(method, kitti_frame, None)  # the default keeps its pool
     assert len(plain.keypoints) == len(bare_kps) == plain.n_bare
-    cands = over_detect(det, method, kitti_frame, None, 1.5, widen=True)
+    cands = OverDetector(det, 1.5, widen=True).candidates(method, kitti_frame, None)
     assert cands.n_bare == len(bare_kps)
     assert len(bare_kps) < len(cands.keypoints) <= int(np.ceil(1.5 * len(bare_kps)))
     assert _positions(bare_kps) <= _positions(cands.keypoints)
-    assert knob.short.value(target) == low and knob.value(target) == 5000
+    assert knob.widen.value(target) == low and knob.value(target) == 5000
     if method == "detectAndCompute":
         assert cands.descriptors.shape[0] == len(cands.keypoints)
+
+
+def test_the_documented_path_of_one_detect_and_compute(kitti_frame):
+    """The module docstring's table: which object each call goes to, and how many calls."""
+    from pixer_cv import features
+
+    def calls_of(det, factor=1.5, widen=False):
+        over = OverDetector(det, factor, widen)
+        lever = over.lever()
+        seen = []
+
+        def invoke(obj, method, *a, **k):
+            who = "twin" if lever is not None and obj is lever.twin else (
+                "widened" if lever is not None and obj is lever.widened else "caller")
+            seen.append((who, method))
+            return getattr(obj, method)(*a, **k)
+
+        over.candidates("detectAndCompute", kitti_frame, None, call=invoke)
+        return seen
+
+    assert calls_of(cv2.ORB_create(2000)) == [("twin", "detectAndCompute")]
+    assert calls_of(features.create("FAST")) == [("twin", "detect"), ("caller", "compute")]
+    if hasattr(cv2, "BRISK_create"):
+        assert calls_of(cv2.BRISK_create()) == [("twin", "detectAndCompute"), ("caller", "detect")]
+    assert calls_of(cv2.ORB_create(2000), factor=1.0) == [("caller", "detectAndCompute")]
+    small = cv2.resize(kitti_frame, (320, 96))
+    sift = cv2.SIFT_create(5000)  # a cap this frame never reaches
+
+    def widened_calls():
+        over = OverDetector(sift, 1.5, widen=True)
+        lever = over.lever()
+        seen = []
+        over.candidates("detectAndCompute", small, None,
+                        call=lambda o, m, *a, **k: seen.append("widened" if o is lever.widened else "twin")
+                        or getattr(o, m)(*a, **k))
+        return seen
+
+    assert widened_calls() == ["twin", "widened"]

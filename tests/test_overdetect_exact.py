@@ -6,7 +6,7 @@ import cv2
 import numpy as np
 import pytest
 
-from pixer_cv.overdetect import Knob, over_detect
+from pixer_cv.overdetect import Knob, OverDetector
 
 IMG = np.zeros((32, 32), np.uint8)
 RESPONSES = [15.0, 30.0, 16.0, 20.0, 17.0, 25.0, 18.0]  # detector order
@@ -69,7 +69,7 @@ def test_threshold_knob_counts_the_bare_keypoints_by_response():
     3. Candidates ⌈1.5·3⌉ = 5: the 5 strongest (drop 15 and 16, indices 0 and 2), in the
     detector's order: responses 30, 20, 17, 25, 18."""
     det = FastFeatureDetector(20)
-    c = over_detect(det, "detect", IMG, None, 1.5)
+    c = OverDetector(det, 1.5).candidates("detect", IMG, None)
     assert det.set_calls == [] and det.getThreshold() == 20
     assert c.n_bare == 3 and c.factor == 1.5
     assert [kp.response for kp in c.keypoints] == [30.0, 20.0, 17.0, 25.0, 18.0]
@@ -78,14 +78,14 @@ def test_threshold_knob_counts_the_bare_keypoints_by_response():
 def test_threshold_knob_factor_two_and_no_cut():
     """Factor 2: lever 10 (all 7), bare 3, limit ⌈2·3⌉ = 6 → drop only the weakest (15)."""
     det = FastFeatureDetector(20)
-    c = over_detect(det, "detect", IMG, None, 2.0)
+    c = OverDetector(det, 2.0).candidates("detect", IMG, None)
     assert c.n_bare == 3 and [kp.response for kp in c.keypoints] == [30.0, 16.0, 20.0, 17.0, 25.0, 18.0]
     # factor 3: limit 9 ≥ 7 → every candidate, in order
-    c = over_detect(FastFeatureDetector(20), "detect", IMG, None, 3.0)
+    c = OverDetector(FastFeatureDetector(20), 3.0).candidates("detect", IMG, None)
     assert c.n_bare == 3 and [kp.response for kp in c.keypoints] == RESPONSES
     # factor 1: the bare detector, its own count, the lever untouched
     det = FastFeatureDetector(20)
-    c = over_detect(det, "detect", IMG, None, 1.0)
+    c = OverDetector(det, 1.0).candidates("detect", IMG, None)
     assert det.set_calls == [] and c.n_bare == 3 and c.factor == 1.0
     assert [kp.response for kp in c.keypoints] == [30.0, 20.0, 25.0]
 
@@ -94,9 +94,9 @@ def test_cap_knob_bare_count_is_the_cap_or_what_the_image_has():
     """Cap 3, factor 1.5 → cap ⌈4.5⌉ = 5 for the call. With 10 available: 5 candidates, bare
     count min(3, 5) = 3. With only 2 available: 2 candidates, bare count min(3, 2) = 2."""
     det = CappedDetector(3, 10)
-    c = over_detect(det, "detect", IMG, None, 1.5)
+    c = OverDetector(det, 1.5).candidates("detect", IMG, None)
     assert len(c.keypoints) == 5 and c.n_bare == 3 and det.getMaxFeatures() == 3
-    c = over_detect(CappedDetector(3, 2), "detect", IMG, None, 1.5)
+    c = OverDetector(CappedDetector(3, 2), 1.5).candidates("detect", IMG, None)
     assert len(c.keypoints) == 2 and c.n_bare == 2
 
 
@@ -108,5 +108,5 @@ def test_the_callers_lever_is_untouched_by_a_failing_call():
     Boom.__name__ = "FastFeatureDetector"  # the knob registry looks types up by name
     det = Boom(20)
     with pytest.raises(RuntimeError):
-        over_detect(det, "detect", IMG, None, 2.0)
+        OverDetector(det, 2.0).candidates("detect", IMG, None)
     assert det.set_calls == [] and det.getThreshold() == 20

@@ -203,10 +203,10 @@ def test_auto_follows_the_models_utility_head():
     assert resolve_policy(policy="spread:0.5", model=headed) == parse_policy("spread:0.5")
 
 
-def test_only_the_utility_veto_widens_short_caps():
+def test_only_the_utility_veto_widens():
     from pixer_cv.policies import AUTO, AUTO_UTILITY, parse_policy
 
-    assert not parse_policy(AUTO).widens_short_caps()
-    assert parse_policy(AUTO_UTILITY).widens_short_caps()
-    assert not parse_policy("spread:keep=1,pool=1.5,rank=response,veto=0.2").widens_short_caps()
-    assert not parse_policy("fixed:0,0.1").widens_short_caps()
+    assert not parse_policy(AUTO).widens()
+    assert parse_policy(AUTO_UTILITY).widens()
+    assert not parse_policy("spread:keep=1,pool=1.5,rank=response,veto=0.2").widens()
+    assert not parse_policy("fixed:0,0.1").widens()

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import pixer_cv
-from pixer_cv.overdetect import CandidateDetector
+from pixer_cv.overdetect import OverDetector
 from pixer_cv.protocols import (PROBES, Describer, Feature2DLike, bare_count, recorded_area,
                                 reported_cost)
 
@@ -46,7 +46,7 @@ def test_probes_read_pixer_cvs_own_objects_only(kitti_frame, random_pixer):
         assert not hasattr(w, name), name
     assert bare_count(w) is None and reported_cost(w) is None and recorded_area(w) is None
     assert w.colour == "red"  # other attributes are still forwarded
-    cands = CandidateDetector(cv2.ORB_create(500), 1.5)
+    cands = OverDetector(cv2.ORB_create(500), 1.5)
     cands.detect(kitti_frame)
     assert bare_count(cands) == 500 and reported_cost(cands) is None
 

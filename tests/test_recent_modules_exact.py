@@ -47,14 +47,14 @@ def test_the_second_twin_raises_the_cap_and_lowers_the_threshold():
     sift = cv2.SIFT_create(2000, contrastThreshold=0.04)
     lever = OverDetector(sift, 1.5, widen=True).lever()
     assert lever.twin.getNFeatures() == 3000 and lever.twin.getContrastThreshold() == pytest.approx(0.04)
-    assert lever.short_twin.getNFeatures() == 3000
-    assert lever.short_twin.getContrastThreshold() == pytest.approx(0.04 / 1.5)
+    assert lever.widened.getNFeatures() == 3000
+    assert lever.widened.getContrastThreshold() == pytest.approx(0.04 / 1.5)
     assert sift.getNFeatures() == 2000 and sift.getContrastThreshold() == pytest.approx(0.04)
     gftt = cv2.GFTTDetector_create(1000, 0.01, 5)
     lever = OverDetector(gftt, 1.5, widen=True).lever()
-    assert lever.short_twin.getMaxFeatures() == 1500
-    assert lever.short_twin.getQualityLevel() == pytest.approx(0.01 / 1.5)
-    assert OverDetector(gftt, 1.5, widen=False).lever().short_twin is None
+    assert lever.widened.getMaxFeatures() == 1500
+    assert lever.widened.getQualityLevel() == pytest.approx(0.01 / 1.5)
+    assert OverDetector(gftt, 1.5, widen=False).lever().widened is None
 
 
 # ---------------------------------------------------------------- policies: parser and types

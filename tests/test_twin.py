@@ -12,7 +12,7 @@ import pytest
 
 import pixer_cv
 from pixer_cv import features
-from pixer_cv.overdetect import OverDetector, find_knob, has_lever
+from pixer_cv.overdetect import OverDetector, find_knob
 from pixer_cv.twin import clone, state_key
 from pixer_cv.wrapper import source_cap
 
@@ -38,7 +38,7 @@ def test_no_twin_where_a_parameter_has_no_getter():
     if not hasattr(cv2, "BRISK_create"):
         pytest.skip("no BRISK in this OpenCV")
     custom = cv2.BRISK_create([1.0, 3.0, 5.0], [6, 10, 14])  # a custom pattern: no getter
-    assert clone(custom) is None and not has_lever(custom)
+    assert clone(custom) is None and OverDetector(custom, 2.0).lever() is None
     assert clone(cv2.MSER_create()) is None
 
 

@@ -194,7 +194,7 @@ def label_footage(footage: Any, detector: Any, config: RansacLabelConfig = Ransa
         footage: anything with ``len()``, ``image(i)`` and ``K`` ((3, 3) or None) —
             :class:`pixer_cv.data.footage.Footage`. Only images and intrinsics are read.
         detector: ``detectAndCompute`` + ``defaultNorm`` (e.g. a
-            :class:`pixer_cv.overdetect.CandidateDetector`: the candidates a policy chooses from).
+            :class:`pixer_cv.overdetect.OverDetector`: the candidates a policy chooses from).
         config: :class:`RansacLabelConfig`.
         progress: called with 1 after each labelled frame.
         done: frames an interrupted run finished (with ``config.offsets`` set to its offsets):

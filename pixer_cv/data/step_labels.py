@@ -119,7 +119,7 @@ def step_labels_cached(seq_dir: Union[str, Path], detector_name: str, cache_dir:
     (the candidates a count-preserving policy chooses from), cached as
     ``cache_dir/<sequence>__<detector>__step<S>_stride<N>_pool<P>.npz``."""
     from ..features import create
-    from ..overdetect import CandidateDetector
+    from ..overdetect import OverDetector
     from .sequences import load_sequence
 
     seq = load_sequence(seq_dir)
@@ -129,7 +129,7 @@ def step_labels_cached(seq_dir: Union[str, Path], detector_name: str, cache_dir:
         return frames
     detector: Any = create(detector_name)
     if float(pool) != 1.0:
-        detector = CandidateDetector(detector, float(pool))
+        detector = OverDetector(detector, float(pool))
     frames = label_steps(seq, detector, step, stride=stride)
     save_labels(frames, path, {"sequence": seq.name, "detector": detector_name.upper(), "step": step,
                                "stride": stride, "pool": pool})

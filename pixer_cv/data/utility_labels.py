@@ -204,10 +204,10 @@ def labels_cached(seq_dir: Union[str, Path], detector_name: str, cache_dir: Unio
     and cached as ``cache_dir/<sequence>__<detector>__<settings>.npz`` (the settings digest
     covers the label config, the over-detection ``pool`` and the detector's arguments).
 
-    ``pool`` > 1 labels the over-detected candidates (:class:`pixer_cv.overdetect.CandidateDetector`):
+    ``pool`` > 1 labels the over-detected candidates (:class:`pixer_cv.overdetect.OverDetector`):
     the keypoints a count-preserving policy chooses from, weak ones included."""
     from ..features import create
-    from ..overdetect import CandidateDetector
+    from ..overdetect import OverDetector
     from .sequences import load_sequence
 
     seq = load_sequence(seq_dir)
@@ -221,7 +221,7 @@ def labels_cached(seq_dir: Union[str, Path], detector_name: str, cache_dir: Unio
         return frames
     detector = create(detector_name, **detector_kwargs)
     if float(pool) != 1.0:
-        detector = CandidateDetector(detector, float(pool))
+        detector = OverDetector(detector, float(pool))
     frames = label_sequence(seq, detector, config)
     save_labels(frames, path, {"sequence": seq.name, "detector": detector_name.upper(),
                                "settings": json.loads(settings)})

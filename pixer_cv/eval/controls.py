@@ -148,7 +148,7 @@ def apply_control(keypoints: Sequence[cv2.KeyPoint], descriptors: Optional[np.nd
                   ) -> Tuple[List[cv2.KeyPoint], Optional[np.ndarray]]:
     """Keep ``keep_count(f, n)`` of the keypoints (and their descriptor rows) by the control's
     selection, in their original order; ``n`` is ``n_bare`` when the keypoints are
-    over-detected candidates (:class:`pixer_cv.overdetect.CandidateDetector`: the control then
+    over-detected candidates (:class:`pixer_cv.overdetect.OverDetector`: the control then
     draws from the same candidates as PIXER and returns the same count), else their number."""
     kind, frac = check_control(control)
     n = len(keypoints)

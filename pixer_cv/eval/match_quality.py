@@ -131,9 +131,9 @@ def detect_scored(detector: Describer, pixer: "Pixer", image: np.ndarray, factor
     """Detect + describe ``image`` (over-detecting by ``factor``, :mod:`pixer_cv.overdetect`)
     and sample PIXER's P and U at the keypoints (from ``maps``, ``pixer.featureness(image)``'s
     result, when given: one network pass serves several detections of the frame)."""
-    from ..overdetect import over_detect
+    from ..overdetect import OverDetector
 
-    cands = over_detect(detector, "detectAndCompute", image, None, factor, widen=widen)
+    cands = OverDetector(detector, factor, widen).candidates("detectAndCompute", image, None)
     kps, des = list(cands.keypoints), cands.descriptors
     pts = cv2.KeyPoint_convert(list(kps)).reshape(-1, 2).astype(np.float64) if len(kps) else np.zeros((0, 2))
     resp = np.asarray([kp.response for kp in kps], np.float32)
@@ -266,7 +266,7 @@ class _ScoredFrames:
             return self.cache[i]
         image = self.sequence.image(i)
         maps = self.pixer.featureness(image)
-        f = detect_scored(self.detector, self.pixer, image, self.factor, maps, self.policy.widens_short_caps())
+        f = detect_scored(self.detector, self.pixer, image, self.factor, maps, self.policy.widens())
         f.selections = select_all(f, self.policy, self.keep, self.rng, image.shape[:2], prior=self.prior)
         if self.factor > 1.0:  # the baseline is the bare detector's own output
             f.bare = detect_scored(self.detector, self.pixer, image, maps=maps)

@@ -28,7 +28,7 @@ from typing import TYPE_CHECKING, Any, Callable, Dict, List, Optional, Sequence,
 import cv2
 import numpy as np
 
-from ..overdetect import over_detect
+from ..overdetect import OverDetector
 from ..policies import Policy
 from ..protocols import Describer
 from .controls import select
@@ -124,12 +124,12 @@ def frame_selections(detector: Describer, image: np.ndarray, choices: Sequence[C
     the same pool, so that all draw from the same candidates); each distinct model runs once.
     """
     first = choices[0].policy
-    factor, widen = first.over_detection(), first.widens_short_caps()
+    factor, widen = first.over_detection(), first.widens()
     for c in choices[1:]:
-        if c.policy.over_detection() != factor or c.policy.widens_short_caps() != widen:
+        if c.policy.over_detection() != factor or c.policy.widens() != widen:
             raise ValueError(f"choice {c.name!r} over-detects differently from {choices[0].name!r}: "
                              "every selection must draw from the same candidates")
-    cands = over_detect(detector, "detectAndCompute", image, None, factor, widen=widen)
+    cands = OverDetector(detector, factor, widen).candidates("detectAndCompute", image, None)
     pts, des = _points(cands.keypoints), cands.descriptors
     resp = np.asarray([kp.response for kp in cands.keypoints], np.float64)
     m, shape = len(pts), image.shape[:2]
@@ -137,7 +137,7 @@ def frame_selections(detector: Describer, image: np.ndarray, choices: Sequence[C
     k = min(m, first.target(n_bare))
     out: Dict[str, Selected] = {}
     if factor > 1.0:
-        bare = over_detect(detector, "detectAndCompute", image, None, 1.0)
+        bare = OverDetector(detector, 1.0).candidates("detectAndCompute", image, None)
         out["bare"] = (_points(bare.keypoints), bare.descriptors)
     else:
         out["bare"] = (pts, des)

@@ -14,7 +14,7 @@ median of every metric over seeds is reported:
 where ``r = KP_mean(pixer) / KP_mean(baseline)`` (median over seeds, clipped to 1) so
 the controls match PIXER's keypoint count. When PIXER's policy over-detects (``pool`` > 1, the
 count-preserving default), the controls choose from the same over-detected candidates
-(:class:`pixer_cv.overdetect.CandidateDetector`) and ``r`` is a fraction of the bare count. Seeds drive RANSAC and the random control.
+(:class:`pixer_cv.overdetect.OverDetector`) and ``r`` is a fraction of the bare count. Seeds drive RANSAC and the random control.
 Detection is deterministic, so it runs once per detector and variant and is replayed for the
 other seeds and the controls (:mod:`pixer_cv.eval.replay`; frame times still include the
 recorded detection time).
@@ -356,13 +356,7 @@ def control_detector(make_detector: MakeDetector, name: str,
     factor = 1.0 if policy is None else policy.over_detection()
     if factor <= 1.0:
         return make_detector
-    return functools.partial(_candidates, make_detector, factor, policy.widens_short_caps())
-
-
-def pool_factor(make_detector: MakeDetector, name: str) -> float:
-    """The over-detection factor of ``make_detector(name, True)``'s policy (1 without one)."""
-    policy = _wrapped_policy(make_detector, name)
-    return 1.0 if policy is None else policy.over_detection()
+    return functools.partial(_candidates, make_detector, factor, policy.widens())
 
 
 def _wrapped_policy(make_detector: MakeDetector, name: str) -> Optional[Policy]:
@@ -374,9 +368,9 @@ def _candidates(make_detector: MakeDetector, factor: float, widen: bool, name: s
                 pixer: bool) -> Feature2DLike:
     """The plain detector over-detecting by ``factor`` (widening short caps when the wrapped
     policy does): what the controls choose from."""
-    from ..overdetect import CandidateDetector
+    from ..overdetect import OverDetector
 
-    return CandidateDetector(make_detector(name, False), factor, widen)
+    return OverDetector(make_detector(name, False), factor, widen)
 
 
 def write_seeds(rows: Seq[TableRow], path: Union[str, Path]) -> None:

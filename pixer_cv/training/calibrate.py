@@ -136,11 +136,11 @@ def _label_one(footage: Any, name: str, cfg: RansacLabelConfig, pool: float, pat
     """One detector's labels, resumable: an interrupted labelling (Ctrl-C) saves the frames it
     finished to ``<path>.partial.npz`` (with its offsets), and the next run labels only the rest."""
     from .. import features
-    from ..overdetect import CandidateDetector
+    from ..overdetect import OverDetector
 
     det = features.create(name)
     if float(pool) > 1.0:
-        det = CandidateDetector(det, float(pool), widen=True)  # as the calibrated policy
+        det = OverDetector(det, float(pool), widen=True)  # as the calibrated policy
     partial = path.with_name(path.stem + ".partial.npz")
     done: List[FrameLabels] = []
     if partial.is_file():

@@ -125,7 +125,7 @@ def test_vo_control_draws_from_the_candidates_not_the_wrapped_output(tmp_path):
     assert summary["kp_mean"] == 2000.0  # the bare count of the sample's frames
     assert summary["control"] == "spread:1"
     from pixer_cv.eval.table import control_detector, default_make_detector
-    from pixer_cv.overdetect import CandidateDetector
+    from pixer_cv.overdetect import OverDetector
 
     det = control_detector(default_make_detector, "ORB")("ORB", True)
-    assert isinstance(det, CandidateDetector) and det.factor == 1.5  # auto's pool, the plain ORB
+    assert isinstance(det, OverDetector) and det.factor == 1.5  # auto's pool, the plain ORB
