@@ -53,6 +53,9 @@ def register(subparsers: Any) -> None:
     _common(t)
     t.add_argument("--out", required=True, help="output folder for table.md / table.csv")
     t.add_argument("--jobs", type=int, default=1, help="worker processes (sequence × detector blocks)")
+    t.add_argument("--executor", default="local",
+                   help="local (a process pool, default) or ray[:ADDRESS]: where the blocks run "
+                        "(pip install 'pixer_cv[cluster]' for ray)")
     t.add_argument("--variants", default=",".join(TABLE_I),
                    help=f"comma-separated subset of {','.join(VARIANTS)} (default: %(default)s)")
     t.set_defaults(func=cmd_table)
@@ -265,7 +268,10 @@ def cmd_table(args: argparse.Namespace) -> int:
     seqs = [_load(p, args) for p in args.seq_dirs]
     make = _maker(args)
     variants = tuple(v.strip().lower() for v in args.variants.split(",") if v.strip())
-    total = len(seqs) * len(detectors) * (len(variants) * args.seeds if args.jobs <= 1 else 1)
+    from ..eval.executor import parse_executor
+
+    parallel = args.jobs > 1 or parse_executor(args.executor)[0] != "local"
+    total = len(seqs) * len(detectors) * (1 if parallel else len(variants) * args.seeds)
     from tqdm import tqdm
 
     with tqdm(total=total, desc="table", unit="run", disable=args.quiet, file=sys.stderr) as bar:
@@ -278,7 +284,7 @@ def cmd_table(args: argparse.Namespace) -> int:
             seqs, detectors, args.out, make_detector=make, seeds=args.seeds, progress=_tick,
             jobs=args.jobs, estimator=args.estimator, order=args.order, variants=variants,
             frontend=args.frontend, klt=klt, matcher=args.matcher, best_n=args.best_n,
-            trajectories=args.save_trajectories,
+            trajectories=args.save_trajectories, executor=args.executor,
         )
     print(Path(args.out, "table.md").read_text(encoding="utf-8"))
     print(f"wrote {Path(args.out, 'table.md')} and {Path(args.out, 'table.csv')} ({len(rows)} rows)")

@@ -207,6 +207,7 @@ def run_table(
     matcher: str = "ratio",
     best_n: int = 0,
     trajectories: Optional[Union[str, Path]] = None,
+    executor: Optional[str] = None,
 ) -> List[TableRow]:
     """Run the comparison and write ``table.md`` and ``table.csv`` into ``out_dir``.
 
@@ -227,6 +228,8 @@ def run_table(
         matcher / best_n: the matching front-end's matcher (:class:`~pixer_cv.eval.core.VOConfig`).
         trajectories: write every run's trajectory and the ground truth here
             (:mod:`pixer_cv.eval.trajectory_io`: ``<sequence>/<detector>_<variant>_seed<k>.kitti|.tum``).
+        executor: where the blocks run when ``jobs`` > 1 or the executor is not local:
+            ``local`` (default) or ``ray[:ADDRESS]`` (:mod:`pixer_cv.eval.executor`).
 
     Returns:
         The rows, in output order.
@@ -245,8 +248,10 @@ def run_table(
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     seqs = [(item if hasattr(item, "image") else load_sequence(item)).head(max_frames) for item in sequences]
-    if jobs > 1:
-        rows = _run_parallel(seqs, detectors, make_detector, seeds, variants, progress, jobs, options)
+    from .executor import parse_executor
+
+    if jobs > 1 or parse_executor(executor)[0] != "local":
+        rows = _run_parallel(seqs, detectors, make_detector, seeds, variants, progress, jobs, options, executor)
     else:
         rows = _run_blocks(seqs, detectors, make_detector, seeds, variants, progress, options)
     write_csv(rows, out / "table.csv")
@@ -286,19 +291,26 @@ def process_pool(jobs: int) -> "ProcessPoolExecutor":
 
 
 def _run_parallel(seqs, detectors, make_detector, seeds, variants, progress, jobs,
-                  options: RunOptions) -> List[TableRow]:
+                  options: RunOptions, executor: Optional[str] = None) -> List[TableRow]:
+    """One task per sequence × detector block on the executor (:mod:`pixer_cv.eval.executor`:
+    the local process pool, or Ray); rows in the table's order."""
+    from .executor import as_completed, open_executor
+
     blocks = [(seq, name) for seq in seqs for name in detectors]
-    with process_pool(jobs) as pool:
+    with open_executor(executor, jobs) as pool:
         # longest blocks first (workers take tasks in submission order): less idle tail
         order = sorted(range(len(blocks)), key=lambda i: -block_cost(*blocks[i]))
         futures = {i: pool.submit(_run_blocks, [blocks[i][0]], [blocks[i][1]], make_detector,
                                   seeds, variants, None, options)
                    for i in order}
-        rows: List[TableRow] = []
-        for i, (seq, name) in enumerate(blocks):  # rows in the table's order
-            rows.extend(futures[i].result())
+        index = {id(f): i for i, f in futures.items()}
+        for f in as_completed(list(futures.values())):  # progress as blocks finish
             if progress is not None:
+                seq, name = blocks[index[id(f)]]
                 progress(f"{seq.name} {name} done")
+        rows: List[TableRow] = []
+        for i in range(len(blocks)):  # rows in the table's order
+            rows.extend(futures[i].result())
     return rows
 
 
