@@ -121,7 +121,7 @@ def sign_test(a: Sequence[float], b: Sequence[float]) -> Dict[str, float]:
         p = 1.0
     else:
         k = min(wins, losses)
-        tail = sum(math.comb(n, i) for i in range(k + 1)) / 2.0 ** n
+        tail = sum(math.comb(n, i) for i in range(k + 1)) / (1 << n)  # exact ints: no overflow at large n
         p = min(1.0, 2.0 * tail)
     return {"wins": wins, "losses": losses, "ties": int(a.size - n), "p": float(p)}
 

@@ -71,6 +71,8 @@ def test_sign_test_by_hand():
     assert sign_test([1, 1], [1, 1]) == {"wins": 0, "losses": 0, "ties": 2, "p": 1.0}
     with pytest.raises(ValueError, match="shape"):
         sign_test([1, 2], [1])
+    many = sign_test([0] * 1100 + [1] * 900, [1] * 1100 + [0] * 900)  # 2000 pairs: 2**n overflowed a float
+    assert (many["wins"], many["losses"]) == (1100, 900) and 1e-6 < many["p"] < 1e-5
 
 
 def test_cluster_bootstrap_by_hand():
