@@ -75,8 +75,8 @@ def main() -> int:
     rho_ba, p_ba = spearmanr(d[~pix], ate[~pix])
     lines += ["", f"Spearman ρ of Δfail with log ATE ratio over all {len(points)} points: **{rho_a:.2f}** "
               f"(p = {p_a:.2g}); with log RPE-rotation ratio: **{rho_r:.2f}** (p = {p_r:.2g}). Default − spread "
-              f"alone (27): ρ = {rho_pa:.2f} (p = {p_pa:.2g}); bare − spread alone (27): ρ = {rho_ba:.2f} "
-              f"(p = {p_ba:.2g})."]
+              f"alone ({int(pix.sum())}): ρ = {rho_pa:.2f} (p = {p_pa:.2g}); bare − spread alone "
+              f"({int((~pix).sum())}): ρ = {rho_ba:.2f} (p = {p_ba:.2g})."]
     (PQ / "pose_vs_vo.md").write_text("\n".join(lines) + "\n")
     try:
         import matplotlib
