@@ -112,7 +112,8 @@ def main() -> int:
                          + f" | {100 * vs[sel[0]]['reference_failure_rate']:.1f} |")
     text = "\n".join(lines) + "\n"
     (PQ / "report.md").write_text(text)
-    summary = [ln for ln in lines[6:6 + 2 + len(TRAINING + DEV) + 3]]
+    head = next(k for k, ln in enumerate(lines) if ln.startswith("| pooled over detectors"))
+    summary = lines[head:head + 2 + len(TRAINING + DEV) + 3]
     (PQ / "summary.md").write_text("\n".join(summary) + "\n")
     print(text)
     return 0
