@@ -73,6 +73,9 @@ class _RayPool:
         from .table import worker_init
 
         self._started = False
+        if address is not None and not _reachable(address):
+            raise ValueError(f"could not reach a Ray cluster at {address}: nothing answers there "
+                             "(start one with `ray start --head`, or give its address)")
         try:
             if not ray.is_initialized():
                 kwargs: Dict[str, Any] = {"log_to_driver": False, "include_dashboard": False}
@@ -95,6 +98,23 @@ class _RayPool:
         self.pool.join()
         if self._started:
             ray.shutdown()
+
+
+def _reachable(address: str, timeout_s: float = 3.0) -> bool:
+    """Whether something accepts a TCP connection at ``address`` (``HOST:PORT`` or
+    ``ray://HOST:PORT``; ``auto`` and other forms are left to Ray): ``ray.init`` itself retries
+    an unreachable address for minutes."""
+    import socket
+
+    hostport = address.split("://", 1)[-1]
+    host, sep, port = hostport.rpartition(":")
+    if not sep or not port.isdigit():
+        return True
+    try:
+        with socket.create_connection((host or "127.0.0.1", int(port)), timeout=timeout_s):
+            return True
+    except OSError:
+        return False
 
 
 EXECUTORS.register("local", lambda jobs, address=None: _LocalPool(jobs))

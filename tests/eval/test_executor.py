@@ -38,6 +38,16 @@ def test_local_paths_agree_in_task_order():
             pass
 
 
+def test_an_unreachable_address_is_refused_at_once():
+    from pixer_cv.eval.executor import _reachable
+
+    assert not _reachable("127.0.0.1:1") and not _reachable("ray://127.0.0.1:1")
+    assert _reachable("auto")
+    if importlib.util.find_spec("ray") is not None:
+        with pytest.raises(ValueError, match="could not reach a Ray cluster at 127.0.0.1:1"):
+            run_tasks(_square, [(1,)], 2, "ray:127.0.0.1:1")
+
+
 def test_ray_missing_is_a_clear_error(monkeypatch):
     real = builtins.__import__
 
@@ -68,5 +78,3 @@ def test_ray_gives_the_local_table(tmp_path):
             return [{k: v for k, v in r.items() if "ms" not in k} for r in csv.DictReader(fh)]
 
     assert rows(tmp_path / "local") == rows(tmp_path / "ray")
-    with pytest.raises(ValueError, match="could not reach a Ray cluster"):
-        run_tasks(_square, [(1,)], 2, "ray:127.0.0.1:1")
