@@ -5,7 +5,6 @@ flags under a seed, FrameLog's times, calibrate's positive rate and class weight
 head's coordinates and the quantiser's settings."""
 from __future__ import annotations
 
-import math
 
 import cv2
 import numpy as np
