@@ -34,6 +34,7 @@ from typing import TYPE_CHECKING, Any, Callable, Dict, List, Optional, Sequence,
 import cv2
 import numpy as np
 
+from ..overdetect import OverDetector
 from ..policies import Policy, featureness_score, keep_count, spread_select
 from ..protocols import Describer
 from .matching import ratio_test_match
@@ -121,13 +122,13 @@ class ScoredFrame:
 
 
 def detect_scored(detector: Describer, pixer: "Pixer", image: np.ndarray, factor: float = 1.0,
-                  maps: Optional["Featureness"] = None, widen: bool = False) -> ScoredFrame:
+                  maps: Optional["Featureness"] = None, widen: bool = False,
+                  over: Optional[OverDetector] = None) -> ScoredFrame:
     """Detect + describe ``image`` (over-detecting by ``factor``, :mod:`pixer_cv.overdetect`)
     and sample PIXER's P and U at the keypoints (from ``maps``, ``pixer.featureness(image)``'s
     result, when given: one network pass serves several detections of the frame)."""
-    from ..overdetect import OverDetector
-
-    cands = OverDetector(detector, factor, widen).candidates("detectAndCompute", image, None)
+    over = over if over is not None else OverDetector(detector, factor, widen)
+    cands = over.candidates("detectAndCompute", image, None)
     kps, des = list(cands.keypoints), cands.descriptors
     pts = cv2.KeyPoint_convert(list(kps)).reshape(-1, 2).astype(np.float64) if len(kps) else np.zeros((0, 2))
     resp = np.asarray([kp.response for kp in kps], np.float32)
@@ -252,6 +253,7 @@ class _ScoredFrames:
         self.sequence, self.detector, self.pixer, self.policy = sequence, detector, pixer, policy
         self.keep, self.rng, self.prior, self.size = keep, rng, prior, size
         self.factor = policy.over_detection()
+        self.over = OverDetector(detector, self.factor, policy.widens())  # one twin for the sequence
         self.cache: "OrderedDict[int, ScoredFrame]" = OrderedDict()
 
     def __call__(self, i: int) -> ScoredFrame:
@@ -260,7 +262,7 @@ class _ScoredFrames:
             return self.cache[i]
         image = self.sequence.image(i)
         maps = self.pixer.featureness(image)
-        f = detect_scored(self.detector, self.pixer, image, self.factor, maps, self.policy.widens())
+        f = detect_scored(self.detector, self.pixer, image, self.factor, maps, over=self.over)
         f.selections = select_all(f, self.policy, self.keep, self.rng, image.shape[:2], prior=self.prior)
         if self.factor > 1.0:  # the baseline is the bare detector's own output
             f.bare = detect_scored(self.detector, self.pixer, image, maps=maps)

@@ -115,21 +115,31 @@ def _points(kps: Sequence[cv2.KeyPoint]) -> np.ndarray:
     return cv2.KeyPoint_convert(list(kps)).reshape(-1, 2).astype(np.float64)
 
 
-def frame_selections(detector: Describer, image: np.ndarray, choices: Sequence[Choice],
-                     rng: np.random.Generator, prior: Optional["PositionPrior"] = None,
-                     cell: int = 32) -> Dict[str, Selected]:
-    """Every selection's keypoints on one frame (see the module docstring).
-
-    The candidates are over-detected once by the first choice's pool (every choice must use
-    the same pool, so that all draw from the same candidates); each distinct model runs once.
-    """
+def candidate_source(detector: Describer, choices: Sequence[Choice]) -> OverDetector:
+    """The over-detector every selection draws from: the first choice's pool (every choice
+    must over-detect alike, so that all draw from the same candidates). Build it once per
+    sequence: its private twin is made (and verified) on its first call."""
     first = choices[0].policy
     factor, widen = first.over_detection(), first.widens()
     for c in choices[1:]:
         if c.policy.over_detection() != factor or c.policy.widens() != widen:
             raise ValueError(f"choice {c.name!r} over-detects differently from {choices[0].name!r}: "
                              "every selection must draw from the same candidates")
-    cands = OverDetector(detector, factor, widen).candidates("detectAndCompute", image, None)
+    return OverDetector(detector, factor, widen)
+
+
+def frame_selections(detector: Describer, image: np.ndarray, choices: Sequence[Choice],
+                     rng: np.random.Generator, prior: Optional["PositionPrior"] = None,
+                     cell: int = 32, over: Optional[OverDetector] = None) -> Dict[str, Selected]:
+    """Every selection's keypoints on one frame (see the module docstring).
+
+    The candidates are over-detected once (``over``, :func:`candidate_source` when not given);
+    each distinct model runs once.
+    """
+    first = choices[0].policy
+    over = over if over is not None else candidate_source(detector, choices)
+    factor = over.factor
+    cands = over.candidates("detectAndCompute", image, None)
     pts, des = _points(cands.keypoints), cands.descriptors
     resp = np.asarray([kp.response for kp in cands.keypoints], np.float64)
     m, shape = len(pts), image.shape[:2]
@@ -249,7 +259,9 @@ def evaluate_pose_quality(sequence: "ImageSequence", detector: Describer, choice
     if len(set(names)) != len(names) or set(names) & {"bare", "position-prior", *CONTROL_SELECTIONS}:
         raise ValueError(f"choice names must be unique and not a control's: {names}")
     rng = np.random.default_rng(seed)
-    frames = _Frames(lambda i: frame_selections(detector, sequence.image(i), choices, rng, prior),
+    over = candidate_source(detector, choices)
+    frames = _Frames(lambda i: frame_selections(detector, sequence.image(i), choices, rng, prior,
+                                                over=over),
                      size=int(config.step) + 2)
     pairs = config.pairs(len(sequence))
     if not pairs:
