@@ -28,6 +28,7 @@ from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple
 import cv2
 import numpy as np
 
+from ..eval.two_view import recover_pose
 from .utility_labels import FrameLabels
 
 GAP_LADDER = (1, 2, 3, 4, 5, 6, 8, 10, 12, 16, 20, 24, 30, 40, 50, 60)
@@ -152,7 +153,7 @@ def fit_geometry(p: np.ndarray, q: np.ndarray, K: Optional[np.ndarray], config: 
         return None
     R = None
     if E is not None and config.parallax and E.shape == (3, 3):
-        _, R, _, _ = cv2.recoverPose(E, p, q, np.asarray(K, np.float64), mask=mask.copy())
+        R, _, _ = recover_pose(E, p, q, np.asarray(K, np.float64), mask)
     return inl, R
 
 

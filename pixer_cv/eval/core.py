@@ -28,6 +28,7 @@ import numpy as np
 from ..protocols import Feature2DLike, recorded_area
 from .matching import ORDERS
 from .metrics import ate_rmse, rpe, trajectory_length
+from .two_view import DISTANCE_THRESH, recover_pose
 
 if TYPE_CHECKING:  # annotations only
     from ..data.sequences import Sequence
@@ -132,7 +133,7 @@ def frame_seed(seed: int, frame: int) -> int:
 
 def estimate_relative_pose(pts_ref: np.ndarray, pts_cur: np.ndarray, K: np.ndarray, *,
                            seed: Optional[int] = 0, prob: float = 0.999, threshold_px: float = 1.0,
-                           distance_thresh: float = 1e9, estimator: str = "ransac"
+                           distance_thresh: float = DISTANCE_THRESH, estimator: str = "ransac"
                            ) -> Optional[RelativePose]:
     """Essential matrix (RANSAC) + ``recoverPose`` for matched pixel coordinates.
 
@@ -172,13 +173,10 @@ def estimate_relative_pose(pts_ref: np.ndarray, pts_cur: np.ndarray, K: np.ndarr
     if E is None or mask is None or E.shape[0] < 3:
         return None
     E = E[:3]
-    _, R, t, _, _ = cv2.recoverPose(
-        E, cur_p, ref_p, K, distanceThresh=float(distance_thresh), mask=mask.copy()
-    )
+    R, t, _ = recover_pose(E, cur_p, ref_p, K, mask, distance_thresh=distance_thresh)
     inl_perm = mask.ravel() > 0
     inliers = np.zeros(m, dtype=bool)
     inliers[perm] = inl_perm
-    t = t.reshape(3).astype(np.float64)
     norm = np.linalg.norm(t)
     if not np.isfinite(norm) or norm < 1e-12:
         return None
