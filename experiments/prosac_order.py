@@ -48,7 +48,7 @@ def main() -> int:
     ap.add_argument("--jobs", type=int, default=2)
     args = ap.parse_args()
     dets = [d for d in args.detectors.split(",") if d]
-    from pixer_cv.eval.table import worker_init
+    from pixer_cv.eval.executor import worker_init
 
     with ProcessPoolExecutor(args.jobs, initializer=worker_init) as pool:
         res = dict(f.result() for f in [pool.submit(_task, args.seq_dir, d, args.seeds, args.max_frames)

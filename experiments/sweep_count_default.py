@@ -168,7 +168,7 @@ def main() -> int:
         raise SystemExit("the desk sequence is held out: the default is reported on it, never swept")
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    from pixer_cv.eval.table import worker_init
+    from pixer_cv.eval.executor import worker_init
 
     seqs = ((args.driving, 1), (args.indoor, args.indoor_step))
     rows = ROWS

@@ -144,7 +144,7 @@ def main() -> int:
         raise SystemExit("the default is chosen on KITTI and reported on the desk sequence")
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    from pixer_cv.eval.table import worker_init
+    from pixer_cv.eval.executor import worker_init
 
     t0 = time.perf_counter()
     with ProcessPoolExecutor(args.jobs, mp_context=mp.get_context("spawn"), initializer=worker_init) as pool:

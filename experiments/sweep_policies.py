@@ -79,7 +79,7 @@ def main(argv: Optional[List[str]] = None) -> int:
     pols = [p for p in args.policies.split(";") if p]
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    from pixer_cv.eval.table import worker_init
+    from pixer_cv.eval.executor import worker_init
 
     with ProcessPoolExecutor(args.jobs, initializer=worker_init) as pool:
         futures = {d: pool.submit(_detector_task, args.seq_dir, d, pols, args.seeds, args.max_frames)

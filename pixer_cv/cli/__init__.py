@@ -42,11 +42,20 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Optional[Sequence[str]] = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    from ..eval.executor import Interrupted, interrupt_on_sigterm
+
     try:
-        rc = args.func(args)
+        with interrupt_on_sigterm():  # SIGTERM takes Ctrl-C's path
+            rc = args.func(args)
     except (ValueError, TypeError, FileNotFoundError, FileExistsError) as exc:
         print(f"pixer-cv {args.command}: error: {exc}", file=sys.stderr)
         return 2
+    except Interrupted as stop:
+        print(f"pixer-cv {args.command}: interrupted: {stop}", file=sys.stderr)
+        return 130
+    except KeyboardInterrupt:
+        print(f"pixer-cv {args.command}: interrupted", file=sys.stderr)
+        return 130
     return int(rc or 0)
 
 

@@ -111,7 +111,7 @@ def markdown(res: Dict[str, Dict[str, Any]], meta: Dict[str, Any]) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..eval.executor import parse_executor, run_tasks
+    from ..eval.executor import Interrupted, parse_executor, run_tasks, write_partial
 
     dets = [d for d in args.detectors.split(",") if d]
     _check(args, dets)
@@ -120,7 +120,12 @@ def run(args: argparse.Namespace) -> int:
     out.mkdir(parents=True, exist_ok=True)
     task_args = (args.policy, args.weights, args.keep, args.min_baseline, args.stride, args.threshold,
                  args.position_prior)
-    rows = run_tasks(_task, [(args.seq_dir, d, *task_args) for d in dets], args.jobs, args.executor)
+    try:
+        rows = run_tasks(_task, [(args.seq_dir, d, *task_args) for d in dets], args.jobs, args.executor)
+    except Interrupted as stop:  # keep the detectors that finished
+        stop.partial = write_partial(out / "match_quality.partial.json",
+                                     {dets[k]: stop.done[k] for k in sorted(stop.done)})
+        raise
     res = dict(zip(dets, rows))
     meta = {k: getattr(args, k) for k in ("seq_dir", "policy", "weights", "keep", "min_baseline",
                                           "stride", "threshold", "position_prior")}

@@ -198,6 +198,7 @@ def _check(args: argparse.Namespace, dets: List[str]) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from ..eval.executor import Interrupted, write_partial
     from ..eval.pose_quality import paired_vs
 
     dets = [d for d in args.detectors.split(",") if d]
@@ -208,7 +209,12 @@ def run(args: argparse.Namespace) -> int:
               "stride": args.stride, "best_n": args.best_n}
     tasks = [(d, frames, s, det, args.policy, args.weights, tuple(args.candidate), config, args.position_prior)
              for d, s in zip(args.seq_dirs, steps) for det in dets]
-    rows = _run_tasks(tasks, args.jobs, args.quiet, args.executor)
+    try:
+        rows = _run_tasks(tasks, args.jobs, args.quiet, args.executor)
+    except Interrupted as stop:  # keep the rows that finished
+        stop.partial = write_partial(Path(args.out) / "pose_quality.partial.json",
+                                     [stop.done[k] for k in sorted(stop.done)])
+        raise
     by_seq: Dict[str, List[Dict[str, Any]]] = {}
     for r in rows:
         by_seq.setdefault(r["sequence"], []).append(r)

@@ -4,21 +4,34 @@
 sequence × detector, each reading its sequence by path) to an executor named by
 ``--executor``:
 
-* ``local`` — :func:`pixer_cv.eval.table.process_pool` (spawned workers, one inference thread);
+* ``local`` — :func:`process_pool` (spawned workers, one inference thread each);
 * ``ray`` / ``ray:ADDRESS`` — ``ray.util.multiprocessing.Pool`` on a local Ray instance or the
   cluster at ADDRESS (``ray:auto`` = the one ``ray start`` made; ``ray:ray://HOST:10001`` = a
   remote head). Needs ``pip install 'pixer_cv[cluster]'``; never imported otherwise.
 
 Both give :class:`Future`-like handles with ``result()``; :func:`as_completed` yields them as
 they finish (progress bars), results are collected in task order, so the outputs are the same.
+
+Stopping (issue #41). Ctrl-C (SIGINT to the process group) and SIGTERM take one path: the
+workers ignore SIGINT (the parent decides), :func:`interrupt_on_sigterm` turns SIGTERM into
+``KeyboardInterrupt`` in the parent, and :func:`run_tasks` then cancels what has not started,
+terminates the workers (no orphan: the pool's processes are ended and joined, a Ray pool is
+terminated and a Ray instance it started is shut down) and raises :class:`Interrupted`, which
+carries the results that finished. Commands write those as partial output and exit 130.
 """
 from __future__ import annotations
 
+import signal
+import threading
 import time
 from contextlib import contextmanager
-from typing import Any, Callable, Dict, Iterable, Iterator, List, Optional, Tuple
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, Callable, Dict, Iterable, Iterator, List, Optional, Tuple, Union
 
 from ..registry import Registry
+
+if TYPE_CHECKING:  # annotations only
+    from concurrent.futures import ProcessPoolExecutor
 
 EXECUTORS: Registry[Callable[..., Any]] = Registry("executor")
 
@@ -37,10 +50,75 @@ def parse_executor(text: Optional[str]) -> Tuple[str, Optional[str]]:
     return name, (address or None)
 
 
+class Interrupted(Exception):
+    """A run stopped by Ctrl-C or SIGTERM: ``done`` maps task index → result for the tasks that
+    finished, ``total`` is the number of tasks; ``partial`` is where the command wrote them."""
+
+    def __init__(self, done: Dict[int, Any], total: int, partial: Optional[str] = None) -> None:
+        super().__init__()
+        self.done = done
+        self.total = int(total)
+        self.partial = partial
+
+    def __str__(self) -> str:
+        where = f"; partial output in {self.partial}" if self.partial else "; no partial output"
+        return f"{len(self.done)} of {self.total} tasks finished{where}"
+
+
+def write_partial(path: Union[str, Path], results: Any) -> str:
+    """Write an interrupted run's finished ``results`` (JSON-able) to ``path`` atomically;
+    returns the path as text (for :attr:`Interrupted.partial`)."""
+    import json
+    import os
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(results) + "\n", encoding="utf-8")
+    os.replace(tmp, path)
+    return str(path)
+
+
+def worker_init() -> None:
+    """Pool initialiser: one inference thread per worker (no oversubscription), and SIGINT
+    ignored — Ctrl-C reaches the whole process group; the parent stops the workers."""
+    import os
+
+    from ..runtime.threads import set_threads
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    os.environ["OMP_NUM_THREADS"] = "1"  # for torch imported later in this worker
+    set_threads(1)
+
+
+def process_pool(jobs: int) -> "ProcessPoolExecutor":
+    """The evaluation's one process pool: ``spawn`` workers (no forked torch / onnxruntime
+    thread state), initialised by :func:`worker_init`."""
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor
+
+    return ProcessPoolExecutor(max_workers=int(jobs), mp_context=mp.get_context("spawn"),
+                               initializer=worker_init)
+
+
+def stop_pool(pool: "ProcessPoolExecutor", timeout_s: float = 3.0) -> None:
+    """Cancel what has not started and end ``pool``'s workers now (terminate, then kill what
+    is still alive after ``timeout_s``); returns when every worker is gone."""
+    processes = list((getattr(pool, "_processes", None) or {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    for p in processes:
+        if p.is_alive():
+            p.terminate()
+    deadline = time.monotonic() + timeout_s
+    for p in processes:
+        p.join(max(0.0, deadline - time.monotonic()))
+        if p.is_alive():
+            p.kill()
+            p.join(1.0)
+
+
 class _LocalPool:
     def __init__(self, jobs: int) -> None:
-        from .table import process_pool
-
         self.pool = process_pool(jobs)
 
     def submit(self, fn: Callable[..., Any], *args: Any) -> Any:
@@ -48,6 +126,9 @@ class _LocalPool:
 
     def close(self) -> None:
         self.pool.shutdown()
+
+    def stop(self) -> None:
+        stop_pool(self.pool)
 
 
 class _RayFuture:
@@ -70,8 +151,6 @@ class _RayPool:
             from ray.util.multiprocessing import Pool
         except ImportError as exc:
             raise ImportError("--executor ray needs Ray: pip install 'pixer_cv[cluster]'") from exc
-        from .table import worker_init
-
         self._started = False
         if address is not None and not _reachable(address):
             raise ValueError(f"could not reach a Ray cluster at {address}: nothing answers there "
@@ -99,6 +178,13 @@ class _RayPool:
         if self._started:
             ray.shutdown()
 
+    def stop(self) -> None:
+        import ray
+
+        self.pool.terminate()
+        if self._started:
+            ray.shutdown()
+
 
 def _reachable(address: str, timeout_s: float = 3.0) -> bool:
     """Whether something accepts a TCP connection at ``address`` (``HOST:PORT`` or
@@ -123,15 +209,38 @@ EXECUTORS.register("ray", lambda jobs, address=None: _RayPool(jobs, address))
 
 @contextmanager
 def open_executor(spec: Optional[str], jobs: int) -> Iterator[Any]:
-    """An executor (``submit(fn, *args)`` → a future with ``result()``) for ``--executor spec``."""
+    """An executor (``submit(fn, *args)`` → a future with ``result()``) for ``--executor spec``.
+    Leaving the block normally waits for its tasks; leaving it by an exception (Ctrl-C
+    included) cancels what has not started and ends the workers."""
     name, address = parse_executor(spec)
     if int(jobs) < 1:
         raise ValueError(f"jobs must be >= 1, got {jobs}")
     executor = EXECUTORS.get(name)(int(jobs), address)
     try:
         yield executor
+    except BaseException:
+        executor.stop()
+        raise
+    executor.close()
+
+
+@contextmanager
+def interrupt_on_sigterm() -> Iterator[None]:
+    """Within the block, SIGTERM raises ``KeyboardInterrupt`` in the main thread (the Ctrl-C
+    path: partial output kept, workers ended); the previous handler comes back afterwards.
+    Does nothing outside the main thread (Python only lets it set handlers)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def _raise(signum: int, frame: Any) -> None:
+        raise KeyboardInterrupt(f"signal {signum}")
+
+    previous = signal.signal(signal.SIGTERM, _raise)
+    try:
+        yield
     finally:
-        executor.close()
+        signal.signal(signal.SIGTERM, previous)
 
 
 def as_completed(futures: Iterable[Any], poll_s: float = 0.05) -> Iterator[Any]:
@@ -152,22 +261,34 @@ def as_completed(futures: Iterable[Any], poll_s: float = 0.05) -> Iterator[Any]:
 
 
 def run_tasks(fn: Callable[..., Any], tasks: List[tuple], jobs: int, spec: Optional[str] = None,
-              progress: Optional[Callable[[int], Any]] = None) -> List[Any]:
+              progress: Optional[Callable[[int], Any]] = None,
+              order: Optional[List[int]] = None) -> List[Any]:
     """``fn(*task)`` for every task: in this process when ``jobs`` is 1 and the executor is local,
-    else on the executor; ``progress(k)`` as the k-th task finishes; results in task order."""
+    else on the executor, submitted in ``order`` (task indices; default: task order);
+    ``progress(k)`` as task k finishes; results in task order.
+
+    Raises:
+        Interrupted: on Ctrl-C / SIGTERM (see :func:`interrupt_on_sigterm`), after the workers
+            are gone; it holds the finished results.
+    """
     name, _ = parse_executor(spec)
-    if name == "local" and int(jobs) == 1:
-        out = []
-        for k, t in enumerate(tasks):
-            out.append(fn(*t))
-            if progress is not None:
-                progress(k)
-        return out
-    with open_executor(spec, jobs) as executor:
-        futures = {executor.submit(fn, *t): k for k, t in enumerate(tasks)}
-        done: Dict[int, Any] = {}
-        for f in as_completed(list(futures)):
-            done[futures[f]] = f.result()
-            if progress is not None:
-                progress(futures[f])
+    submit_order = list(range(len(tasks))) if order is None else [int(k) for k in order]
+    if sorted(submit_order) != list(range(len(tasks))):
+        raise ValueError(f"order must be a permutation of the {len(tasks)} task indices")
+    done: Dict[int, Any] = {}
+    try:
+        if name == "local" and int(jobs) == 1:
+            for k in submit_order:
+                done[k] = fn(*tasks[k])
+                if progress is not None:
+                    progress(k)
+        else:
+            with open_executor(spec, jobs) as executor:
+                futures = {executor.submit(fn, *tasks[k]): k for k in submit_order}
+                for f in as_completed(list(futures)):
+                    done[futures[f]] = f.result()
+                    if progress is not None:
+                        progress(futures[f])
+    except KeyboardInterrupt:
+        raise Interrupted(done, len(tasks)) from None
     return [done[k] for k in range(len(tasks))]

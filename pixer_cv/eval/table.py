@@ -38,8 +38,6 @@ from .report import md_table, median
 from .vo import MatchCache
 
 if TYPE_CHECKING:  # annotations only
-    from concurrent.futures import ProcessPoolExecutor
-
     from ..data.sequences import Sequence
     from ..runtime.pixer import Pixer
 
@@ -248,10 +246,16 @@ def run_table(
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     seqs = [(item if hasattr(item, "image") else load_sequence(item)).head(max_frames) for item in sequences]
-    from .executor import parse_executor
+    from .executor import Interrupted, parse_executor
 
     if jobs > 1 or parse_executor(executor)[0] != "local":
-        rows = _run_parallel(seqs, detectors, make_detector, seeds, variants, progress, jobs, options, executor)
+        try:
+            rows = _run_parallel(seqs, detectors, make_detector, seeds, variants, progress, jobs, options, executor)
+        except Interrupted as stop:  # keep the blocks that finished
+            partial = out / "table.partial.csv"
+            write_csv([r for k in sorted(stop.done) for r in stop.done[k]], partial)
+            stop.partial = str(partial)
+            raise
     else:
         rows = _run_blocks(seqs, detectors, make_detector, seeds, variants, progress, options)
     write_csv(rows, out / "table.csv")
@@ -270,48 +274,18 @@ def _check_variants(variants: Seq[str], seeds: int) -> None:
         raise ValueError(f"seeds must be >= 1, got {seeds}")
 
 
-def worker_init() -> None:
-    """Process-pool initialiser: one inference thread per worker (no oversubscription)."""
-    import os
-
-    from ..runtime.threads import set_threads
-
-    os.environ["OMP_NUM_THREADS"] = "1"  # for torch imported later in this worker
-    set_threads(1)
-
-
-def process_pool(jobs: int) -> "ProcessPoolExecutor":
-    """The evaluation's one process pool (``table``, ``match-quality``): ``spawn`` workers (no
-    forked torch / onnxruntime thread state) with one inference thread each."""
-    import multiprocessing as mp
-    from concurrent.futures import ProcessPoolExecutor
-
-    return ProcessPoolExecutor(max_workers=int(jobs), mp_context=mp.get_context("spawn"),
-                               initializer=worker_init)
-
-
 def _run_parallel(seqs, detectors, make_detector, seeds, variants, progress, jobs,
                   options: RunOptions, executor: Optional[str] = None) -> List[TableRow]:
     """One task per sequence × detector block on the executor (:mod:`pixer_cv.eval.executor`:
-    the local process pool, or Ray); rows in the table's order."""
-    from .executor import as_completed, open_executor
+    the local process pool, or Ray), longest first (workers take tasks in submission order:
+    less idle tail); rows in the table's order."""
+    from .executor import run_tasks
 
     blocks = [(seq, name) for seq in seqs for name in detectors]
-    with open_executor(executor, jobs) as pool:
-        # longest blocks first (workers take tasks in submission order): less idle tail
-        order = sorted(range(len(blocks)), key=lambda i: -block_cost(*blocks[i]))
-        futures = {i: pool.submit(_run_blocks, [blocks[i][0]], [blocks[i][1]], make_detector,
-                                  seeds, variants, None, options)
-                   for i in order}
-        index = {id(f): i for i, f in futures.items()}
-        for f in as_completed(list(futures.values())):  # progress as blocks finish
-            if progress is not None:
-                seq, name = blocks[index[id(f)]]
-                progress(f"{seq.name} {name} done")
-        rows: List[TableRow] = []
-        for i in range(len(blocks)):  # rows in the table's order
-            rows.extend(futures[i].result())
-    return rows
+    tasks = [([seq], [name], make_detector, seeds, variants, None, options) for seq, name in blocks]
+    order = sorted(range(len(blocks)), key=lambda i: -block_cost(*blocks[i]))
+    tick = None if progress is None else (lambda i: progress(f"{blocks[i][0].name} {blocks[i][1]} done"))
+    return [row for block in run_tasks(_run_blocks, tasks, jobs, executor, tick, order) for row in block]
 
 
 def block_cost(seq: "Sequence", name: str) -> float:

@@ -78,3 +78,93 @@ def test_ray_gives_the_local_table(tmp_path):
             return [{k: v for k, v in r.items() if "ms" not in k} for r in csv.DictReader(fh)]
 
     assert rows(tmp_path / "local") == rows(tmp_path / "ray")
+
+
+def _stop_at_3(x):
+    if x == 3:
+        raise KeyboardInterrupt
+    return x * 10
+
+
+def test_run_tasks_in_process_interrupt_keeps_what_finished():
+    from pixer_cv.eval.executor import Interrupted
+
+    with pytest.raises(Interrupted) as info:
+        run_tasks(_stop_at_3, [(k,) for k in range(6)], 1, "local", order=[5, 4, 3, 2, 1, 0])
+    assert info.value.done == {5: 50, 4: 40} and info.value.total == 6
+    assert str(info.value) == "2 of 6 tasks finished; no partial output"
+    info.value.partial = "out/x.json"
+    assert str(info.value) == "2 of 6 tasks finished; partial output in out/x.json"
+
+
+def test_run_tasks_submission_order_keeps_result_order():
+    seen = []
+    assert run_tasks(_square, [(k,) for k in range(4)], 1, "local", progress=seen.append,
+                     order=[2, 0, 3, 1]) == [0, 1, 4, 9]
+    assert seen == [2, 0, 3, 1]
+    assert run_tasks(_square, [(k,) for k in range(4)], 2, "local", order=[3, 2, 1, 0]) == [0, 1, 4, 9]
+    for bad in ([0, 1, 2], [0, 1, 2, 2], [0, 1, 2, 4]):
+        with pytest.raises(ValueError, match="permutation of the 4 task indices"):
+            run_tasks(_square, [(k,) for k in range(4)], 1, "local", order=bad)
+
+
+def test_write_partial_is_atomic_json(tmp_path):
+    import json
+
+    from pixer_cv.eval.executor import write_partial
+
+    path = write_partial(tmp_path / "a" / "p.json", {"ORB": [1, 2.5]})
+    assert path == str(tmp_path / "a" / "p.json")
+    assert json.loads((tmp_path / "a" / "p.json").read_text()) == {"ORB": [1, 2.5]}
+    assert sorted(p.name for p in (tmp_path / "a").iterdir()) == ["p.json"]
+
+
+def test_sigterm_becomes_keyboard_interrupt_and_the_handler_comes_back():
+    import os
+    import signal
+
+    from pixer_cv.eval.executor import interrupt_on_sigterm
+
+    before = signal.getsignal(signal.SIGTERM)
+    with pytest.raises(KeyboardInterrupt):
+        with interrupt_on_sigterm():
+            os.kill(os.getpid(), signal.SIGTERM)
+            import time
+
+            time.sleep(5)  # the signal arrives during this
+    assert signal.getsignal(signal.SIGTERM) is before
+
+
+def test_worker_init_ignores_sigint_in_the_worker():
+    import signal
+
+    from pixer_cv.eval.executor import worker_init
+
+    old_int = signal.getsignal(signal.SIGINT)
+    try:
+        worker_init()
+        assert signal.getsignal(signal.SIGINT) is signal.SIG_IGN
+    finally:
+        signal.signal(signal.SIGINT, old_int)
+        from pixer_cv.runtime.threads import set_threads
+
+        set_threads(1)
+
+
+def test_stop_pool_ends_busy_workers():
+    import time
+
+    from pixer_cv.eval.executor import process_pool, stop_pool
+
+    pool = process_pool(2)
+    futures = [pool.submit(time.sleep, 30) for _ in range(5)]
+    procs = []
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and len(procs) < 2:
+        procs = list(pool._processes.values())
+        time.sleep(0.1)
+    t0 = time.monotonic()
+    stop_pool(pool)
+    assert time.monotonic() - t0 < 5.0
+    assert [p.is_alive() for p in procs] == [False, False]
+    assert sum(f.cancelled() for f in futures) >= 2  # those never sent to a worker
