@@ -112,13 +112,15 @@ class _Unkeyable(Exception):
 
 def plain_key(value: Any) -> Hashable:
     """A hashable summary of plain data: numbers, strings, bytes, bools, None, numpy arrays
-    (dtype, shape, bytes) and tuples / lists / dicts / sets of those, recursively; each
+    (dtype, shape, bytes), numpy scalars (dtype, bytes) and tuples / lists / dicts / sets of those, recursively; each
     container tagged with its type. Raises :class:`_Unkeyable` for anything else (an object
     whose state this summary would not see change)."""
     if isinstance(value, _SIMPLE):
         return (type(value).__name__, value)
     if isinstance(value, np.ndarray):
         return ("ndarray", value.dtype.str, value.shape, value.tobytes())
+    if isinstance(value, np.generic) and value.dtype.kind in "biufc":  # np.int64(500), np.float32(…)
+        return ("numpy", value.dtype.str, value.tobytes())
     if isinstance(value, (tuple, list)):
         return (type(value).__name__,) + tuple(plain_key(v) for v in value)
     if isinstance(value, dict):

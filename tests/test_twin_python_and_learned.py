@@ -142,3 +142,37 @@ def test_state_that_cannot_be_keyed_gets_no_lever_and_the_warning(kitti_frame):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         assert len(w.detect(kitti_frame)) == 300 and user.getMaxFeatures() == 300
+
+
+class _NumpyScalars:
+    """A user's detector whose cap and threshold are numpy scalars (read from a config array)."""
+
+    def __init__(self):
+        self.cap = np.int64(400)
+        self.threshold = np.float32(20.0)
+
+    def detect(self, image, mask=None):
+        kps = cv2.FastFeatureDetector_create(int(self.threshold)).detect(image, mask)
+        return tuple(sorted(kps, key=lambda k: -k.response)[: int(self.cap)])
+
+    def getMaxFeatures(self):
+        return self.cap
+
+    def setMaxFeatures(self, n):
+        self.cap = np.int64(n)
+
+
+def test_numpy_scalars_are_plain_data_and_get_a_lever(kitti_frame):
+    assert plain_key(np.int64(500)) == ("numpy", "<i8", np.int64(500).tobytes())
+    assert plain_key(np.float32(2.5)) == ("numpy", "<f4", np.float32(2.5).tobytes())
+    assert plain_key(np.int64(3)) != plain_key(np.int32(3)) != plain_key(3)
+    assert plain_key(np.bool_(True)) == ("numpy", "|b1", b"\x01")
+    user = _NumpyScalars()
+    assert state_key(user) is not None
+    over = OverDetector(user, 1.5)
+    assert over.lever() is not None
+    w = pixer_cv.wrap(user)
+    kps = w.detect(kitti_frame)
+    assert len(kps) == 400 and user.cap == np.int64(400) and type(user.cap) is np.int64
+    bare = {(k.pt, k.response) for k in user.detect(kitti_frame)}
+    assert len({(k.pt, k.response) for k in kps} - bare) > 0  # chosen from more candidates

@@ -64,7 +64,8 @@ def label_steps(sequence: Any, detector: Any, step: int, *, ratio: float = 0.8, 
 
     Returns:
         :class:`FrameLabels` with ``labels`` (N, 1) int8 and ``extra["parallax"]`` (N,) float32
-        (0 where not correct); the last ``step`` frames get no partner (labels −1).
+        (0 where not correct), one per labelled frame ``0, stride, 2·stride, … < len − step``:
+        the last ``step`` frames have no partner and get no entry (never −1 labels).
     """
     from ..eval.match_quality import gt_fundamental, sampson_px
     from ..eval.matching import ratio_test_match

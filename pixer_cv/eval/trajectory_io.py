@@ -13,6 +13,7 @@ rotation (``docs/evaluation.md``).
 """
 from __future__ import annotations
 
+import os
 import re
 from pathlib import Path
 from typing import Dict, Union
@@ -53,33 +54,48 @@ def _poses(poses: np.ndarray) -> np.ndarray:
     return p
 
 
-def write_kitti(path: PathLike, poses: np.ndarray) -> Path:
-    """Write (N, 4, 4) camera-to-world poses in the KITTI format (17 significant digits)."""
-    p = _poses(poses)
-    path = Path(path)
+def _write_atomic(path: Path, text: str) -> Path:
+    """Write ``text`` to ``path`` through a temporary file in the same folder and a rename, so
+    a reader (or a parallel writer of the same file) never sees it half written."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    rows = p[:, :3, :4].reshape(len(p), 12)
-    path.write_text("".join(" ".join(f"{v:.17g}" for v in r) + "\n" for r in rows))
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
     return path
 
 
-def write_tum(path: PathLike, timestamps: np.ndarray, poses: np.ndarray) -> Path:
-    """Write poses with their (N,) timestamps (seconds) in the TUM format."""
+def kitti_text(poses: np.ndarray) -> str:
+    """(N, 4, 4) or (N, 3, 4) camera-to-world poses as KITTI lines (17 significant digits:
+    parsing them gives the same float64 values back)."""
+    p = _poses(poses)
+    rows = p[:, :3, :4].reshape(len(p), 12)
+    return "".join(" ".join(f"{v:.17g}" for v in r) + "\n" for r in rows)
+
+
+def write_kitti(path: PathLike, poses: np.ndarray) -> Path:
+    """Write (N, 4, 4) camera-to-world poses in the KITTI format (:func:`kitti_text`)."""
+    return _write_atomic(Path(path), kitti_text(poses))
+
+
+def tum_text(timestamps: np.ndarray, poses: np.ndarray) -> str:
+    """Poses with their (N,) timestamps (seconds) as TUM lines (17 significant digits)."""
     p = _poses(poses)
     ts = np.asarray(timestamps, np.float64).reshape(-1)
     if len(ts) != len(p):
         raise ValueError(f"{len(ts)} timestamps for {len(p)} poses")
     if np.any(np.diff(ts) <= 0):
         raise ValueError("TUM timestamps must increase strictly")
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     lines = []
     for t, T in zip(ts, p):
         q = rotation_to_quaternion(T[:3, :3])
         vals = [t, *T[:3, 3], *q]
         lines.append(" ".join(f"{v:.17g}" for v in vals) + "\n")
-    path.write_text("".join(lines))
-    return path
+    return "".join(lines)
+
+
+def write_tum(path: PathLike, timestamps: np.ndarray, poses: np.ndarray) -> Path:
+    """Write poses with their (N,) timestamps (seconds) in the TUM format (:func:`tum_text`)."""
+    return _write_atomic(Path(path), tum_text(timestamps, poses))
 
 
 def run_name(detector: str, variant: str, seed: int) -> str:
@@ -90,14 +106,16 @@ def run_name(detector: str, variant: str, seed: int) -> str:
 
 def save_run(directory: PathLike, sequence: str, timestamps: np.ndarray, gt: np.ndarray,
              poses: np.ndarray, name: str) -> Dict[str, Path]:
-    """Write the ground truth (once) and one run's trajectory, in both formats, under
-    ``directory/<sequence>/``; returns the run's paths by format."""
+    """Write the ground truth and one run's trajectory, in both formats, under
+    ``directory/<sequence>/``; returns the run's paths by format. A ground-truth file already
+    there is kept only when it holds exactly this ground truth (another cut of the sequence
+    rewrites it: evo must never compare against stale poses)."""
     root = Path(directory) / re.sub(r"[^A-Za-z0-9.\-_]+", "-", str(sequence))
     ts = np.asarray(timestamps, np.float64)
     if len(ts) < 2 or np.any(np.diff(ts) <= 0):  # frame indices where a source has no times
         ts = np.arange(len(gt), dtype=np.float64)
-    if not (root / "gt.kitti").is_file():
-        write_kitti(root / "gt.kitti", gt)
-        write_tum(root / "gt.tum", ts, gt)
+    for path, text in ((root / "gt.kitti", kitti_text(gt)), (root / "gt.tum", tum_text(ts, gt))):
+        if not path.is_file() or path.read_text() != text:
+            _write_atomic(path, text)
     return {"kitti": write_kitti(root / f"{name}.kitti", poses),
             "tum": write_tum(root / f"{name}.tum", ts, poses)}

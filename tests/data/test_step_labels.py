@@ -81,3 +81,76 @@ def test_prepare_frames_uses_the_weighted_target(labelled, random_pixer):
     frames = prepare_frames(random_pixer.net.eval(), seq, frames_with_targets(labelled[:1]), "s")
     expect = frames_with_targets(labelled[:1])[0].extra["target"]
     assert np.array_equal(frames[0].target.numpy(), expect)
+
+
+class _TwoViewSequence:
+    """Two posed frames of synthetic 3D points (camera-to-world poses; frame 1 = yaw 12°, 0.5 m
+    forward and 0.2 m sideways); image k is a 1×1 array holding k."""
+
+    name = "synthetic_two_view"
+
+    def __init__(self, X):
+        self.K = np.array([[400.0, 0, 320], [0, 400.0, 240], [0, 0, 1]])
+        a = math.radians(12)
+        T1 = np.eye(4)
+        T1[:3, :3] = [[math.cos(a), 0, math.sin(a)], [0, 1, 0], [-math.sin(a), 0, math.cos(a)]]
+        T1[:3, 3] = [0.2, 0.0, 0.5]
+        self.poses = np.stack([np.eye(4), T1])
+        self.X = X
+
+    def __len__(self):
+        return 2
+
+    def image(self, k):
+        return np.full((1, 1), k, np.uint8)
+
+    def project(self, k, X):
+        Xc = (X - self.poses[k][:3, 3]) @ self.poses[k][:3, :3]  # world → camera k
+        return Xc[:, :2] / Xc[:, 2:] * [400.0, 400.0] + [320, 240]
+
+
+class _KnownPoints:
+    """A detector returning the projections of the sequence's points, each with its own
+    32-byte descriptor (exact matches)."""
+
+    def __init__(self, seq):
+        self.seq = seq
+        self.des = np.random.default_rng(0).integers(0, 256, (len(seq.X), 32), dtype=np.uint8)
+
+    def defaultNorm(self):
+        return cv2.NORM_HAMMING
+
+    def detectAndCompute(self, image, mask):
+        pts = self.seq.project(int(image[0, 0]), self.seq.X)
+        return [cv2.KeyPoint(float(x), float(y), 7.0, -1, 1.0) for x, y in pts], self.des
+
+
+def test_parallax_of_label_steps_is_the_translation_flow():
+    """Each correct match's parallax is the displacement the translation alone causes: the
+    point projected in camera 1 with the true pose minus with the rotation only — ~0 for points
+    1e6 m away, several px near. An inverted relative rotation gives ~2× the 12° flow instead."""
+    rng = np.random.default_rng(1)
+    near = np.c_[rng.uniform(-1.5, 1.5, 12), rng.uniform(-1, 1, 12), rng.uniform(4, 8, 12)]
+    far = near * 1e6
+    seq = _TwoViewSequence(np.r_[near, far])
+    (frame,) = label_steps(seq, _KnownPoints(seq), 1)
+    assert frame.labels[:, 0].tolist() == [1] * 24
+    R1, t1 = seq.poses[1][:3, :3], seq.poses[1][:3, 3]
+    Xc = seq.X @ R1  # the rotation only: camera 1 at the origin with R1
+    rot_only = Xc[:, :2] / Xc[:, 2:] * 400.0 + [320, 240]
+    expected = np.linalg.norm(seq.project(1, seq.X) - rot_only, axis=1)
+    np.testing.assert_allclose(frame.extra["parallax"], expected, atol=1e-3)
+    assert expected[:12].min() > 3.0 and expected[12:].max() < 1e-4
+
+
+def test_targets_average_only_the_columns_with_a_verdict():
+    """Two label columns: the first says correct (target 1, the frame's only correct), the
+    second has no partner (−1): the mean is over the one verdict → 1.0, not ½. Both −1 → −1."""
+    from pixer_cv.data.utility_labels import FrameLabels
+
+    f = FrameLabels(frame=0, points=np.zeros((3, 2), np.float32), responses=np.zeros(3, np.float32),
+                    sizes=np.ones(3, np.float32), octaves=np.zeros(3, np.int32),
+                    labels=np.array([[1, -1], [0, 1], [-1, -1]], np.int8), partners=np.array([1, 2], np.int32),
+                    shape=(10, 10), extra={"parallax": np.array([[2.0, 0.0], [0.0, 3.0], [0.0, 0.0]], np.float32)})
+    t = frames_with_targets([f])[0].extra["target"]
+    assert t.tolist() == [1.0, 0.5, -1.0]
