@@ -19,6 +19,7 @@ COMMAND_MODULES = (
     "pixer_cv.cli.demo",
     "pixer_cv.cli.match_quality",
     "pixer_cv.cli.pose_quality",
+    "pixer_cv.cli.hpatches",
     "pixer_cv.cli.calibrate",
 )
 

@@ -130,11 +130,13 @@ def candidate_source(detector: Describer, choices: Sequence[Choice]) -> OverDete
 
 def frame_selections(detector: Describer, image: np.ndarray, choices: Sequence[Choice],
                      rng: np.random.Generator, prior: Optional["PositionPrior"] = None,
-                     cell: int = 32, over: Optional[OverDetector] = None) -> Dict[str, Selected]:
+                     cell: int = 32, over: Optional[OverDetector] = None,
+                     controls: Sequence[str] = CONTROL_SELECTIONS) -> Dict[str, Selected]:
     """Every selection's keypoints on one frame (see the module docstring).
 
     The candidates are over-detected once (``over``, :func:`candidate_source` when not given);
-    each distinct model runs once.
+    each distinct model runs once. ``controls``: the :data:`~pixer_cv.eval.controls.SELECTORS`
+    names run at the first choice's count (default :data:`CONTROL_SELECTIONS`).
     """
     first = choices[0].policy
     over = over if over is not None else candidate_source(detector, choices)
@@ -164,7 +166,7 @@ def frame_selections(detector: Describer, image: np.ndarray, choices: Sequence[C
             chosen = c.policy.select(pts, prob, unc, resp, shape, n_bare=n_bare, utility_at=util)
             idx = np.arange(m) if chosen is None else np.sort(np.asarray(chosen, np.int64))
         out[c.name] = _take(pts, des, idx)
-    names = CONTROL_SELECTIONS + (("position-prior",) if prior is not None else ())
+    names = tuple(controls) + (("position-prior",) if prior is not None else ())
     for name in names:
         idx = select(name, pts, resp, k, rng, cell, prior=prior, shape=shape)
         out[name] = _take(pts, des, idx)

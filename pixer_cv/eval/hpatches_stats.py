@@ -1,0 +1,120 @@
+"""Summaries and paired differences of ``pixer-cv hpatches`` rows (one row = one sequence ×
+detector, :func:`pixer_cv.eval.hpatches.evaluate_sequence` plus ``"detector"``).
+
+A summary averages over pairs (every pair weighs the same, whatever its sequence): MMA@t, the
+fraction of pairs whose corner error is ≤ t, repeatability, matches per pair and keypoints per
+image. The paired difference of a selection against :data:`REFERENCE` (``spread``) is the mean
+over pairs of its per-pair value minus the reference's on the same pair, with a 95 % cluster
+bootstrap interval that resamples **sequences** (a sequence's pairs and detectors stay
+together: they share images). Groups: ``viewpoint`` (``v_*``), ``illumination`` (``i_*``), ``all``.
+"""
+from __future__ import annotations
+
+from typing import Any, Dict, List, Optional, Sequence
+
+import numpy as np
+
+from .hpatches import HOMOGRAPHY_PX, MMA_PX
+from .pose_stats import cluster_bootstrap
+
+REFERENCE = "spread"
+"""The selection every other one is paired against (the strongest no-learning control)."""
+PAIRED_PX = 3
+"""The threshold (px) of the paired MMA and homography-accuracy differences."""
+PAIRED = ("mma", "homography", "repeatability")
+"""The per-pair quantities paired against :data:`REFERENCE` (MMA and homography at :data:`PAIRED_PX`)."""
+GROUPS = ("viewpoint", "illumination", "all")
+
+
+def pair_values(records: Sequence[Dict[str, Any]], matcher: str) -> Dict[str, np.ndarray]:
+    """Per-pair arrays of one selection's ``records`` (:func:`~pixer_cv.eval.hpatches.pair_metrics`
+    results) under ``matcher``: ``mma`` (P, 10) float64 (0 without matches), ``homography``
+    (P, 3) float64 0/1 (corner error ≤ 1, 3, 5 px; no estimate = 0), ``repeatability`` (P,),
+    ``matches`` (P,), ``keypoints`` (P,) (mean of the two images)."""
+    m = [r["matchers"][matcher] for r in records]
+    matches = np.array([x["matches"] for x in m], np.float64)
+    correct = np.array([x["correct"] for x in m], np.float64).reshape(len(m), len(MMA_PX))
+    err = np.array([np.inf if x["corner_error"] is None else x["corner_error"] for x in m], np.float64)
+    return {"mma": correct / np.maximum(matches, 1.0)[:, None],
+            "homography": (err[:, None] <= np.array(HOMOGRAPHY_PX, np.float64)[None]).astype(np.float64),
+            "repeatability": np.array([r["repeatability"] for r in records], np.float64),
+            "matches": matches,
+            "keypoints": np.array([np.mean(r["keypoints"]) for r in records], np.float64)}
+
+
+def _paired_value(values: Dict[str, np.ndarray], key: str) -> np.ndarray:
+    if key == "repeatability":
+        return values[key]
+    thresholds = MMA_PX if key == "mma" else HOMOGRAPHY_PX
+    return values[key][:, list(thresholds).index(PAIRED_PX)]
+
+
+def summarise(rows: Sequence[Dict[str, Any]], matcher: str, selection: str) -> Dict[str, Any]:
+    """One selection pooled over ``rows``' pairs (see the module docstring; JSON-ready)."""
+    vals = [pair_values(r["per_pair"][selection], matcher) for r in rows]
+    cat = {k: np.concatenate([v[k] for v in vals]) for k in vals[0]}
+    n = len(cat["matches"])
+    mean = (lambda a: np.mean(a, axis=0)) if n else (lambda a: np.full(a.shape[1:], np.nan))
+    return {"pairs": n, "sequences": len({r["sequence"] for r in rows}),
+            "keypoints": float(mean(cat["keypoints"])), "matches": float(mean(cat["matches"])),
+            "mma": {f"{t:g}": float(v) for t, v in zip(MMA_PX, mean(cat["mma"]))},
+            "homography": {f"{t:g}": float(v) for t, v in zip(HOMOGRAPHY_PX, mean(cat["homography"]))},
+            "repeatability": float(mean(cat["repeatability"]))}
+
+
+def paired(rows: Sequence[Dict[str, Any]], matcher: str, selection: str, reference: str = REFERENCE,
+           n_boot: int = 2000) -> Dict[str, Dict[str, Any]]:
+    """``{quantity: {"diff", "interval": [lo, hi], "pairs", "clusters"}}`` for :data:`PAIRED`:
+    ``selection`` minus ``reference`` per pair, clusters = sequences."""
+    sums: Dict[str, Dict[str, float]] = {k: {} for k in PAIRED}
+    counts: Dict[str, int] = {}
+    for r in rows:
+        a = pair_values(r["per_pair"][selection], matcher)
+        b = pair_values(r["per_pair"][reference], matcher)
+        seq = str(r["sequence"])
+        counts[seq] = counts.get(seq, 0) + len(a["matches"])
+        for k in PAIRED:
+            sums[k][seq] = sums[k].get(seq, 0.0) + float(np.sum(_paired_value(a, k) - _paired_value(b, k)))
+    keys = sorted(s for s, c in counts.items() if c > 0)
+    out: Dict[str, Dict[str, Any]] = {}
+    for k in PAIRED:
+        if not keys:
+            out[k] = {"diff": float("nan"), "interval": [float("nan")] * 2, "pairs": 0, "clusters": 0}
+            continue
+        mean, lo, hi = cluster_bootstrap([sums[k][s] for s in keys], [counts[s] for s in keys], n_boot=n_boot)
+        out[k] = {"diff": mean, "interval": [lo, hi], "pairs": int(sum(counts.values())), "clusters": len(keys)}
+    return out
+
+
+def _in_group(row: Dict[str, Any], group: str) -> bool:
+    return group == "all" or row["kind"] == group
+
+
+def aggregate(rows: Sequence[Dict[str, Any]], matchers: Sequence[str], n_boot: int = 2000) -> Dict[str, Any]:
+    """Everything the report prints, JSON-ready:
+
+    ``{"summary": {group: {detector or "all": {matcher: {selection: summarise}}}}, "vs_spread":
+    {same keys: {selection: paired}}, "by_sequence": {sequence: {detector: {matcher: {selection:
+    summarise}}}}}``; groups without a sequence are left out.
+    """
+    if not rows:
+        raise ValueError("no HPatches rows to aggregate")
+    selections = list(rows[0]["selections"])
+    dets: List[Optional[str]] = list(dict.fromkeys(r["detector"] for r in rows))
+    summary: Dict[str, Any] = {}
+    vs: Dict[str, Any] = {}
+    for group in GROUPS:
+        g_rows = [r for r in rows if _in_group(r, group)]
+        if not g_rows:
+            continue
+        summary[group], vs[group] = {}, {}
+        for det in dets + ["all"]:
+            d_rows = g_rows if det == "all" else [r for r in g_rows if r["detector"] == det]
+            summary[group][det] = {m: {s: summarise(d_rows, m, s) for s in selections} for m in matchers}
+            vs[group][det] = {m: {s: paired(d_rows, m, s, n_boot=n_boot) for s in selections if s != REFERENCE}
+                              for m in matchers}
+    by_seq: Dict[str, Any] = {}
+    for r in rows:
+        by_seq.setdefault(r["sequence"], {})[r["detector"]] = {
+            m: {s: summarise([r], m, s) for s in selections} for m in matchers}
+    return {"summary": summary, "vs_spread": vs, "by_sequence": by_seq}
