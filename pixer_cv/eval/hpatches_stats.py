@@ -10,7 +10,7 @@ together: they share images). Groups: ``viewpoint`` (``v_*``), ``illumination`` 
 """
 from __future__ import annotations
 
-from typing import Any, Dict, List, Optional, Sequence
+from typing import Any, Dict, List, Sequence
 
 import numpy as np
 
@@ -52,10 +52,11 @@ def _paired_value(values: Dict[str, np.ndarray], key: str) -> np.ndarray:
 def summarise(rows: Sequence[Dict[str, Any]], matcher: str, selection: str) -> Dict[str, Any]:
     """One selection pooled over ``rows``' pairs (see the module docstring; JSON-ready)."""
     vals = [pair_values(r["per_pair"][selection], matcher) for r in rows]
+    if not vals:
+        raise ValueError("no rows to summarise")
     cat = {k: np.concatenate([v[k] for v in vals]) for k in vals[0]}
-    n = len(cat["matches"])
-    mean = (lambda a: np.mean(a, axis=0)) if n else (lambda a: np.full(a.shape[1:], np.nan))
-    return {"pairs": n, "sequences": len({r["sequence"] for r in rows}),
+    mean = lambda a: np.mean(a, axis=0)  # noqa: E731
+    return {"pairs": len(cat["matches"]), "sequences": len({r["sequence"] for r in rows}),
             "keypoints": float(mean(cat["keypoints"])), "matches": float(mean(cat["matches"])),
             "mma": {f"{t:g}": float(v) for t, v in zip(MMA_PX, mean(cat["mma"]))},
             "homography": {f"{t:g}": float(v) for t, v in zip(HOMOGRAPHY_PX, mean(cat["homography"]))},
@@ -76,11 +77,10 @@ def paired(rows: Sequence[Dict[str, Any]], matcher: str, selection: str, referen
         for k in PAIRED:
             sums[k][seq] = sums[k].get(seq, 0.0) + float(np.sum(_paired_value(a, k) - _paired_value(b, k)))
     keys = sorted(s for s, c in counts.items() if c > 0)
+    if not keys:
+        raise ValueError(f"no pairs to compare {selection!r} with {reference!r}")
     out: Dict[str, Dict[str, Any]] = {}
     for k in PAIRED:
-        if not keys:
-            out[k] = {"diff": float("nan"), "interval": [float("nan")] * 2, "pairs": 0, "clusters": 0}
-            continue
         mean, lo, hi = cluster_bootstrap([sums[k][s] for s in keys], [counts[s] for s in keys], n_boot=n_boot)
         out[k] = {"diff": mean, "interval": [lo, hi], "pairs": int(sum(counts.values())), "clusters": len(keys)}
     return out
@@ -100,7 +100,7 @@ def aggregate(rows: Sequence[Dict[str, Any]], matchers: Sequence[str], n_boot: i
     if not rows:
         raise ValueError("no HPatches rows to aggregate")
     selections = list(rows[0]["selections"])
-    dets: List[Optional[str]] = list(dict.fromkeys(r["detector"] for r in rows))
+    dets: List[str] = list(dict.fromkeys(r["detector"] for r in rows))
     summary: Dict[str, Any] = {}
     vs: Dict[str, Any] = {}
     for group in GROUPS:
@@ -110,6 +110,8 @@ def aggregate(rows: Sequence[Dict[str, Any]], matchers: Sequence[str], n_boot: i
         summary[group], vs[group] = {}, {}
         for det in dets + ["all"]:
             d_rows = g_rows if det == "all" else [r for r in g_rows if r["detector"] == det]
+            if not d_rows:
+                continue
             summary[group][det] = {m: {s: summarise(d_rows, m, s) for s in selections} for m in matchers}
             vs[group][det] = {m: {s: paired(d_rows, m, s, n_boot=n_boot) for s in selections if s != REFERENCE}
                               for m in matchers}

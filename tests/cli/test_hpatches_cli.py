@@ -1,0 +1,103 @@
+"""``pixer-cv hpatches`` on a tiny HPatches-layout fixture (scikit-image's camera at 160 px, a
+pure translation, a rotation and a projective warp; an illumination sequence under the
+identity) — the whole command in seconds — and its refusals."""
+from __future__ import annotations
+
+import json
+
+import cv2
+import numpy as np
+import pytest
+
+from pixer_cv.cli import main
+from pixer_cv.eval.controls import CONTROLS
+
+SIZE = 160
+
+
+def _rotation(deg, c=(SIZE - 1) / 2):
+    a = np.deg2rad(deg)
+    T = np.array([[1.0, 0, c], [0, 1, c], [0, 0, 1]])
+    R = np.array([[np.cos(a), -np.sin(a), 0], [np.sin(a), np.cos(a), 0], [0, 0, 1]])
+    return T @ R @ np.linalg.inv(T)
+
+
+HOMOGRAPHIES = {2: np.array([[1.0, 0, 6], [0, 1, -4], [0, 0, 1]]), 3: _rotation(8.0),
+                4: np.array([[0.95, 0.05, 4.0], [-0.03, 1.02, 2.0], [2e-4, -1e-4, 1.0]])}
+
+
+@pytest.fixture
+def hpatches_root(tmp_path, camera):
+    img = cv2.resize(camera, (SIZE, SIZE), interpolation=cv2.INTER_AREA)
+    root = tmp_path / "hpatches"
+    for name in ("v_camera", "i_camera"):
+        seq = root / name
+        seq.mkdir(parents=True)
+        cv2.imwrite(str(seq / "1.ppm"), cv2.cvtColor(img, cv2.COLOR_GRAY2BGR))
+        for k, H in HOMOGRAPHIES.items():
+            if name.startswith("v_"):
+                out = cv2.warpPerspective(img, H, (SIZE, SIZE))
+            else:  # illumination: the same view, darker and lower in contrast
+                H = np.eye(3)
+                out = np.clip(img.astype(np.float64) * (1.0 - 0.15 * k) + 10 * k, 0, 255).astype(np.uint8)
+            cv2.imwrite(str(seq / f"{k}.ppm"), cv2.cvtColor(out, cv2.COLOR_GRAY2BGR))
+            np.savetxt(seq / f"H_1_{k}", H)
+    return root
+
+
+def test_hpatches_cli_on_the_fixture(hpatches_root, tmp_path, capsys):
+    out = tmp_path / "out"
+    policy = "spread:150,pool=1.5,rank=score"  # fewer than ORB finds at 160 px: the selections differ
+    rc = main(["hpatches", str(hpatches_root), "--detectors", "ORB", "--jobs", "1", "--quiet",
+               "--policy", policy, "--out", str(out)])
+    assert rc == 0
+    data = json.loads((out / "hpatches.json").read_text())
+    assert data["meta"]["matchers"] == ["mnn", "ratio"] and data["meta"]["n_sequences"] == 2
+    assert data["meta"]["policy"] == policy
+    rows = data["rows"]
+    assert [(r["sequence"], r["kind"], r["targets"]) for r in rows] == [
+        ("i_camera", "illumination", [2, 3, 4]), ("v_camera", "viewpoint", [2, 3, 4])]
+    assert rows[0]["selections"] == ["bare", "pixer", *CONTROLS]
+    for r in rows:  # every selection but the bare detector keeps the policy's count, image by image
+        for s in r["selections"][1:]:
+            assert [p["keypoints"] for p in r["per_pair"][s]] == [[150, 150]] * 3
+        assert min(p["keypoints"][0] for p in r["per_pair"]["bare"]) > 150
+    mma = {s: data["summary"]["viewpoint"]["ORB"]["mnn"][s]["mma"]["3"] for s in rows[0]["selections"]}
+    assert len(set(mma.values())) > 1  # different keypoints, different numbers
+    translation = rows[1]["per_pair"]["bare"][0]["matchers"]["mnn"]
+    assert translation["correct"][2] / translation["matches"] > 0.5  # real photo, known shift
+    assert set(data["summary"]) == {"viewpoint", "illumination", "all"}
+    assert set(data["summary"]["all"]) == {"ORB", "all"}
+    assert set(data["vs_spread"]["all"]["ORB"]["ratio"]) == {"bare", "pixer", *CONTROLS} - {"spread"}
+    assert data["vs_spread"]["all"]["all"]["mnn"]["pixer"]["mma"]["clusters"] == 2
+    md = (out / "hpatches.md").read_text()
+    assert "| viewpoint | ORB | mnn | spread |" in md and "| v_camera | ORB | ratio |" in md
+    assert (out / "mma_ORB.png").stat().st_size > 0 and (out / "mma_all.png").is_file()
+    assert md in capsys.readouterr().out
+
+
+def test_hpatches_cli_refusals(hpatches_root, tmp_path, capsys):
+    out = tmp_path / "x"
+    base = ["hpatches", str(hpatches_root), "--out", str(out), "--detectors", "ORB", "--quiet"]
+    cases = [
+        (["hpatches", str(tmp_path / "missing"), "--out", str(out)], "HPatches root not found"),
+        (base + ["--sequences", "v_,q_"], "unknown sequence prefix 'q_'"),
+        (base + ["--sequences", "v_zzz"], "no sequence starts with 'v_zzz'"),
+        (base + ["--matcher", "mnn,knn"], "unknown matcher 'knn'"),
+        (base + ["--policy", "area-keep:0.7"], "image areas"),
+        (base + ["--detectors", "NOPE"], "unknown feature type"),
+        (base + ["--max-pairs", "-1"], "max_pairs must be >= 0"),
+        (base + ["--jobs", "0"], "--jobs must be >= 1"),
+        (base + ["--weights", str(tmp_path / "w.pt")], "weight file not found"),
+    ]
+    for argv, message in cases:
+        assert main(argv) == 2, argv
+        assert message in capsys.readouterr().err, argv
+    (hpatches_root / "v_camera" / "H_1_3").unlink()
+    assert main(base) == 2
+    assert capsys.readouterr().err.strip().endswith("v_camera: missing H_1_3")
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    assert main(["hpatches", str(empty), "--out", str(out)]) == 2
+    assert "no HPatches sequence folder" in capsys.readouterr().err
+    assert not out.exists()

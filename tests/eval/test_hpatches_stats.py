@@ -1,0 +1,106 @@
+"""hpatches_stats and hpatches_report: summaries and paired differences on hand-made per-pair
+records (3 sequences = 3 clusters, a tie at the 3-px homography threshold, a pair without
+matches, a pair without an estimate), the Markdown table and the plots."""
+from __future__ import annotations
+
+import sys
+
+import pytest
+
+from pixer_cv.eval.hpatches_stats import aggregate, paired, pair_values, summarise
+from pixer_cv.eval.pose_stats import cluster_bootstrap
+
+
+def rec(matches, correct, err, rep, kp=(100, 100)):
+    correct = [correct] * 10 if isinstance(correct, int) else correct
+    return {"keypoints": list(kp), "repeatability": rep, "overlap": 0,
+            "matchers": {"mnn": {"matches": matches, "correct": correct, "corner_error": err}}}
+
+
+def row(seq, det, spread, pixer):
+    kind = "viewpoint" if seq.startswith("v_") else "illumination"
+    return {"sequence": seq, "kind": kind, "detector": det, "selections": ["pixer", "spread"],
+            "per_pair": {"spread": spread, "pixer": pixer}}
+
+
+ROWS = [
+    row("v_a", "ORB",
+        [rec(10, 5, 2.0, 0.5), rec(0, 0, None, 0.2, (100, 80))],
+        [rec(10, 8, 4.0, 0.6), rec(4, [0, 0, 2, 2, 2, 2, 2, 2, 2, 2], 1.0, 0.4)]),
+    row("v_b", "ORB", [rec(20, 10, 0.5, 0.7)], [rec(20, 5, 6.0, 0.5)]),
+    row("i_c", "ORB", [rec(5, 5, 3.0, 0.9)], [rec(5, 0, None, 0.9)]),
+]
+
+
+def test_pair_values_by_hand():
+    v = pair_values(ROWS[0]["per_pair"]["spread"], "mnn")
+    assert v["mma"][:, 2].tolist() == [0.5, 0.0]  # no matches: 0
+    assert v["homography"].tolist() == [[0, 1, 1], [0, 0, 0]]  # 2 px: within 3 and 5; no estimate
+    assert v["keypoints"].tolist() == [100.0, 90.0] and v["matches"].tolist() == [10, 0]
+    assert pair_values(ROWS[2]["per_pair"]["spread"], "mnn")["homography"].tolist() == [[0, 1, 1]]  # 3 ≤ 3
+
+
+def test_summarise_by_hand():
+    s = summarise(ROWS[:2], "mnn", "pixer")
+    assert s["pairs"] == 3 and s["sequences"] == 2 and s["keypoints"] == 100.0
+    assert s["matches"] == pytest.approx(34 / 3, abs=1e-12)
+    assert s["mma"]["3"] == pytest.approx((0.8 + 0.5 + 0.25) / 3, abs=1e-12)
+    assert s["mma"]["1"] == pytest.approx((0.8 + 0.0 + 0.25) / 3, abs=1e-12)
+    assert s["homography"] == pytest.approx({"1": 1 / 3, "3": 1 / 3, "5": 2 / 3}, abs=1e-12)
+    assert s["repeatability"] == pytest.approx(0.5, abs=1e-12)
+
+
+def test_paired_by_hand_three_clusters():
+    """Per-sequence sums of pixer − spread: MMA@3 v_a 0.3 + 0.5, v_b −0.25, i_c −1; H@3 v_a
+    −1 + 1, v_b −1, i_c −1 (3 px passes spread, no estimate fails pixer); rep v_a 0.1 + 0.2,
+    v_b −0.2, i_c 0."""
+    p = paired(ROWS, "mnn", "pixer")
+    keys = ["i_c", "v_a", "v_b"]
+    counts = [1, 2, 1]
+    for q, sums in (("mma", [-1.0, 0.8, -0.25]), ("homography", [-1.0, 0.0, -1.0]),
+                    ("repeatability", [0.0, 0.3, -0.2])):
+        mean, lo, hi = cluster_bootstrap(sums, counts)
+        assert p[q]["diff"] == pytest.approx(sum(sums) / 4, abs=1e-12) == pytest.approx(mean, abs=1e-12)
+        assert p[q]["interval"] == pytest.approx([lo, hi], abs=1e-12) and lo <= p[q]["diff"] <= hi
+        assert p[q]["clusters"] == len(keys) and p[q]["pairs"] == 4
+    assert p["mma"]["diff"] == pytest.approx(-0.45 / 4, abs=1e-12)
+
+
+def test_aggregate_groups_detectors_and_sequences():
+    rows = ROWS + [row("v_b", "SIFT", [rec(20, 10, 0.5, 0.7)], [rec(20, 5, 6.0, 0.5)])]
+    agg = aggregate(rows, ["mnn"], n_boot=200)
+    assert list(agg["summary"]) == ["viewpoint", "illumination", "all"]
+    assert list(agg["summary"]["viewpoint"]) == ["ORB", "SIFT", "all"]
+    assert agg["summary"]["viewpoint"]["SIFT"]["mnn"]["pixer"]["pairs"] == 1
+    assert agg["summary"]["all"]["all"]["mnn"]["spread"]["pairs"] == 5
+    vs = agg["vs_spread"]["all"]["all"]["mnn"]
+    assert list(vs) == ["pixer"] and vs["pixer"]["mma"]["clusters"] == 3  # sequences, not rows
+    assert vs["pixer"]["mma"]["diff"] == pytest.approx(-0.7 / 5, abs=1e-12)
+    assert agg["by_sequence"]["v_b"]["SIFT"]["mnn"]["pixer"]["mma"]["3"] == 0.25
+    only_v = aggregate(ROWS[:2], ["mnn"], n_boot=50)
+    assert list(only_v["summary"]) == ["viewpoint", "all"]
+    with pytest.raises(ValueError, match="no HPatches rows"):
+        aggregate([], ["mnn"])
+
+
+def test_markdown_and_plots(tmp_path, monkeypatch):
+    from pixer_cv.eval.hpatches_report import markdown, mma_plots
+
+    agg = aggregate(ROWS, ["mnn"], n_boot=50)
+    meta = {"policy": "auto", "detectors": ["ORB"], "sequences": "v_,i_", "n_sequences": 3,
+            "max_pairs": 0, "matchers": ["mnn"], "eps": 3.0}
+    text = markdown(agg, meta)
+    assert "`mnn` = mutual nearest neighbours" in text and "H_1_k maps image-1 pixel coordinates" in text
+    assert "| viewpoint | ORB | mnn | pixer | 3 | 100 | 11 | 0.350 | 0.517 |" in text
+    assert "| all | all | mnn | spread | 4 |" in text and "| v_b | ORB | mnn | 0.250 | 0.500 |" in text
+    paths = mma_plots(agg, tmp_path)
+    assert sorted(p.name for p in paths) == ["mma_ORB.png", "mma_all.png"] and all(p.stat().st_size for p in paths)
+    monkeypatch.setitem(sys.modules, "matplotlib", None)
+    assert mma_plots(agg, tmp_path / "none") == []
+
+
+def test_refusals():
+    with pytest.raises(ValueError, match="no rows to summarise"):
+        summarise([], "mnn", "pixer")
+    with pytest.raises(ValueError, match="no pairs to compare 'pixer' with 'spread'"):
+        paired([row("v_a", "ORB", [], [])], "mnn", "pixer")
