@@ -242,8 +242,11 @@ def repeatability(p1: np.ndarray, pk: np.ndarray, H: np.ndarray, shape1: Tuple[i
     n = len(a) + len(b)
     if not len(a) or not len(b):
         return 0.0, 0, n
-    d = np.linalg.norm(a[:, None, :] - b[None, :, :], axis=2)
-    rep = int(np.sum(d.min(axis=1) <= eps) + np.sum(d.min(axis=0) <= eps))
+    from scipy.spatial import cKDTree  # exact nearest neighbours without an N × M matrix
+
+    d_ab, _ = cKDTree(b).query(a, k=1)
+    d_ba, _ = cKDTree(a).query(b, k=1)
+    rep = int(np.sum(d_ab <= eps) + np.sum(d_ba <= eps))
     return rep / n, rep, n
 
 

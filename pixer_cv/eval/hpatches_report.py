@@ -19,7 +19,8 @@ def markdown(agg: Dict[str, Any], meta: Dict[str, Any]) -> str:
     matchers = meta["matchers"]
     lines = [
         f"HPatches: policy `{meta['policy']}`, detectors {', '.join(meta['detectors'])}, sequences "
-        f"{meta['sequences']} ({meta['n_sequences']} found), up to {meta['max_pairs'] or 'all'} pairs each. "
+        f"{meta['sequences']} ({meta['n_sequences']} found), "
+        f"{'the first ' + str(meta['max_pairs']) if meta['max_pairs'] else 'all'} pairs 1->k of each. "
         f"Matchers: " + "; ".join(f"`{m}` = {MATCHER_TEXT[m]}" for m in matchers) + ". "
         f"{PIXEL_CONVENTION}. MMA@t: fraction of matches within t px of the true warp (a pair "
         f"weighs the same whatever its matches); H@t: fraction of pairs whose mean corner error "
