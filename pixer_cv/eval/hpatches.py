@@ -297,13 +297,13 @@ def pair_metrics(sel1: Tuple[np.ndarray, Optional[np.ndarray]], selk: Tuple[np.n
     "correct": (10,) counts at MMA_PX, "corner_error": px or None}}}`` (JSON-ready)."""
     (p1, d1), (pk, dk) = sel1, selk
     score, _, overlap = repeatability(p1, pk, H, shape1, shapek, config.eps)
-    out: Dict[str, Any] = {"keypoints": [int(len(p1)), int(len(pk))], "repeatability": score,
+    out: Dict[str, Any] = {"keypoints": [len(p1), len(pk)], "repeatability": score,
                            "overlap": overlap, "matchers": {}}
     for name in config.matchers:
         i1, ik = MATCHERS[name](d1, dk, norm)
         m1, mk = p1[i1], pk[ik]
         err = corner_error(estimate_homography(m1, mk), H, shape1)
-        out["matchers"][name] = {"matches": int(len(i1)), "correct": correct_counts(H, m1, mk).tolist(),
+        out["matchers"][name] = {"matches": len(i1), "correct": correct_counts(H, m1, mk).tolist(),
                                  "corner_error": None if math.isinf(err) else err}
     return out
 
@@ -332,8 +332,8 @@ def evaluate_sequence(seq: HSequence, detector: Describer, choices: Sequence[Cho
     for k in targets:
         imgk = seq.image(k)
         cur = selections(imgk)
-        for name in per:
-            per[name].append(pair_metrics(first[name], cur[name], seq.homographies[k], img1.shape[:2],
+        for name, records in per.items():
+            records.append(pair_metrics(first[name], cur[name], seq.homographies[k], img1.shape[:2],
                                           imgk.shape[:2], norm, config))
         if progress is not None:
             progress(1)

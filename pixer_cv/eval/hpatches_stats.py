@@ -55,12 +55,12 @@ def summarise(rows: Sequence[Dict[str, Any]], matcher: str, selection: str) -> D
     if not vals:
         raise ValueError("no rows to summarise")
     cat = {k: np.concatenate([v[k] for v in vals]) for k in vals[0]}
-    mean = lambda a: np.mean(a, axis=0)  # noqa: E731
+    mean = {k: np.mean(v, axis=0) for k, v in cat.items()}
     return {"pairs": len(cat["matches"]), "sequences": len({r["sequence"] for r in rows}),
-            "keypoints": float(mean(cat["keypoints"])), "matches": float(mean(cat["matches"])),
-            "mma": {f"{t:g}": float(v) for t, v in zip(MMA_PX, mean(cat["mma"]))},
-            "homography": {f"{t:g}": float(v) for t, v in zip(HOMOGRAPHY_PX, mean(cat["homography"]))},
-            "repeatability": float(mean(cat["repeatability"]))}
+            "keypoints": float(mean["keypoints"]), "matches": float(mean["matches"]),
+            "mma": {f"{t:g}": float(v) for t, v in zip(MMA_PX, mean["mma"])},
+            "homography": {f"{t:g}": float(v) for t, v in zip(HOMOGRAPHY_PX, mean["homography"])},
+            "repeatability": float(mean["repeatability"])}
 
 
 def paired(rows: Sequence[Dict[str, Any]], matcher: str, selection: str, reference: str = REFERENCE,

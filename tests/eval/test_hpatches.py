@@ -9,10 +9,23 @@ import cv2
 import numpy as np
 import pytest
 
-from pixer_cv.eval.hpatches import (HPatchesConfig, check_matchers, corner_error, correct_counts,
-                                    estimate_homography, evaluate_sequence, image_corners, inside,
-                                    pair_metrics, parse_prefixes, read_homography, read_root,
-                                    read_sequence, repeatability, warp)
+from pixer_cv.eval.hpatches import (
+    HPatchesConfig,
+    check_matchers,
+    corner_error,
+    correct_counts,
+    estimate_homography,
+    evaluate_sequence,
+    image_corners,
+    inside,
+    pair_metrics,
+    parse_prefixes,
+    read_homography,
+    read_root,
+    read_sequence,
+    repeatability,
+    warp,
+)
 
 
 def _T(tx, ty):

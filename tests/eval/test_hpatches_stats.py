@@ -7,7 +7,7 @@ import sys
 
 import pytest
 
-from pixer_cv.eval.hpatches_stats import aggregate, paired, pair_values, summarise
+from pixer_cv.eval.hpatches_stats import aggregate, pair_values, paired, summarise
 from pixer_cv.eval.pose_stats import cluster_bootstrap
 
 
