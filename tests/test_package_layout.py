@@ -23,3 +23,21 @@ def test_adapters_import_from_this_tree():
     assert Path(adapters.__file__).resolve().parent.name == "adapters"
     assert Path(adapters.__file__).resolve().parent.parent in (here, here.parent)
     assert all(Path(p).name != here.parent.name for p in pixer_cv.__path__)
+
+
+def test_the_checkout_is_what_runs_from_any_folder(tmp_path):
+    """scripts/setup.sh installs editable (issue #41): ``pixer-cv`` and a script run from
+    another folder import this checkout, not a stale copy in site-packages."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    env = {k: v for k, v in __import__("os").environ.items() if k != "PYTHONPATH"}
+    out = subprocess.run([sys.executable, "-c", "import pixer_cv, pixer_cv.adapters as a; "
+                          "print(pixer_cv.__file__); print(a.__file__)"],
+                         cwd=str(tmp_path), env=env, capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    paths = [Path(p).resolve() for p in out.stdout.split()]
+    assert paths == [root / "pixer_cv" / "__init__.py", root / "adapters" / "__init__.py"], \
+        "pixer_cv is installed non-editable: run scripts/setup.sh (pip install -e)"
