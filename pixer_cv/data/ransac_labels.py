@@ -210,7 +210,9 @@ def choose_offsets(n_frames: int, detection: Callable[[int], Detection], matcher
 
 def label_footage(footage: Any, detector: Any, config: RansacLabelConfig = RansacLabelConfig(),
                   progress: Optional[Callable[[int], None]] = None,
-                  done: Sequence[FrameLabels] = ()) -> Tuple[List[FrameLabels], Dict[str, Any]]:
+                  done: Sequence[FrameLabels] = (),
+                  checkpoint: Optional[Callable[[List[FrameLabels], Tuple[int, ...]], None]] = None,
+                  checkpoint_every: int = 10) -> Tuple[List[FrameLabels], Dict[str, Any]]:
     """Label ``detector``'s keypoints on every ``config.stride``-th frame of ``footage``.
 
     Args:
@@ -223,6 +225,9 @@ def label_footage(footage: Any, detector: Any, config: RansacLabelConfig = Ransa
         done: frames an interrupted run finished (with ``config.offsets`` set to its offsets):
             kept as they are, the rest labelled. On KeyboardInterrupt the exception carries
             ``labelled`` (the frames finished so far) and ``offsets``, so a caller can save them.
+        checkpoint: called with (the frames finished so far, in frame order; the offsets) after
+            every ``checkpoint_every`` newly labelled frames, so a run killed without warning
+            (SIGKILL, power) loses at most that many frames.
 
     Returns:
         (frames, info): one :class:`FrameLabels` per labelled frame (``labels`` (N, K) int8,
@@ -252,9 +257,20 @@ def label_footage(footage: Any, detector: Any, config: RansacLabelConfig = Ransa
         cache.clear()
     out: List[FrameLabels] = list(done)
     finished = {int(f.frame) for f in done}
+    if int(checkpoint_every) < 1:
+        raise ValueError(f"checkpoint_every must be >= 1, got {checkpoint_every}")
+    new_frames = [0]
+
+    def tick(k: int) -> None:
+        new_frames[0] += k
+        if checkpoint is not None and new_frames[0] % int(checkpoint_every) == 0:
+            checkpoint(sorted(out, key=lambda f: f.frame), offsets)
+        if progress is not None:
+            progress(k)
+
     try:
         _label_frames(range(0, n - 1, int(config.stride)), finished, detection, matcher, K, offsets,
-                      n, config, out, progress, cache)
+                      n, config, out, tick, cache)
     except KeyboardInterrupt as exc:
         exc.labelled, exc.offsets = sorted(out, key=lambda f: f.frame), offsets  # type: ignore[attr-defined]
         raise

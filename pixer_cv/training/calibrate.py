@@ -131,10 +131,15 @@ def build_labels(footage: Any, config: CalibrateConfig, work: Path,
     return frames, infos
 
 
+CHECKPOINT_FRAMES = 5
+"""Labelling saves its finished frames this often (a killed run loses at most these)."""
+
+
 def _label_one(footage: Any, name: str, cfg: RansacLabelConfig, pool: float, path: Path, stride: int,
                progress: Optional[Callable[[str, int, int], None]]) -> Tuple[List[FrameLabels], Dict[str, Any]]:
-    """One detector's labels, resumable: an interrupted labelling (Ctrl-C) saves the frames it
-    finished to ``<path>.partial.npz`` (with its offsets), and the next run labels only the rest."""
+    """One detector's labels, resumable: the frames finished so far are saved to
+    ``<path>.partial.npz`` (with the offsets) every :data:`CHECKPOINT_FRAMES` frames and on
+    Ctrl-C / SIGTERM, atomically; the next run labels only the rest."""
     from .. import features
     from ..overdetect import OverDetector
 
@@ -154,12 +159,16 @@ def _label_one(footage: Any, name: str, cfg: RansacLabelConfig, pool: float, pat
         if progress is not None:
             progress(name.upper(), count[0], total)
 
+    def keep(frames: List[FrameLabels], offsets: Tuple[int, ...]) -> None:
+        save_labels(frames, partial, {"offsets": list(offsets), "detector": name.upper()})
+
     try:
-        mine, info = label_footage(footage, det, cfg, progress=tick, done=done)
+        mine, info = label_footage(footage, det, cfg, progress=tick, done=done, checkpoint=keep,
+                                   checkpoint_every=CHECKPOINT_FRAMES)
     except KeyboardInterrupt as exc:
         finished = getattr(exc, "labelled", None)
         if finished and getattr(exc, "offsets", None) is not None:
-            save_labels(finished, partial, {"offsets": list(exc.offsets), "detector": name.upper()})
+            keep(finished, exc.offsets)
         raise
     save_labels(mine, path, {"info": info, "detector": name.upper()})
     if partial.is_file():

@@ -183,6 +183,12 @@ def test_small_splits_and_the_labelled_frame_floor():
     held_in, held_out = split_labels([fl(3), fl(9)], 0.2)  # was an IndexError
     assert [f.frame for f in held_in] == [3] and [f.frame for f in held_out] == [9]
     assert [f.frame for f in split_labels([fl(i) for i in range(5)], 0.2)[1]] == [4]
+    # both clamps: round(5 · 0.1) = 0 → at least one frame held in; round(5 · 0.99) = 5 → one held out
+    assert [[f.frame for f in side] for side in split_labels([fl(i) for i in range(5)], 0.9)] == [[0], [1, 2, 3, 4]]
+    assert [[f.frame for f in side] for side in split_labels([fl(i) for i in range(5)], 0.01)] == [[0, 1, 2, 3], [4]]
+    # round(10 · 0.75) = round(7.5) = 8 (half to even): frames 8, 9 held out; two labels of frame 9 together
+    frames = [fl(i) for i in range(10)] + [fl(9)]
+    assert [f.frame for f in split_labels(frames, 0.25)[1]] == [8, 9, 9]
     with pytest.raises(ValueError, match="at least 2"):
         split_labels([fl(1)], 0.2)
     with pytest.raises(ValueError, match=f"max_labelled_frames >= {MIN_LABELLED_FRAMES}"):
@@ -236,6 +242,44 @@ def test_ctrl_c_while_labelling_keeps_the_finished_frames_and_resumes(tmp_path):
     assert all(np.array_equal(a.labels, b.labels) and np.array_equal(a.points, b.points) for a, b in zip(got, want))
     # frames 0, 6, …, 30, two offsets each, every partner inside the 35 frames
     assert info["ORB"]["pairs"] == want_info["ORB"]["pairs"] == 12 and not list(work.glob("*.partial.npz"))
+
+
+class _Killed(BaseException):
+    """Stands for SIGKILL: nothing in pixer_cv sees it coming or catches it."""
+
+
+def test_a_killed_labelling_resumes_from_its_last_checkpoint(tmp_path, monkeypatch):
+    """Labels are saved every CHECKPOINT_FRAMES frames as they are made, not only on Ctrl-C;
+    the resumed run takes the interrupted run's offsets (no second motion measurement)."""
+    from pixer_cv.data import ransac_labels
+    from pixer_cv.data.utility_labels import load_labels
+    from pixer_cv.training.calibrate import CHECKPOINT_FRAMES, build_labels
+
+    assert CHECKPOINT_FRAMES == 5
+    cfg = CalibrateConfig(detectors=("ORB",), max_labelled_frames=7)  # offsets from the motion
+    (tmp_path / "whole").mkdir()
+    want, _ = build_labels(open_footage(SAMPLE), cfg, tmp_path / "whole")
+    work = tmp_path / "work"
+    work.mkdir()
+
+    def kill_at_7(stage, done, total):
+        if done == 7:
+            raise _Killed
+
+    with pytest.raises(_Killed):
+        build_labels(open_footage(SAMPLE), cfg, work, kill_at_7)
+    (partial,) = work.glob("*.partial.npz")
+    kept, meta = load_labels(partial)
+    assert len(kept) == 5 and meta["offsets"] == list(want[0].partners - want[0].frame)
+
+    def no_second_measurement(*a, **k):
+        raise AssertionError("the resumed run measured the motion again")
+
+    monkeypatch.setattr(ransac_labels, "choose_offsets", no_second_measurement)
+    seen = []
+    got, _ = build_labels(open_footage(SAMPLE), cfg, work, lambda s, d, t: seen.append(d))
+    assert seen[0] == 6 and len(got) == len(want)
+    assert all(np.array_equal(a.labels, b.labels) and np.array_equal(a.points, b.points) for a, b in zip(got, want))
 
 
 def test_ctrl_c_while_training_saves_the_finished_steps():
