@@ -110,3 +110,99 @@ def test_the_callers_lever_is_untouched_by_a_failing_call():
     with pytest.raises(RuntimeError):
         OverDetector(det, 2.0).candidates("detect", IMG, None)
     assert det.set_calls == [] and det.getThreshold() == 20
+
+
+SIFT_RESP = [0.09, 0.05, 0.03, 0.07, 0.02, 0.045, 0.035, 0.06, 0.01]
+
+
+class SIFT:
+    """Looks like cv2's SIFT to the knob registry: the keypoints of ``responses`` at or above
+    the contrast threshold, the ``nfeatures`` strongest, in list order."""
+
+    def __init__(self, nfeatures, contrast, responses=SIFT_RESP):
+        self.nfeatures, self.contrast, self.responses = nfeatures, contrast, list(responses)
+
+    def getNFeatures(self):
+        return self.nfeatures
+
+    def setNFeatures(self, n):
+        self.nfeatures = n
+
+    def getContrastThreshold(self):
+        return self.contrast
+
+    def setContrastThreshold(self, c):
+        self.contrast = c
+
+    def detect(self, image, mask=None):
+        ok = [i for i, r in enumerate(self.responses) if r >= self.contrast]
+        ok = sorted(sorted(ok, key=lambda i: -self.responses[i])[: self.nfeatures])
+        return tuple(cv2.KeyPoint(2.0 + 4 * i, 3.0, 7.0, -1, self.responses[i]) for i in ok)
+
+
+@pytest.mark.parametrize("extra", [[], [0.041, 0.042]])
+def test_the_widened_twin_is_cut_to_ceil_factor_times_the_bare_count(extra):
+    """nfeatures 5, contrast 0.06, factor 1.5. The twin (cap 8) finds only 0.09, 0.07, 0.06:
+    bare count min(5, 3) = 3, the cap not reached; the widened twin (cap 8, contrast 0.04)
+    finds 0.09, 0.05, 0.07, 0.045, 0.06 (and 0.041, 0.042 when present) and is cut to
+    ⌈1.5 · 3⌉ = 5 (not ⌊4.5⌋ = 4, not from its own count) strongest, in the detector's order."""
+    det = SIFT(5, 0.06, SIFT_RESP + extra)
+    c = OverDetector(det, 1.5, widen=True).candidates("detect", IMG, None)
+    assert c.n_bare == 3 and det.getContrastThreshold() == 0.06 and det.getNFeatures() == 5
+    assert [round(kp.response, 6) for kp in c.keypoints] == [0.09, 0.05, 0.07, 0.045, 0.06]
+    # without widening: the twin's 3 candidates only
+    c = OverDetector(SIFT(5, 0.06, SIFT_RESP + extra), 1.5).candidates("detect", IMG, None)
+    assert [round(kp.response, 6) for kp in c.keypoints] == [0.09, 0.07, 0.06]
+
+
+class GFTTDetector:
+    """Looks like cv2's GFTT: corners of quality ≥ ``quality`` strongest first, at most
+    ``cap``; corner i at x = 2 + 4i."""
+
+    RESP = [0.9, 0.8, 0.7, 0.6, 0.5, 0.4, 0.3, 0.2]
+
+    def __init__(self, cap, quality):
+        self.cap, self.quality = cap, quality
+
+    def getMaxFeatures(self):
+        return self.cap
+
+    def setMaxFeatures(self, n):
+        self.cap = n
+
+    def getQualityLevel(self):
+        return self.quality
+
+    def setQualityLevel(self, q):
+        self.quality = q
+
+    def detect(self, image, mask=None):
+        return tuple(cv2.KeyPoint(2.0 + 4 * i, 3.0, 7.0, -1, r)
+                     for i, r in enumerate(self.RESP) if r >= self.quality)[: self.cap]
+
+
+class BorderExtractor:
+    """Drops keypoints with x < 5 (as cv2 extractors drop border keypoints); one byte each."""
+
+    def compute(self, image, keypoints, descriptors=None):
+        kept = [kp for kp in keypoints if kp.pt[0] >= 5]
+        return tuple(kept), np.array([[int(kp.pt[0])] for kp in kept], np.uint8).reshape(-1, 1)
+
+
+@pytest.mark.parametrize("cap,quality,widen,want", [
+    (3, 0.25, False, [0.8, 0.7, 0.6, 0.5]),  # twin cap 5: corners 0-4, compute drops 0
+    (5, 0.65, True, [0.8, 0.7, 0.6, 0.5]),   # twin finds 0-2 < ⌈1.5·3⌉ = 5: widened (q 0.433): 0-4
+    (5, 0.65, False, [0.8, 0.7]),
+])
+def test_a_detector_extractor_pair_is_cut_before_describing(cap, quality, widen, want):
+    """The pair's candidates are the twin's corners cut to ⌈1.5 · bare⌉, then described; the
+    bare count is the bare pair's detectAndCompute count (bare corners surviving compute)."""
+    from pixer_cv.features import DetectWithDescribe
+
+    pair = DetectWithDescribe(GFTTDetector(cap, quality), BorderExtractor(), "GFTT")
+    bare_kps, _ = pair.detectAndCompute(IMG, None)
+    c = OverDetector(pair, 1.5, widen=widen).candidates("detectAndCompute", IMG, None)
+    assert [round(kp.response, 6) for kp in c.keypoints] == want
+    assert c.n_bare == len(bare_kps) == 2
+    assert c.descriptors.ravel().tolist() == [int(kp.pt[0]) for kp in c.keypoints]
+    assert pair.detector.getMaxFeatures() == cap and pair.detector.getQualityLevel() == quality

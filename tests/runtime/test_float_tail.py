@@ -91,3 +91,19 @@ def test_numbers_by_hand():
     assert before[0].item() == 0.75
     assert after[0].item() == pytest.approx(1 / (1 + np.exp(-1.0)), abs=1e-7)
     assert before[1].item() == after[1].item() == 1.25
+
+
+def test_an_absent_optional_input_is_not_a_dynamic_input():
+    """Clip(p, "", max) after the sigmoid: ONNX writes an absent optional input as "". The
+    clip has one dynamic input, so it stays in the float tail like the sigmoid; counting "" as
+    a second input would put it back into the quantised part (it leads to conv_b)."""
+    from pixer_cv.runtime.float_tail import _Graph
+
+    model = _graph()
+    g = model.graph
+    g.initializer.append(numpy_helper.from_array(np.array(0.9, np.float32), "clip_max"))
+    k = [i for i, n in enumerate(g.node) if n.name == "sigmoid"][0]
+    g.node[k].output[0] = "p_raw"
+    g.node.insert(k + 1, helper.make_node("Clip", ["p_raw", "", "clip_max"], ["p"], name="clip"))
+    assert _Graph(g).dynamic_inputs(g.node[k + 1]) == ["p_raw"]
+    assert tail_nodes(g, ["logit"]) == {"logit", "sigmoid", "clip"}
