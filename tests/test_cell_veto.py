@@ -52,3 +52,24 @@ def test_spread_cell_veto_then_response():
     assert pol.select(pts, np.full(4, 0.5), np.zeros(4), resp, (64, 64), utility_at=util).tolist() == [0, 3]
     with pytest.raises(ValueError, match="veto_in"):
         Spread(veto_in="row")
+
+
+def test_cells_are_two_dimensional_in_the_veto():
+    """cell 10: P0 (1, 1) .9 and P1 (2, 2) .1 share cell (0, 0); P2 (3, 15) .05 is alone in
+    (0, 1), P3 (15, 3) .5 alone in (1, 0). Half of (0, 0) goes (P1); the lone ones stay.
+    A cell from x alone would pool P0-P2 (veto P2, P1); from y alone P0, P1, P3 (veto P1, P3)."""
+    pts = np.array([[1, 1], [2, 2], [3, 15], [15, 3]], float)
+    bad = np.array([0.9, 0.1, 0.05, 0.5])
+    assert cell_veto(pts, bad, np.ones(4), 0.5, 10, 0).tolist() == [0, 2, 3]
+
+
+def test_cells_are_two_dimensional_in_the_round_robin():
+    """cell 10, n = 4: A (1, 1) 9 and D (3, 3) 6 share (0, 0); B (2, 15) 5 is in (0, 1), C (15, 2) 7
+    in (1, 0), E (25, 4) 4 in (2, 0). Round 0 takes the best of each of the four cells:
+    A, C, B, E. Cells from x alone would take D before B ... (A, C, E, D); from y alone A, B, C, D."""
+    from pixer_cv.policies import spread_select
+
+    pts = np.array([[1, 1], [2, 15], [15, 2], [3, 3], [25, 4]], float)  # A B C D E
+    score = np.array([9.0, 5.0, 7.0, 6.0, 4.0])
+    assert spread_select(pts, score, 4, 10).tolist() == [0, 1, 2, 4]
+    assert spread_select(pts, score, 3, 10).tolist() == [0, 1, 2]  # round 0, best cells first
