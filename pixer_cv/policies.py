@@ -3,10 +3,12 @@
 * ``fixed:p_t,sigma_t`` — the paper's Eq. 1, an **area** rule: F = (P ≥ p_t) ∧ (U ≤ σ_t);
 * ``area-keep:keep,by`` — an **area** rule: the fraction ``keep`` of the image with the lowest U
   (``by=uncertainty``) or the highest S (``by=score``);
-* ``spread:...`` — a **keypoint** rule, the grid selection: over-detect by ``pool``, optionally
+* ``spread:...`` — a **keypoint** rule, the spread selection: over-detect by ``pool``, optionally
   veto the lowest-S candidates, take the target count (a fraction of the bare count, or a count)
-  round-robin over 32-px cells ranked by S or by the detector's response. It is also the
-  no-learning ``spread`` control (``rank=response``) and a budget (``spread:1000``).
+  ranked by S or by the detector's response and spread over the image by a ``layout``
+  (:mod:`pixer_cv.spreads`: round-robin over 32-px cells — or cells that adapt to the count,
+  ``cell=auto`` —, SSC, or ORB-SLAM's quadtree). It is also the no-learning ``spread``
+  control (``rank=response``) and a budget (``spread:1000``).
 
 An area rule makes F (``mask(prob, unc)`` → uint8, 255 keep), which ``wrap`` passes to the
 detector as its mask or filters by. A keypoint rule chooses among detected keypoints
@@ -23,6 +25,7 @@ from typing import TYPE_CHECKING, Any, Optional, Union
 import numpy as np
 
 from .registry import Registry
+from .spreads import LAYOUTS, auto_cell, spread_select  # noqa: F401  (spread_select: re-exported)
 
 if TYPE_CHECKING:  # annotations only
     from .runtime.pixer import Featureness, Pixer
@@ -184,49 +187,11 @@ class AreaKeep(Policy):
         return (s >= np.quantile(s, 1.0 - self.keep)).astype(np.uint8) * np.uint8(255)
 
 
-def spread_select(points: np.ndarray, score: np.ndarray, n: int, cell: int = 32,
-                  tiebreak: Optional[np.ndarray] = None) -> np.ndarray:
-    """Indices (sorted) of at most ``n`` points ranked by ``score`` and spread over a grid.
-
-    Cells of ``cell`` × ``cell`` px are visited round-robin: round r takes the r-th best point
-    of every cell, best cells first, so a budget does not clump where the score is highest.
-
-    Args:
-        points: (N, 2) float (x, y).
-        score: (N,) float, higher is better.
-        n: how many to keep.
-        cell: grid cell size in pixels.
-        tiebreak: (N,) float, higher first among equal scores (e.g. detector response).
-    """
-    m = len(points)
-    if n >= m:
-        return np.arange(m)
-    neg = -np.asarray(score, np.float64)
-    if tiebreak is None:
-        order = np.argsort(neg, kind="stable")
-    else:  # = np.lexsort((-tiebreak, -score)): two stable sorts, ~4× faster at N = 4000
-        order = np.argsort(-np.asarray(tiebreak, np.float64), kind="stable")
-        order = order[np.argsort(neg[order], kind="stable")]
-    cx = (points[order, 0] // cell).astype(np.int64)
-    cy = (points[order, 1] // cell).astype(np.int64)
-    cells = cy * 1_000_003 + cx
-    # rank of each point within its cell (0 = best) = the round it is taken in
-    idx = np.arange(m, dtype=np.int64)
-    # groups cells, keeps score order inside each (unique keys: a plain sort is a stable one)
-    by_cell = np.argsort(np.unique(cells, return_inverse=True)[1].astype(np.int64) * m + idx)
-    sorted_cells = cells[by_cell]
-    starts = np.flatnonzero(np.r_[True, sorted_cells[1:] != sorted_cells[:-1]])
-    first = np.repeat(starts, np.diff(np.r_[starts, m]))
-    rank = np.empty(m, np.int64)
-    rank[by_cell] = idx - first
-    pick = np.argsort(rank * m + idx)[: max(int(n), 0)]  # by round, then by score
-    return np.sort(order[pick])
-
-
 @dataclass(frozen=True)
 class Spread(Policy):
-    """The grid selection: over-detect, optionally veto the least useful, then take the target
-    count round-robin over ``cell``-px cells by a rank key (:func:`spread_select`).
+    """The spread selection: over-detect, optionally veto the least useful, then take the
+    target count by a rank key, spread over the image by ``layout`` (:mod:`pixer_cv.spreads`:
+    by default round-robin over ``cell``-px cells, :func:`spread_select`).
 
     Attributes:
         keep: target as a fraction of the bare detector's count (1.0 = the count the client
@@ -244,7 +209,12 @@ class Spread(Policy):
             (never so many that fewer than the target remain).
         veto_by: ``"score"`` (S) or ``"utility"`` (the utility head's map, issue #27: needs
             weights with a utility head) — what the veto removes the lowest of.
-        cell: grid cell size in pixels.
+        cell: grid cell size in pixels; 0 (text ``cell=auto``) = the cell that adapts to the
+            count, ⌊√(H·W / target)⌋ (:func:`pixer_cv.spreads.auto_cell`), also for ``veto_in=cell``.
+        layout: how the ranked candidates are spread (:data:`pixer_cv.spreads.LAYOUTS`):
+            ``"grid"`` (the cells), ``"ssc"`` (square covering) or ``"quadtree"`` (ORB-SLAM's);
+            with ``rank="response"`` and no veto, ``ssc`` / ``quadtree`` are the controls of
+            those names.
         floor: never return fewer than ``min(floor, n_bare)`` (a fewer-keypoints mode that
             leaves sparse frames alone); 0 = no floor.
         veto_in: ``"image"`` (the lowest ``veto`` fraction of all candidates) or ``"cell"``
@@ -263,13 +233,16 @@ class Spread(Policy):
     floor: int = 0
     veto_by: str = "score"
     veto_in: str = "image"
+    layout: str = "grid"
     name = "spread"
+    aliases = {"cell": {"auto": 0}}
+    """Words the text form accepts for a field's number (``cell=auto`` is ``cell=0``)."""
 
     def __post_init__(self) -> None:
         check_field_types(self)
         check_fraction(self.keep, "keep")
-        if int(self.n) < 0 or int(self.cell) <= 0 or int(self.floor) < 0:
-            raise ValueError(f"n and floor must be ≥ 0 and cell positive, got n={self.n}, "
+        if int(self.n) < 0 or int(self.cell) < 0 or int(self.floor) < 0:
+            raise ValueError(f"n, floor and cell must be ≥ 0 (cell 0 = auto), got n={self.n}, "
                              f"floor={self.floor}, cell={self.cell}")
         if not 1.0 <= float(self.pool) <= 10.0:
             raise ValueError(f"pool (over-detection factor) must be in [1, 10], got {self.pool}")
@@ -281,6 +254,9 @@ class Spread(Policy):
             raise ValueError(f"veto_by must be one of {VETO_KEYS}, got {self.veto_by!r}")
         if self.veto_in not in VETO_SCOPES:
             raise ValueError(f"veto_in must be one of {VETO_SCOPES}, got {self.veto_in!r}")
+        if self.layout not in LAYOUTS or self.layout != self.layout.lower():
+            raise ValueError(f"layout must be one of {', '.join(n.lower() for n in LAYOUTS.names())}, "
+                             f"got {self.layout!r}")
 
     def target(self, n_bare: int) -> int:
         n_bare = int(n_bare)
@@ -310,6 +286,7 @@ class Spread(Policy):
             return None
         pts = np.asarray(points, np.float64).reshape(-1, 2)
         resp = np.asarray(responses, np.float64).reshape(-1)
+        cell = int(self.cell) if int(self.cell) > 0 else auto_cell(shape, k)
         allowed = np.arange(m)
         s = None
         if self.needs_maps():
@@ -322,7 +299,7 @@ class Spread(Policy):
         if float(self.veto) > 0:
             bad = util if self.veto_by == "utility" else s
             if self.veto_in == "cell":
-                allowed = cell_veto(pts, bad, resp, float(self.veto), int(self.cell), k)
+                allowed = cell_veto(pts, bad, resp, float(self.veto), cell, k)
             else:
                 n_veto = min(int(math.ceil(float(self.veto) * m - 1e-9)), m - k)
                 if n_veto > 0:
@@ -334,7 +311,7 @@ class Spread(Policy):
             key, tie = util[allowed], resp[allowed]
         else:
             key, tie = resp[allowed], (None if s is None else s[allowed])
-        chosen = spread_select(pts[allowed], key, k, int(self.cell), tie)
+        chosen = LAYOUTS.get(self.layout)(pts[allowed], key, k, cell, tie)
         return np.sort(allowed[chosen])
 
     positional_form = "keep|n,pool,rank,veto,cell,floor,veto_by"
@@ -467,8 +444,12 @@ def resolve_policy(p_t: Optional[float] = None, sigma_t: Optional[float] = None,
 
 
 def _coerce(cls: type, field_name: str, raw: Any) -> Any:
-    """``raw`` (text or number) as the type of ``cls``'s field ``field_name``."""
+    """``raw`` (text or number) as the type of ``cls``'s field ``field_name`` (a word of the
+    class's ``aliases`` for that field stands for its number)."""
     default = {f.name: f.default for f in fields(cls)}[field_name]
+    words = getattr(cls, "aliases", {}).get(field_name, {})
+    if isinstance(raw, str) and raw.strip().lower() in words:
+        return words[raw.strip().lower()]
     if isinstance(default, bool) or isinstance(default, str):
         return str(raw).strip()
     try:

@@ -1,14 +1,17 @@
 """``pixer-cv pose-quality``: two-view pose errors and failures of equal-count keypoint
-selections, paired against the no-learning grid (issue #34).
+selections, paired against the no-learning grid (issues #34, #40).
 
-For every pair (i, i + step) of each posed sequence and each detector, every selection — the
-bare detector, the policy (``auto``), each ``--candidate``, ``spread``, ``random`` and the
-``position-prior`` when given — is matched as the VO does and its relative pose estimated by
-the VO's pose core, over ``--seeds`` RANSAC seeds. Per selection: median and p90 pose error
-(max of rotation and translation-direction error), pose AUC at 5/10/20 degrees, failure rate
-(no pose, or error > 10 degrees); against ``spread``: the failure-rate difference with a
-cluster-bootstrap 95 % interval and a sign test, per row and pooled over detectors and
-sequences. Writes ``pose_quality.json``, ``pose_quality.md`` and ``pose_cdf.png``.
+For every pair (i, i + step, or by ``--min-baseline``) of each posed sequence and each detector,
+every selection — the bare detector, the policy (``auto``), each ``--candidate``, the
+``--controls`` (spread, random, ssc, quadtree) and the ``position-prior`` when given — is
+matched as the VO does and its relative pose estimated by the VO's pose core with the VO's
+estimator default (plain RANSAC), over ``--seeds`` seeds. Per selection: median and p90 pose
+error (max of rotation and translation-direction error), pose AUC at 5/10/20 degrees, failure
+rate (no pose, or error > 10 degrees); against ``spread``: the primary statistic (mean
+difference of log(error + 0.5 deg)), the failure-rate differences at 5/10/20 degrees with
+cluster-bootstrap 95 % intervals, a sign test over frame pairs and the power line, per row and
+pooled over detectors and sequences. Writes ``pose_quality.json``, ``pose_quality.md`` and
+``pose_cdf.png``.
 """
 from __future__ import annotations
 
@@ -40,7 +43,17 @@ def register(sub) -> None:
     p.add_argument("--matcher", default="crosscheck", choices=("crosscheck", "ratio"))
     p.add_argument("--best-n", type=int, default=0,
                    help="crosscheck matcher: keep the N best matches (0 = all), as client code does")
-    p.add_argument("--estimator", default="usac", choices=("ransac", "usac", "prosac"))
+    from ..eval.core import DEFAULT_ESTIMATOR, ESTIMATORS
+    from ..eval.pose_quality import DEFAULT_CONTROLS, POINT_CONTROLS
+
+    p.add_argument("--estimator", default=DEFAULT_ESTIMATOR, choices=ESTIMATORS,
+                   help=f"essential-matrix estimator (default {DEFAULT_ESTIMATOR}: `pixer-cv vo`'s, cv2.RANSAC)")
+    p.add_argument("--min-baseline", type=float, default=0.0,
+                   help="> 0: pairs by ground-truth baseline (GT units) instead of --step: for every "
+                        "--stride-th frame, the first later frame at least this far (within 30 frames)")
+    p.add_argument("--controls", default=",".join(DEFAULT_CONTROLS),
+                   help=f"no-learning selections measured (comma-separated, from {', '.join(POINT_CONTROLS)}; "
+                        "must include spread, the reference)")
     p.add_argument("--position-prior", default=None, help="a PositionPrior JSON: adds that control")
     p.add_argument("--jobs", type=int, default=2, help="sequence × detector tasks in parallel processes")
     p.add_argument("--executor", default="local",
@@ -179,8 +192,9 @@ def _check(args: argparse.Namespace, dets: List[str]) -> None:
     from ..eval.executor import parse_executor
 
     parse_executor(args.executor)
-    PoseQualityConfig(seeds=args.seeds, matcher=args.matcher, estimator=args.estimator, stride=args.stride,
-                      best_n=args.best_n)
+    PoseQualityConfig(**_config(args))
+    if args.min_baseline > 0 and args.step.strip() != "1":
+        raise ValueError("give --step or --min-baseline, not both")
     frames = parse_frames(args.frames)
     for d in args.seq_dirs:
         cut(load_sequence(d), frames)  # a format or range error now, not in a worker
@@ -197,6 +211,13 @@ def _check(args: argparse.Namespace, dets: List[str]) -> None:
         PositionPrior.load(args.position_prior)
 
 
+def _config(args: argparse.Namespace) -> Dict[str, Any]:
+    """The :class:`~pixer_cv.eval.pose_quality.PoseQualityConfig` fields the flags set (bar ``step``)."""
+    return {"seeds": args.seeds, "matcher": args.matcher, "estimator": args.estimator,
+            "stride": args.stride, "best_n": args.best_n, "min_baseline": args.min_baseline,
+            "controls": tuple(c.strip() for c in args.controls.split(",") if c.strip())}
+
+
 def run(args: argparse.Namespace) -> int:
     from ..eval.pose_quality import paired_vs
 
@@ -204,8 +225,7 @@ def run(args: argparse.Namespace) -> int:
     _check(args, dets)
     steps = _steps(args.step, len(args.seq_dirs))
     frames = parse_frames(args.frames)
-    config = {"seeds": args.seeds, "matcher": args.matcher, "estimator": args.estimator,
-              "stride": args.stride, "best_n": args.best_n}
+    config = _config(args)
     tasks = [(d, frames, s, det, args.policy, args.weights, tuple(args.candidate), config, args.position_prior)
              for d, s in zip(args.seq_dirs, steps) for det in dets]
     rows = _run_tasks(tasks, args.jobs, args.quiet, args.executor)

@@ -29,9 +29,9 @@ def register(subparsers: Any) -> None:
     p.add_argument("--policy", default=None, help="policy, e.g. spread:0.5,pool=1 (half), spread:1000 (a budget), fixed:0,0.1, area-keep:0.5,score (default: auto)")
     p.add_argument(
         "--control", default=None,
-        help="run an equal-count control instead of PIXER: 'random:K', 'response:K' or 'spread:K' "
-             "(K in (0, 1] of the bare count), drawn from the candidates the wrapped detector "
-             "would choose from (as `table` does)"
+        help="run an equal-count control instead of PIXER: 'KIND:K' with KIND random, response, "
+             "spread, ssc or quadtree (K in (0, 1] of the bare count), drawn from the candidates "
+             "the wrapped detector would choose from (as `table` does)"
     )
     _common(p)
     p.add_argument("--json", dest="json_out", default=None, help="write results as JSON here")
@@ -42,7 +42,7 @@ def register(subparsers: Any) -> None:
 
     t = subparsers.add_parser(
         "table",
-        help="Table-I comparison: baseline / +PIXER / random, response, spread controls",
+        help="Table-I comparison: baseline / +PIXER / equal-count controls (random, response, spread, ssc, quadtree)",
         description="Run baseline, +PIXER and equal-count controls for every sequence x detector.",
     )
     t.add_argument("seq_dirs", nargs="+", help="sequence folders (or 'sample')")
@@ -68,9 +68,9 @@ def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--camera", default=None, help="TUM camera fr1/fr2/fr3 without calib.txt")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     from ..eval.matching import ORDERS
-    from ..eval.core import ESTIMATORS
+    from ..eval.core import DEFAULT_ESTIMATOR, ESTIMATORS
 
-    p.add_argument("--estimator", default="ransac", choices=ESTIMATORS,
+    p.add_argument("--estimator", default=DEFAULT_ESTIMATOR, choices=ESTIMATORS,
                    help="essential-matrix estimator: cv2.RANSAC (default), USAC, or USAC with "
                         "PROSAC sampling over the --order")
     p.add_argument("--order", default="none", choices=ORDERS,

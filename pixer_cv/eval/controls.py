@@ -1,18 +1,23 @@
 """Equal-count keypoint selections — the controls every PIXER claim is measured against —
-defined once, used by ``pixer-cv table``, ``pixer-cv vo --control`` and ``pixer-cv
-match-quality`` alike (:data:`SELECTORS`):
+defined once, used by ``pixer-cv table``, ``pixer-cv vo --control``, ``pixer-cv
+match-quality`` and ``pixer-cv pose-quality`` alike (:data:`SELECTORS`):
 
 * ``random`` — a uniform random subset;
 * ``response`` — the top ``n`` by detector response;
 * ``spread`` — the top ``n`` by detector response, spread round-robin over a 32-px grid
   (:func:`pixer_cv.policies.spread_select`; the selection of
   ``Spread(rank="response", pool=1)``): the strongest no-learning control;
+* ``ssc`` — suppression via square covering (Bailo et al. 2018) of the response-ranked points,
+  exact n (:func:`pixer_cv.spreads.ssc_select`; the selection of ``Spread(rank="response",
+  layout="ssc")``);
+* ``quadtree`` — ORB-SLAM's quadtree distribution, the best response per node, exact n
+  (:func:`pixer_cv.spreads.quadtree_select`; ``Spread(rank="response", layout="quadtree")``);
 * ``score-top`` — the top ``n`` by PIXER's S = P·(1 − U), no spreading (match-quality);
 * ``position-prior`` — knows only *where* a keypoint is: the :data:`PRIOR_VETO` fraction
   with the lowest :class:`~pixer_cv.eval.position_prior.PositionPrior` value is vetoed, the
   rest ranked by response over the grid (match-quality).
 
-The VO front-ends run the first three (:data:`CONTROLS`) on the candidates the wrapped
+The VO front-ends run those that read only points and responses (:data:`CONTROLS`) on the candidates the wrapped
 detector chooses from, keeping ``⌊f·n + ½⌋`` of the bare count n (:func:`pixer_cv.policies.keep_count`).
 """
 from __future__ import annotations
@@ -23,8 +28,9 @@ from typing import TYPE_CHECKING, Callable, List, Optional, Sequence, Tuple
 import cv2
 import numpy as np
 
-from ..policies import keep_count, spread_select
+from ..policies import keep_count
 from ..registry import Registry
+from ..spreads import quadtree_select, spread_select, ssc_select
 
 if TYPE_CHECKING:  # annotations only
     from .position_prior import PositionPrior
@@ -67,6 +73,14 @@ def _spread(pts: np.ndarray, resp: np.ndarray, n: int, inp: Inputs) -> np.ndarra
     return spread_select(pts, resp, n, int(inp.cell))
 
 
+def _ssc(pts: np.ndarray, resp: np.ndarray, n: int, inp: Inputs) -> np.ndarray:
+    return ssc_select(pts, resp, n)
+
+
+def _quadtree(pts: np.ndarray, resp: np.ndarray, n: int, inp: Inputs) -> np.ndarray:
+    return quadtree_select(pts, resp, n)
+
+
 def _score_top(pts: np.ndarray, resp: np.ndarray, n: int, inp: Inputs) -> np.ndarray:
     if inp.score is None:
         raise ValueError("the score-top selection needs S at the keypoints")
@@ -84,12 +98,12 @@ def _position_prior(pts: np.ndarray, resp: np.ndarray, n: int, inp: Inputs) -> n
 
 
 SELECTORS: Registry[Selector] = Registry("selection")
-for _name, _fn in (("random", _random), ("response", _response), ("spread", _spread),
-                   ("score-top", _score_top), ("position-prior", _position_prior)):
+for _name, _fn in (("random", _random), ("response", _response), ("spread", _spread), ("ssc", _ssc),
+                   ("quadtree", _quadtree), ("score-top", _score_top), ("position-prior", _position_prior)):
     SELECTORS.register(_name, _fn)
-SELECTOR_NAMES = ("random", "response", "spread", "score-top", "position-prior")
+SELECTOR_NAMES = ("random", "response", "spread", "ssc", "quadtree", "score-top", "position-prior")
 
-CONTROLS = ("random", "response", "spread")
+CONTROLS = ("random", "response", "spread", "ssc", "quadtree")
 """The selections the VO front-ends run as controls (they need only points and responses)."""
 
 
@@ -118,7 +132,8 @@ def select(kind: str, points: np.ndarray, responses: np.ndarray, n: int,
 
 
 def parse_control(text: Optional[str]) -> Optional[Control]:
-    """Parse ``"random:0.5"`` / ``"response:0.5"`` / ``"spread:0.5"`` (None or ``""`` → None)."""
+    """Parse ``"KIND:FRACTION"``, KIND in :data:`CONTROLS`, e.g. ``"spread:0.5"``, ``"ssc:1"``
+    (None or ``""`` → None)."""
     if not text:
         return None
     kind, sep, frac = text.partition(":")
@@ -127,7 +142,7 @@ def parse_control(text: Optional[str]) -> Optional[Control]:
     except ValueError:
         value = float("nan")
     if not sep or not np.isfinite(value):
-        raise ValueError(f"control must look like 'random:0.5', 'response:0.5' or 'spread:0.5', got {text!r}")
+        raise ValueError(f"control must look like KIND:FRACTION with KIND in {CONTROLS}, e.g. 'ssc:1', got {text!r}")
     return check_control((kind.strip().lower(), value))
 
 

@@ -47,6 +47,11 @@ same USAC with PROSAC sampling, which draws early samples from the top of the co
 order (so order them best-first, e.g. ``order="featureness"``). Comparing ``prosac`` with
 ``usac`` isolates the effect of the ordering."""
 
+DEFAULT_ESTIMATOR = "ransac"
+"""The one estimator default of every instrument (``pixer-cv vo``, ``table``, ``pose-quality``):
+plain ``cv2.RANSAC``, what both third-party VOs call, and the only one whose seeds shuffle the
+correspondences (USAC keeps the input order: its seeds give one result)."""
+
 
 
 @dataclass
@@ -97,7 +102,7 @@ class VOConfig:
     min_inliers: int = 5
     prob: float = 0.999
     threshold_px: float = 1.0
-    estimator: str = "ransac"
+    estimator: str = DEFAULT_ESTIMATOR
     order: str = "none"
     matcher: str = "ratio"
     best_n: int = 0
@@ -132,7 +137,7 @@ def frame_seed(seed: int, frame: int) -> int:
 
 def estimate_relative_pose(pts_ref: np.ndarray, pts_cur: np.ndarray, K: np.ndarray, *,
                            seed: Optional[int] = 0, prob: float = 0.999, threshold_px: float = 1.0,
-                           distance_thresh: float = 1e9, estimator: str = "ransac"
+                           distance_thresh: float = 1e9, estimator: str = DEFAULT_ESTIMATOR
                            ) -> Optional[RelativePose]:
     """Essential matrix (RANSAC) + ``recoverPose`` for matched pixel coordinates.
 

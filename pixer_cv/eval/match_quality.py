@@ -17,7 +17,9 @@ applied to both frames of a pair before matching, as in the VO:
 * ``score-top`` — the top-k by S = P·(1 − U), no spreading;
 * ``spread`` — the top-k by detector response, spread over the policy's grid;
 * ``response`` — the top-k by detector response;
-* ``random`` — a uniform random subset (median over draws is not needed: many pairs).
+* ``random`` — a uniform random subset (median over draws is not needed: many pairs);
+* ``ssc``, ``quadtree`` — the top-k by response spread by square covering / ORB-SLAM's quadtree
+  (:mod:`pixer_cv.eval.controls`).
 
 When the policy over-detects (``pool`` > 1, the count-preserving default), ``all`` is the bare
 detector's own output and every other selection chooses the policy's target count (the bare
@@ -45,7 +47,7 @@ if TYPE_CHECKING:  # annotations only
     from ..data.sequences import Sequence as ImageSequence
     from ..runtime.pixer import Featureness, Pixer
 
-SELECTIONS = ("all", "pixer", "score-top", "spread", "response", "random")
+SELECTIONS = ("all", "pixer", "score-top", "spread", "response", "random", "ssc", "quadtree")
 
 RANKED_QUANTITIES = ("S", "P", "U", "response")
 """Per-keypoint quantities whose within-frame rank is related to match correctness by

@@ -4,7 +4,7 @@ against ground truth — what a frame-to-frame VO feels, without the trajectory'
 For every pair (i, i + step) of a posed sequence and every selection, the selected keypoints
 of both frames are matched with the VO front-end's matcher (cross-check or ratio test) and the
 relative pose is estimated by the VO's own pose core (:func:`pixer_cv.eval.core.estimate_relative_pose`,
-the same estimator, threshold and seeds as ``pixer-cv vo``). Errors and the failure rule:
+the same estimator default, threshold and seeds as ``pixer-cv vo``). Errors and the failure rule:
 :mod:`pixer_cv.eval.pose_stats`.
 
 Selections, all drawn from the same over-detected candidates at the same count (the first
@@ -13,15 +13,22 @@ PIXER choice's target, the bare count for the count-preserving default):
 * ``bare`` — the bare detector's own output (its own count, no over-detection);
 * each PIXER choice (:class:`Choice`: ``pixer`` = the policy, ``auto`` by default; more with
   ``--candidate``: another policy or a calibrated model);
-* ``spread`` — the detector's response over the 32-px grid (the no-learning control);
-* ``random``; ``position-prior`` (with a :class:`~pixer_cv.eval.position_prior.PositionPrior`).
+* the no-learning controls (:data:`DEFAULT_CONTROLS`, :mod:`pixer_cv.eval.controls`): ``spread``
+  (the detector's response over the 32-px grid, the reference), ``random``, ``ssc`` (suppression
+  via square covering) and ``quadtree`` (ORB-SLAM's distribution);
+* ``position-prior`` (with a :class:`~pixer_cv.eval.position_prior.PositionPrior`).
+
+Pairs: (i, i + step) for every ``stride``-th i, or — with ``min_baseline`` > 0 — for every
+``stride``-th i the first later frame at least that ground-truth baseline away
+(:func:`pixer_cv.eval.match_quality.pairs_by_baseline`). The estimator defaults to ``pixer-cv
+vo``'s (:data:`pixer_cv.eval.core.DEFAULT_ESTIMATOR`, plain ``cv2.RANSAC``).
 
 Seeds: seed 0 is OpenCV's plain run, seeds ≥ 1 shuffle the correspondences as the VO does
 (:func:`pixer_cv.eval.core.frame_seed` of the pair's second frame); matching is done once.
 """
 from __future__ import annotations
 
-from collections import OrderedDict
+from collections import Counter
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Callable, Dict, List, Optional, Sequence, Tuple
 
@@ -31,22 +38,27 @@ import numpy as np
 from ..overdetect import OverDetector
 from ..policies import Policy
 from ..protocols import Describer
-from .controls import select
-from .core import ESTIMATORS, MATCHERS, estimate_relative_pose, frame_seed
+from .controls import SELECTORS, select
+from .core import DEFAULT_ESTIMATOR, ESTIMATORS, MATCHERS, estimate_relative_pose, frame_seed
+from .match_quality import pairs_by_baseline
 from .matching import crosscheck_best_n, ratio_test_match
-from .pose_stats import (FAILURE_DEG, NO_POSE_DEG, cluster_bootstrap, direction_error_deg,
-                         gt_relative_pose, rotation_error_deg, sign_test, summarise)
+from .pose_stats import (AUC_DEG, FAILURE_DEG, NO_POSE_DEG, cluster_bootstrap, direction_error_deg,
+                         gt_relative_pose, log_error, resolvable_reduction, rotation_error_deg,
+                         sign_test, summarise)
 
 if TYPE_CHECKING:  # annotations only
     from ..data.sequences import Sequence as ImageSequence
     from ..runtime.pixer import Pixer
     from .position_prior import PositionPrior
 
-CONTROL_SELECTIONS = ("spread", "random")
-"""Controls every run measures (``position-prior`` too when a prior is given)."""
+DEFAULT_CONTROLS = ("spread", "random", "ssc", "quadtree")
+"""The controls a run measures by default (``position-prior`` too when a prior is given)."""
 
 REFERENCE = "spread"
-"""The selection every other one is paired against."""
+"""The selection every other one is paired against (always among the controls)."""
+
+POINT_CONTROLS = ("random", "response", "spread", "ssc", "quadtree")
+"""Controls that read only points and responses (what ``controls`` may name)."""
 
 
 @dataclass(frozen=True)
@@ -71,12 +83,16 @@ class PoseQualityConfig:
         coverage_cell: cell size (px) of the inlier coverage.
         failure_deg: the failure threshold (:data:`~pixer_cv.eval.pose_stats.FAILURE_DEG`).
         stride: every ``stride``-th frame starts a pair.
+        min_baseline: > 0: pairs by ground-truth baseline (GT units; ``step`` must stay 1),
+            the first later frame at least this far within ``max_gap`` frames.
+        controls: the no-learning selections measured (:data:`POINT_CONTROLS`; must include
+            :data:`REFERENCE`).
     """
 
     step: int = 1
     seeds: int = 3
     matcher: str = "crosscheck"
-    estimator: str = "usac"
+    estimator: str = DEFAULT_ESTIMATOR
     ratio: float = 0.8
     prob: float = 0.999
     threshold_px: float = 1.0
@@ -85,8 +101,20 @@ class PoseQualityConfig:
     failure_deg: float = FAILURE_DEG
     stride: int = 1
     best_n: int = 0
+    min_baseline: float = 0.0
+    max_gap: int = 30
+    controls: Tuple[str, ...] = DEFAULT_CONTROLS
 
     def __post_init__(self) -> None:
+        object.__setattr__(self, "controls", tuple(str(c).strip().lower() for c in self.controls))
+        bad = [c for c in self.controls if c not in POINT_CONTROLS or c not in SELECTORS]
+        if bad or REFERENCE not in self.controls or len(set(self.controls)) != len(self.controls):
+            raise ValueError(f"controls must be distinct names from {POINT_CONTROLS} including "
+                             f"{REFERENCE!r}, got {list(self.controls)}")
+        if not float(self.min_baseline) >= 0.0 or int(self.max_gap) < 1:
+            raise ValueError(f"min_baseline must be >= 0 and max_gap >= 1, got {self.min_baseline}, {self.max_gap}")
+        if float(self.min_baseline) > 0 and int(self.step) != 1:
+            raise ValueError("pairs come from a step or from a baseline: give step or min_baseline, not both")
         if int(self.best_n) < 0 or (self.matcher == "ratio" and int(self.best_n) != 0):
             raise ValueError("best_n must be >= 0, and is only used by the crosscheck matcher")
         if int(self.step) < 1 or int(self.seeds) < 1 or int(self.stride) < 1:
@@ -103,6 +131,12 @@ class PoseQualityConfig:
     def pairs(self, n_frames: int) -> List[Tuple[int, int]]:
         """(i, i + step) for i = 0, stride, 2·stride, … while i + step < ``n_frames``."""
         return [(i, i + int(self.step)) for i in range(0, int(n_frames) - int(self.step), int(self.stride))]
+
+    def pairs_of(self, sequence: "ImageSequence") -> List[Tuple[int, int]]:
+        """The pairs of ``sequence``: :meth:`pairs` by step, or by baseline when ``min_baseline`` > 0."""
+        if float(self.min_baseline) > 0:
+            return pairs_by_baseline(sequence.centres, float(self.min_baseline), int(self.stride), int(self.max_gap))
+        return self.pairs(len(sequence))
 
 
 Selected = Tuple[np.ndarray, Optional[np.ndarray]]
@@ -130,7 +164,8 @@ def candidate_source(detector: Describer, choices: Sequence[Choice]) -> OverDete
 
 def frame_selections(detector: Describer, image: np.ndarray, choices: Sequence[Choice],
                      rng: np.random.Generator, prior: Optional["PositionPrior"] = None,
-                     cell: int = 32, over: Optional[OverDetector] = None) -> Dict[str, Selected]:
+                     cell: int = 32, over: Optional[OverDetector] = None,
+                     controls: Sequence[str] = DEFAULT_CONTROLS) -> Dict[str, Selected]:
     """Every selection's keypoints on one frame (see the module docstring).
 
     The candidates are over-detected once (``over``, :func:`candidate_source` when not given);
@@ -164,7 +199,7 @@ def frame_selections(detector: Describer, image: np.ndarray, choices: Sequence[C
             chosen = c.policy.select(pts, prob, unc, resp, shape, n_bare=n_bare, utility_at=util)
             idx = np.arange(m) if chosen is None else np.sort(np.asarray(chosen, np.int64))
         out[c.name] = _take(pts, des, idx)
-    names = CONTROL_SELECTIONS + (("position-prior",) if prior is not None else ())
+    names = tuple(controls) + (("position-prior",) if prior is not None else ())
     for name in names:
         idx = select(name, pts, resp, k, rng, cell, prior=prior, shape=shape)
         out[name] = _take(pts, des, idx)
@@ -226,19 +261,26 @@ def pair_pose(p_ref: np.ndarray, p_cur: np.ndarray, K: np.ndarray, R_gt: np.ndar
 
 
 class _Frames:
-    """``frames(i)``: frame ``i``'s selections, computed once (an LRU of ``size`` frames)."""
+    """``frames(i)``: frame ``i``'s selections, computed once for any step and stride — kept
+    until the last of ``pairs`` that reads it has (``computed`` counts the computations)."""
 
-    def __init__(self, fn: Callable[[int], Dict[str, Selected]], size: int) -> None:
-        self.fn, self.size = fn, int(size)
-        self.cache: "OrderedDict[int, Dict[str, Selected]]" = OrderedDict()
+    def __init__(self, fn: Callable[[int], Dict[str, Selected]], pairs: Sequence[Tuple[int, int]]) -> None:
+        self.fn = fn
+        self.uses_left = Counter(int(f) for pair in pairs for f in pair)
+        self.cache: Dict[int, Dict[str, Selected]] = {}
+        self.computed = 0
 
     def __call__(self, i: int) -> Dict[str, Selected]:
+        if self.uses_left[i] <= 0:
+            raise KeyError(f"frame {i} is read by no remaining pair")
         if i not in self.cache:
             self.cache[i] = self.fn(i)
-            while len(self.cache) > self.size:
-                self.cache.popitem(last=False)
-        self.cache.move_to_end(i)
-        return self.cache[i]
+            self.computed += 1
+        out = self.cache[i]
+        self.uses_left[i] -= 1
+        if self.uses_left[i] == 0:
+            del self.cache[i]
+        return out
 
 
 def evaluate_pose_quality(sequence: "ImageSequence", detector: Describer, choices: Sequence[Choice],
@@ -256,16 +298,16 @@ def evaluate_pose_quality(sequence: "ImageSequence", detector: Describer, choice
     if not choices:
         raise ValueError("pose quality needs at least one PIXER choice (the policy)")
     names = [c.name for c in choices]
-    if len(set(names)) != len(names) or set(names) & {"bare", "position-prior", *CONTROL_SELECTIONS}:
+    if len(set(names)) != len(names) or set(names) & {"bare", "position-prior", *POINT_CONTROLS}:
         raise ValueError(f"choice names must be unique and not a control's: {names}")
     rng = np.random.default_rng(seed)
     over = candidate_source(detector, choices)
-    frames = _Frames(lambda i: frame_selections(detector, sequence.image(i), choices, rng, prior,
-                                                over=over),
-                     size=int(config.step) + 2)
-    pairs = config.pairs(len(sequence))
+    pairs = config.pairs_of(sequence)
     if not pairs:
-        raise ValueError(f"{sequence.name}: {len(sequence)} frames give no pair at step {config.step}")
+        raise ValueError(f"{sequence.name}: {len(sequence)} frames give no pair at step {config.step}"
+                         f"{f', baseline {config.min_baseline}' if config.min_baseline else ''}")
+    frames = _Frames(lambda i: frame_selections(detector, sequence.image(i), choices, rng, prior,
+                                                over=over, controls=config.controls), pairs)
     norm = int(detector.defaultNorm())
     per: Dict[str, Dict[str, list]] = {}
     for i, j in pairs:
@@ -284,7 +326,8 @@ def evaluate_pose_quality(sequence: "ImageSequence", detector: Describer, choice
             progress(1)
     return {"pairs": [list(p) for p in pairs], "selections": list(per), "per_pair": per,
             "summary": {n: summary_of(rec, config.failure_deg) for n, rec in per.items()},
-            "vs_spread": paired_vs([{"per_pair": per, "sequence": sequence.name}], config.failure_deg)}
+            "vs_spread": paired_vs([{"per_pair": per, "sequence": sequence.name,
+                                     "pairs": [list(p) for p in pairs]}], config.failure_deg)}
 
 
 def summary_of(rec: Dict[str, list], failure_deg: float = FAILURE_DEG) -> Dict[str, Any]:
@@ -298,38 +341,86 @@ def summary_of(rec: Dict[str, list], failure_deg: float = FAILURE_DEG) -> Dict[s
     return out
 
 
+def cluster_key(row: Dict[str, Any], pair: Sequence[int]) -> Tuple[str, int, int]:
+    """A frame pair's bootstrap cluster: (sequence identity — its ``path`` where the row has
+    one, else its name —, first frame, second frame). Rows of one sequence at different steps
+    share a cluster only where they share the frame pair."""
+    i, j = (int(f) for f in pair)
+    return str(row.get("path") or row.get("sequence", "")), i, j
+
+
+class _Clusters:
+    """Per-cluster sums of per-case quantities over the rows (one job: the bookkeeping)."""
+
+    def __init__(self) -> None:
+        self.sums: Dict[Tuple[str, int, int], Dict[str, float]] = {}
+
+    def add(self, key: Tuple[str, int, int], **values: float) -> None:
+        acc = self.sums.setdefault(key, {})
+        for k, v in values.items():
+            acc[k] = acc.get(k, 0.0) + float(v)
+
+    def column(self, name: str) -> List[float]:
+        return [self.sums[k].get(name, 0.0) for k in sorted(self.sums)]
+
+
 def paired_vs(rows: Sequence[Dict[str, Any]], failure_deg: float = FAILURE_DEG,
               reference: str = REFERENCE, n_boot: int = 2000) -> Dict[str, Dict[str, Any]]:
-    """Every selection against ``reference`` over ``rows`` (each ``{"sequence", "per_pair",
-    "pairs"?}``, e.g. one sequence × detector, or all detectors of a sequence: pooled).
+    """Every selection against ``reference`` over ``rows`` (each ``{"sequence", "pairs",
+    "per_pair", "path"?}``, e.g. one sequence × detector, or all detectors of a sequence: pooled).
 
-    A case is a (row, pair, seed); a cluster is a (sequence, pair): a pair's detectors and
-    seeds are resampled together. Returns per selection: ``failure_diff`` (mean failure of the
-    selection minus the reference's), its bootstrap ``interval``, the failure rates, ``cases``,
-    ``clusters`` and the sign test on per-pair median errors (over seeds).
+    A case is a (row, pair, seed); a cluster is a frame pair (:func:`cluster_key`): a pair's
+    detectors and seeds are resampled together. Returns per selection:
+
+    * ``log_error_diff`` — the primary statistic: mean per-case log_error(A) − log_error(B)
+      (:func:`~pixer_cv.eval.pose_stats.log_error`) and its bootstrap ``interval``;
+    * ``failure_diff`` (failure rate of A minus B's at ``failure_deg``), its ``interval``, the
+      rates; ``failure_diffs`` at 5/10/20° (``{"5": {"diff", "interval", "rate",
+      "reference_rate"}, …}``);
+    * ``power`` — the power line at ``failure_deg``
+      (:func:`~pixer_cv.eval.pose_stats.resolvable_reduction`: ``mde``, ``relative``);
+    * ``cases``, ``clusters`` and ``sign_test`` — one value per cluster: the mean over its rows
+      of (median error of A − median of B over seeds); wins where it is < 0.
     """
+    if not rows:
+        raise ValueError("paired_vs needs at least one row")
+    levels = sorted({float(failure_deg), *AUC_DEG})
     out: Dict[str, Dict[str, Any]] = {}
     names = [n for n in rows[0]["per_pair"] if n != reference]
     for name in names:
-        sums: Dict[Tuple[str, int], float] = {}
-        counts: Dict[Tuple[str, int], int] = {}
-        a_med, b_med, fa, fb = [], [], 0.0, 0.0
+        cl = _Clusters()
         for row in rows:
+            if "pairs" not in row or len(row["pairs"]) != len(row["per_pair"][name]["error"]):
+                raise ValueError(f"row {row.get('sequence')!r}: needs its frame pairs, one per error row")
             ea = np.asarray(row["per_pair"][name]["error"], np.float64)
             eb = np.asarray(row["per_pair"][reference]["error"], np.float64)
-            da = (ea > failure_deg).astype(np.float64)
-            db = (eb > failure_deg).astype(np.float64)
-            fa, fb = fa + da.sum(), fb + db.sum()
-            for p in range(len(ea)):
-                key = (str(row.get("sequence", "")), p)
-                sums[key] = sums.get(key, 0.0) + float((da[p] - db[p]).sum())
-                counts[key] = counts.get(key, 0) + int(da.shape[1])
-            a_med.extend(np.median(ea, axis=1).tolist())
-            b_med.extend(np.median(eb, axis=1).tolist())
-        keys = sorted(sums)
-        mean, lo, hi = cluster_bootstrap([sums[k] for k in keys], [counts[k] for k in keys], n_boot=n_boot)
-        total = float(sum(counts.values()))
-        out[name] = {"failure_diff": mean, "interval": [lo, hi], "failure_rate": fa / total,
-                     "reference_failure_rate": fb / total, "cases": int(total), "clusters": len(keys),
-                     "sign_test": sign_test(a_med, b_med)}
+            la, lb = log_error(ea), log_error(eb)
+            med = np.median(ea, axis=1) - np.median(eb, axis=1)
+            for p, pair in enumerate(row["pairs"]):
+                fails = {}
+                for t in levels:
+                    fa, fb = float((ea[p] > t).sum()), float((eb[p] > t).sum())
+                    fails.update({f"a{t:g}": fa, f"b{t:g}": fb, f"d{t:g}": fa - fb})
+                cl.add(cluster_key(row, pair), cases=ea.shape[1], rows=1.0, median_diff=med[p],
+                       log_diff=float((la[p] - lb[p]).sum()), **fails)
+        counts = cl.column("cases")
+        total = float(sum(counts))
+
+        def diff(t: float) -> Dict[str, Any]:
+            mean, lo, hi = cluster_bootstrap(cl.column(f"d{t:g}"), counts, n_boot=n_boot)
+            return {"diff": mean, "interval": [lo, hi], "rate": sum(cl.column(f"a{t:g}")) / total,
+                    "reference_rate": sum(cl.column(f"b{t:g}")) / total}
+
+        at = {f"{t:g}": diff(t) for t in levels}
+        main = at[f"{float(failure_deg):g}"]
+        log_mean, log_lo, log_hi = cluster_bootstrap(cl.column("log_diff"), counts, n_boot=n_boot)
+        per_cluster = np.asarray(cl.column("median_diff")) / np.asarray(cl.column("rows"))
+        out[name] = {"log_error_diff": {"mean": log_mean, "interval": [log_lo, log_hi]},
+                     "failure_diff": main["diff"], "interval": main["interval"],
+                     "failure_rate": main["rate"], "reference_failure_rate": main["reference_rate"],
+                     "failure_diffs": {k: at[k] for k in (f"{t:g}" for t in AUC_DEG)},
+                     "power": resolvable_reduction(cl.column(f"d{float(failure_deg):g}"), counts,
+                                                   main["reference_rate"]),
+                     "cases": int(total), "clusters": len(counts),
+                     "sign_test": sign_test(per_cluster, np.zeros_like(per_cluster))}
     return out

@@ -21,6 +21,13 @@ Paired statistics, selection A against B on the same pairs: a **sign test** on p
 (two-sided binomial, ties dropped) and a **cluster bootstrap** interval of the failure-rate
 difference, resampling frame pairs (a pair's cases — its detectors and seeds — stay together,
 so cases that share images are not counted as independent).
+
+**Primary paired statistic** (issue #40, declared in ``results/pose_quality_budgets/DECLARED.md``):
+the mean per-case difference of :func:`log_error` = log(pose error in degrees + 0.5), A minus B
+— the whole error, not a 0/1 cut (a pair without a pose counts as 180°) — with the same cluster
+bootstrap. The **power line** (:func:`resolvable_reduction`): the smallest failure-rate
+reduction, relative to B's rate, that the run detects with 80 % power at two-sided 5 %, from
+the clusters' spread (:func:`cluster_se`).
 """
 from __future__ import annotations
 
@@ -37,7 +44,14 @@ NO_POSE_DEG = 180.0
 sits at the top of every CDF)."""
 
 AUC_DEG = (5.0, 10.0, 20.0)
-"""Thresholds of the pose AUC (SuperGlue / LightGlue)."""
+"""Thresholds of the pose AUC (SuperGlue / LightGlue), and of the failure differences reported
+beside the primary statistic."""
+
+LOG_OFFSET_DEG = 0.5
+"""The offset of :func:`log_error`: errors well below it (all good poses) count alike."""
+
+Z_ALPHA, Z_POWER = 1.959963984540054, 0.8416212335729143
+"""Normal quantiles of the power line: two-sided 5 % (z at 0.975) and 80 % power (z at 0.80)."""
 
 
 def as_4x4(T: np.ndarray) -> np.ndarray:
@@ -149,6 +163,40 @@ def cluster_bootstrap(sums: Sequence[float], counts: Sequence[float], *, n_boot:
     alpha = (1.0 - float(level)) / 2.0
     lo, hi = np.quantile(stats, [alpha, 1.0 - alpha])
     return mean, float(lo), float(hi)
+
+
+def log_error(errors: np.ndarray) -> np.ndarray:
+    """log(error + :data:`LOG_OFFSET_DEG`) of pose errors in degrees (float64, same shape)."""
+    e = np.asarray(errors, np.float64)
+    if np.any(e < 0) or np.any(~np.isfinite(e)):
+        raise ValueError("pose errors must be finite and >= 0 degrees")
+    return np.log(e + LOG_OFFSET_DEG)
+
+
+def cluster_se(sums: Sequence[float], counts: Sequence[float]) -> float:
+    """Cluster-robust standard error of the ratio mean Σsums / Σcounts (the linearised
+    estimator): sqrt(C / (C − 1) · Σ_c (s_c − m·n_c)²) / Σ_c n_c, with m the mean and C the
+    clusters; NaN with fewer than 2 clusters."""
+    s, c = np.asarray(sums, np.float64), np.asarray(counts, np.float64)
+    if s.shape != c.shape or s.ndim != 1 or len(s) == 0 or np.any(c <= 0):
+        raise ValueError("sums and counts must be equal-length, non-empty 1-D sequences with counts > 0")
+    k = len(s)
+    if k < 2:
+        return float("nan")
+    m = s.sum() / c.sum()
+    return float(math.sqrt(k / (k - 1) * float(np.sum((s - m * c) ** 2))) / c.sum())
+
+
+def resolvable_reduction(sums: Sequence[float], counts: Sequence[float],
+                         reference_rate: float) -> Dict[str, float]:
+    """The power line of a paired failure difference (per-cluster ``sums`` of A − B failures
+    over ``counts`` cases): ``mde`` = (z₀.₉₇₅ + z₀.₈₀) · :func:`cluster_se`, the smallest
+    absolute difference detected with 80 % power at two-sided 5 %, and ``relative`` = mde /
+    ``reference_rate`` (inf when the reference never fails; NaN below 2 clusters)."""
+    mde = (Z_ALPHA + Z_POWER) * cluster_se(sums, counts)
+    rate = float(reference_rate)
+    rel = mde / rate if rate > 0 else float("inf")
+    return {"mde": float(mde), "relative": float(rel) if math.isfinite(mde) else float("nan")}
 
 
 def summarise(errors: np.ndarray, rot: Optional[np.ndarray] = None,

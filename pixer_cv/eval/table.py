@@ -10,6 +10,8 @@ median of every metric over seeds is reported:
 ``spread``    the plain detector keeping a fraction ``r`` ranked by response and spread over a
               32-px grid (the fair control for the ``spread`` policies: the same selection
               without the network);
+``ssc``, ``quadtree``  the same fraction by response, spread by square covering / ORB-SLAM's
+              quadtree (:mod:`pixer_cv.eval.controls`; every name of its ``CONTROLS`` is a variant);
 
 where ``r = KP_mean(pixer) / KP_mean(baseline)`` (median over seeds, clipped to 1) so
 the controls match PIXER's keypoint count. When PIXER's policy over-detects (``pool`` > 1, the
@@ -30,7 +32,8 @@ from typing import TYPE_CHECKING, Any, Callable, Dict, List, Optional, Tuple, Un
 
 from ..policies import Policy
 from ..protocols import Feature2DLike
-from .core import Control, VOConfig, VOResult
+from .controls import CONTROLS
+from .core import DEFAULT_ESTIMATOR, Control, VOConfig, VOResult
 from .frontends import FRONTENDS, RunOptions
 from .klt import KLTOptions
 from .replay import DetectionMemo, RecordingDetector
@@ -62,7 +65,8 @@ COLUMNS = (
     ("kp_reduction_pct", "KP reduction %"),
 )
 
-VARIANTS = ("baseline", "pixer", "random", "response", "spread")
+VARIANTS = ("baseline", "pixer") + CONTROLS
+"""Every variant ``table`` runs: the two rows of the paper and each equal-count control."""
 
 TABLE_I = ("baseline", "pixer", "random", "response")
 """The variants of the paper's Table I plus the two equal-count controls the VO issue asks for
@@ -200,7 +204,7 @@ def run_table(
     variants: Seq[str] = VARIANTS,
     progress: Optional[Callable[[str], Any]] = None,
     jobs: int = 1,
-    estimator: str = "ransac",
+    estimator: str = DEFAULT_ESTIMATOR,
     order: str = "none",
     frontend: str = "matching",
     klt: Optional[KLTOptions] = None,
@@ -264,8 +268,8 @@ def _check_variants(variants: Seq[str], seeds: int) -> None:
     unknown = set(variants) - set(VARIANTS)
     if unknown:
         raise ValueError(f"unknown variants {sorted(unknown)}; choose from {VARIANTS}")
-    if {"random", "response", "spread"} & set(variants) and not {"baseline", "pixer"} <= set(variants):
-        raise ValueError("the random/response controls need the baseline and pixer variants")
+    if set(CONTROLS) & set(variants) and not {"baseline", "pixer"} <= set(variants):
+        raise ValueError(f"the controls ({', '.join(CONTROLS)}) need the baseline and pixer variants")
     if seeds < 1:
         raise ValueError(f"seeds must be >= 1, got {seeds}")
 
@@ -345,7 +349,7 @@ def _run_blocks(seqs, detectors, make_detector, seeds, variants, progress,
             if factor > 1.0:  # the controls choose from the same over-detected candidates
                 make_control = control_detector(make_detector, name, policy)
                 plain = None
-            for ctrl in ("random", "response", "spread"):
+            for ctrl in CONTROLS:
                 if ctrl in variants:
                     if keep >= 1.0 and factor <= 1.0 and "baseline" in runs:
                         runs[ctrl] = runs["baseline"]  # keeping everything is the baseline
