@@ -86,3 +86,34 @@ def test_cluster_bootstrap_by_hand():
         cluster_bootstrap([1.0], [0])
     with pytest.raises(ValueError, match="equal-length"):
         cluster_bootstrap([1.0], [1, 1])
+
+
+def test_log_error_by_hand():
+    from pixer_cv.eval.pose_stats import LOG_OFFSET_DEG, log_error
+
+    assert LOG_OFFSET_DEG == 0.5
+    assert log_error(np.array([0.5, 0.0, 180.0])).tolist() == [0.0, math.log(0.5), math.log(180.5)]
+    for bad in ([-1.0], [np.nan], [np.inf]):
+        with pytest.raises(ValueError, match="finite"):
+            log_error(np.array(bad))
+
+
+def test_cluster_se_and_the_power_line_by_hand():
+    """sums (1, 0, −1, 2) over counts (2, 2, 2, 2): mean 2/8 = ¼; residuals s − ¼·2 = ½, −½,
+    −3/2, 3/2 → Σ² = 5; se = √(4/3 · 5) / 8. mde = (1.95996 + 0.84162)·se; relative to a
+    reference rate 0.1 → mde / 0.1."""
+    from pixer_cv.eval.pose_stats import Z_ALPHA, Z_POWER, cluster_se, resolvable_reduction
+
+    se = math.sqrt(4.0 / 3.0 * 5.0) / 8.0
+    assert cluster_se([1.0, 0.0, -1.0, 2.0], [2, 2, 2, 2]) == pytest.approx(se, abs=1e-15)
+    assert math.isnan(cluster_se([1.0], [3]))
+    assert cluster_se([1.0, 1.0], [2, 2]) == 0.0  # identical clusters: no spread
+    out = resolvable_reduction([1.0, 0.0, -1.0, 2.0], [2, 2, 2, 2], 0.1)
+    assert out["mde"] == pytest.approx((Z_ALPHA + Z_POWER) * se, abs=1e-15)
+    assert out["relative"] == pytest.approx(out["mde"] / 0.1, abs=1e-12)
+    assert resolvable_reduction([1.0, 0.0], [1, 1], 0.0)["relative"] == math.inf
+    assert math.isnan(resolvable_reduction([1.0], [1], 0.5)["relative"])
+    assert (Z_ALPHA, Z_POWER) == (pytest.approx(1.959964, abs=1e-6), pytest.approx(0.841621, abs=1e-6))
+    for bad in (([1.0], [0]), ([1.0, 2.0], [1]), ([], [])):
+        with pytest.raises(ValueError):
+            cluster_se(*bad)
