@@ -135,8 +135,11 @@ def ssc_select(points: np.ndarray, key: np.ndarray, n: int, cell: int = 0,
     survivor is suppressed). A binary search over integer sides s ∈ [0, ⌊2·extent⌋ + 1]
     (extent = the larger side of the candidates' bounding box; s = 0 keeps all N > n, the top
     keeps one) keeps the invariant survivors(lo) > n ≥ survivors(hi) and ends with
-    hi − lo = 1: the smallest side of that search whose survivors are at most n.
-    **Exact-n finish:** those survivors, then the suppressed candidates in rank order until n.
+    hi − lo = 1.
+    **Exact-n finish:** the survivors at side hi (at most n), then the survivors at side lo
+    (more than n) not yet taken, in rank order, until n — so a jump in the survivor count
+    (4 at one side, 1 at the next) fills with points spread at side lo, not with the
+    neighbours of the strongest.
     """
     m = len(points)
     n = max(int(n), 0)
@@ -149,24 +152,27 @@ def ssc_select(points: np.ndarray, key: np.ndarray, n: int, cell: int = 0,
     xs, ys = pts[order, 0], pts[order, 1]
     extent = float(max(np.ptp(pts[:, 0]), np.ptp(pts[:, 1])))
     lo, hi = 0, int(math.floor(2.0 * extent)) + 1
-    best = _survivors(xs, ys, hi / 2.0, n)
+    below, above = _survivors(xs, ys, hi / 2.0, n), list(range(n + 1))  # at hi, at lo (s = 0: all)
     while hi - lo > 1:
         mid = (lo + hi) // 2
         kept = _survivors(xs, ys, mid / 2.0, n)
         if len(kept) > n:
-            lo = mid
+            lo, above = mid, kept
         else:
-            hi, best = mid, kept
-    return _finish([int(order[k]) for k in best], order, n)
+            hi, below = mid, kept
+    taken = set(below)
+    ranked = below + [k for k in above if k not in taken]  # positions in rank order
+    return _finish([int(order[k]) for k in ranked], order, n)
 
 
 def quadtree_select(points: np.ndarray, key: np.ndarray, n: int, cell: int = 0,
                     tiebreak: Optional[np.ndarray] = None) -> np.ndarray:
     """ORB-SLAM's quadtree distribution: exactly ``min(n, N)`` indices (sorted).
 
-    * Initial nodes: the candidates' bounding box cut into ``max(1, ⌊W / max(H, 1) + ½⌋)``
-      equal vertical strips (W, H its sides in px; a point on a strip's right edge goes right,
-      the last strip keeps the box's right edge); empty nodes are dropped.
+    * Initial nodes: the candidates' bounding box cut into ``max(1, min(n, ⌊W / max(H, 1) + ½⌋))``
+      equal vertical strips (W, H its sides in px — by aspect ratio, as ORB-SLAM; never more
+      strips than n, which a flat box would otherwise give; a point on a boundary between two
+      strips goes right, the last strip keeps the box's right edge); empty nodes are dropped.
     * A node **can split** when it holds more than one point and they are not all at one
       position; a split cuts it at its centre into four children (a point on a cut goes
       right / down), empty children dropped, the children taking the parent's place in the
@@ -192,7 +198,7 @@ def quadtree_select(points: np.ndarray, key: np.ndarray, n: int, cell: int = 0,
     rank[order] = np.arange(m)
     x, y = pts[:, 0], pts[:, 1]
     x0, x1, y0, y1 = float(x.min()), float(x.max()), float(y.min()), float(y.max())
-    n_init = max(1, int(math.floor((x1 - x0) / max(y1 - y0, 1.0) + 0.5)))
+    n_init = max(1, min(n, int(math.floor((x1 - x0) / max(y1 - y0, 1.0) + 0.5))))
     width = (x1 - x0) / n_init
     strip = np.zeros(m, np.int64) if n_init == 1 else np.minimum(
         ((x - x0) // width).astype(np.int64), n_init - 1)

@@ -269,7 +269,7 @@ def _check_variants(variants: Seq[str], seeds: int) -> None:
     if unknown:
         raise ValueError(f"unknown variants {sorted(unknown)}; choose from {VARIANTS}")
     if set(CONTROLS) & set(variants) and not {"baseline", "pixer"} <= set(variants):
-        raise ValueError(f"the controls ({', '.join(CONTROLS)}) need the baseline and pixer variants")
+        raise ValueError(f"the controls need the baseline and pixer variants (controls: {', '.join(CONTROLS)})")
     if seeds < 1:
         raise ValueError(f"seeds must be >= 1, got {seeds}")
 

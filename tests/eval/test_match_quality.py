@@ -98,6 +98,8 @@ def test_evaluate_selections_on_real_frames(ramp_pixer):
         assert res[name]["correct_per_pair"] < allr["correct_per_pair"]
     # spreading over a grid covers more cells than the response top-k at the same count
     assert res["spread"]["cells_per_pair"] > res["response"]["cells_per_pair"]
+    for name in ("ssc", "quadtree"):  # issue #40: the two spread controls, measured here too
+        assert res[name]["cells_per_pair"] > res["response"]["cells_per_pair"], name
     assert set(res["by_rank"]) == set(mq.RANKED_QUANTITIES)
     assert all(len(v) == 5 and all(0.0 <= x <= 1.0 for x in v) for v in res["by_rank"].values())
     with pytest.raises(ValueError, match="keypoint-level"):

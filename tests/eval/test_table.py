@@ -43,8 +43,10 @@ def fake_make_detector(name: str, pixer: bool):
 def test_run_table_writes_files(tmp_path):
     seq = load_sequence("sample", max_frames=6)
     rows = run_table([seq], ["ORB"], tmp_path / "out", make_detector=fake_make_detector, seeds=2)
-    assert [r.variant for r in rows] == ["baseline", "pixer", "random", "response", "spread"]
-    base, pix, rnd, rsp, spr = rows
+    assert [r.variant for r in rows] == ["baseline", "pixer", "random", "response", "spread", "ssc", "quadtree"]
+    base, pix, rnd, rsp, spr, ssc, quad = rows
+    assert ssc.kp_mean == pytest.approx(pix.kp_mean, rel=0.02)  # issue #40: the count holds
+    assert quad.kp_mean == pytest.approx(pix.kp_mean, rel=0.02)
     assert pix.kp_mean < base.kp_mean
     ratio = pix.kp_mean / base.kp_mean
     assert rnd.keep_ratio == pytest.approx(ratio)
@@ -60,7 +62,7 @@ def test_run_table_writes_files(tmp_path):
         reader = csv.DictReader(fh)
         got = list(reader)
         assert reader.fieldnames[: len(COLUMNS)] == [k for k, _ in COLUMNS]
-    assert len(got) == 5 and got[0]["sequence"] == seq.name and got[1]["variant"] == "pixer"
+    assert len(got) == 7 and got[0]["sequence"] == seq.name and got[1]["variant"] == "pixer"
     assert float(got[0]["rmse_m"]) == pytest.approx(base.rmse_m)
     md = (tmp_path / "out" / "table.md").read_text()
     header = md.splitlines()[0]
@@ -94,9 +96,9 @@ def test_keep_all_controls_reuse_the_baseline(tmp_path):
         return cv2.ORB_create(500)  # "pixer" variant identical to the baseline: keep ratio 1
 
     rows = run_table([seq], ["ORB"], tmp_path / "o", make_detector=make, seeds=2)
-    base, pix, rnd, rsp, spr = rows
+    base, pix, rnd, rsp, spr, ssc, quad = rows
     assert rnd.keep_ratio == 1.0
-    assert rnd.seeds is base.seeds and rsp.seeds is base.seeds and spr.seeds is base.seeds
+    assert all(r.seeds is base.seeds for r in (rnd, rsp, spr, ssc, quad))
     assert rnd.rmse_m == base.rmse_m and pix.rmse_m == base.rmse_m
     assert calls.count(False) == 1  # one recorded detection pass of the bare detector
 
