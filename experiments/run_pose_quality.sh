@@ -5,6 +5,8 @@
 # (matching rows: ratio test; the cross-check client: the 300 best cross-checked matches).
 # KITTI: step 1; indoor: step 5, stride 5 (= consecutive frames of the tables' --frame-step 5).
 # A finished run is not run again. Needs results/pose_quality/step1.pt (train_step_utility.py).
+# Issue #40 made RANSAC the default estimator and added the ssc/quadtree controls: the flags
+# below keep these runs as they were made (USAC; spread and random).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PY=${PY:-.venv/bin/python}
@@ -23,7 +25,8 @@ run() {  # name seq detectors matcher-args...
   [ -f "$out/pose_quality.json" ] && return 0
   local t0=$SECONDS
   $PY -m pixer_cv pose-quality "${DIR[$seq]}" --step "${STEP[$seq]}" --stride "${STEP[$seq]}" \
-    --detectors "$dets" --seeds 3 --jobs 2 --quiet "${CANDS[@]}" "$@" --out "$out" > /dev/null
+    --detectors "$dets" --seeds 3 --jobs 2 --quiet --estimator usac --controls spread,random \
+    "${CANDS[@]}" "$@" --out "$out" > /dev/null
   echo "$out: $((SECONDS - t0)) s" | tee -a results/pose_quality/timings.txt
 }
 # the paper's claim (issue #34 item 5): half the count — `pixer` = S-ranked half, `spread`/`random`
@@ -36,7 +39,8 @@ half() {  # name seq
   [ -f "$out/pose_quality.json" ] && return 0
   local t0=$SECONDS
   $PY -m pixer_cv pose-quality "${DIR[$seq]}" --step "${STEP[$seq]}" --stride "${STEP[$seq]}" \
-    --detectors ORB,SIFT,BRISK,FAST,GFTT --seeds 3 --jobs 2 --quiet --matcher ratio "${HALF[@]}" --out "$out" > /dev/null
+    --detectors ORB,SIFT,BRISK,FAST,GFTT --seeds 3 --jobs 2 --quiet --estimator usac --controls spread,random \
+    --matcher ratio "${HALF[@]}" --out "$out" > /dev/null
   echo "$out: $((SECONDS - t0)) s" | tee -a results/pose_quality/timings.txt
 }
 for name in ${@:-kitti06 kitti01 7scenes kitti desk}; do

@@ -9,7 +9,8 @@ default 3×3 block gives noisier corners (KITTI 00 first 200 frames, seed 0: ATE
 """
 from __future__ import annotations
 
-from typing import Any, Callable
+import math
+from typing import Any, Callable, Dict, Tuple, Union
 
 import cv2
 
@@ -143,6 +144,38 @@ def create(name: str, **kwargs: Any) -> Any:
     if name not in DETECTORS:
         raise ValueError(f"unknown feature type {name!r}; available: {', '.join(available())}")
     return DETECTORS.get(name)(**kwargs)
+
+
+def parse_spec(text: str) -> Tuple[str, Dict[str, Union[int, float]]]:
+    """``"NAME[:key=value[:key=value]]"`` → (name, numeric keyword arguments of :func:`create`),
+    e.g. ``"ORB:nfeatures=300"`` → ("ORB", {"nfeatures": 300}), ``"FAST:threshold=35"`` (a
+    detector configured for a budget; integral values become int).
+
+    Raises:
+        ValueError: an unknown name, or an argument that is not ``key=number``.
+    """
+    if not isinstance(text, str):
+        raise TypeError(f"detector spec must be a str, got {type(text).__name__}")
+    name, *args = [p.strip() for p in text.split(":")]
+    if name.upper() not in available():
+        raise ValueError(f"unknown feature type {name!r}; available: {', '.join(available())}")
+    kwargs: Dict[str, Union[int, float]] = {}
+    for arg in args:
+        key, sep, raw = arg.partition("=")
+        try:
+            value = float(raw)
+        except ValueError:
+            value = float("nan")
+        if not sep or not key.strip().isidentifier() or not math.isfinite(value) or key.strip() in kwargs:
+            raise ValueError(f"detector spec must look like NAME[:key=number]..., got {text!r}")
+        kwargs[key.strip()] = int(value) if value == int(value) else value
+    return name, kwargs
+
+
+def create_spec(text: str) -> Any:
+    """:func:`create` from a :func:`parse_spec` text (``"GFTT:nfeatures=150"``)."""
+    name, kwargs = parse_spec(text)
+    return create(name, **kwargs)
 
 
 def available() -> list[str]:

@@ -56,3 +56,16 @@ def test_create_is_case_insensitive_and_checks_names():
     with pytest.raises(TypeError):
         features.create(3)
     assert features.HANDCRAFTED == ("ORB", "SIFT", "BRISK", "FAST", "GFTT")
+
+
+def test_detector_specs_configure_a_budget():
+    """``NAME[:key=number]...`` (issue #40: detectors configured for 150/300/600 keypoints)."""
+    assert features.parse_spec("ORB") == ("ORB", {})
+    assert features.parse_spec("orb:nfeatures=300") == ("orb", {"nfeatures": 300})
+    assert features.parse_spec("FAST:threshold=35:nfeatures=600") == ("FAST", {"threshold": 35, "nfeatures": 600})
+    assert features.parse_spec("SIFT:contrastThreshold=0.05") == ("SIFT", {"contrastThreshold": 0.05})
+    assert features.create_spec("ORB:nfeatures=150").getMaxFeatures() == 150
+    assert features.create_spec("GFTT:nfeatures=300").detector.getMaxFeatures() == 300
+    for bad in ("NOPE:nfeatures=3", "ORB:nfeatures", "ORB:nfeatures=x", "ORB:=3", "ORB:n=1:n=2", "ORB:n=inf"):
+        with pytest.raises(ValueError):
+            features.parse_spec(bad)

@@ -33,7 +33,9 @@ def register(sub) -> None:
                    help="pair step: one value, or one per sequence (comma-separated), e.g. 1,5")
     p.add_argument("--frames", default=None, help="A:B — only frames A..B-1 of every sequence")
     p.add_argument("--stride", type=int, default=1, help="every N-th frame starts a pair")
-    p.add_argument("--detectors", default=",".join(DETECTORS))
+    p.add_argument("--detectors", default=",".join(DETECTORS),
+                   help="comma-separated feature types, each NAME[:key=number]... to configure a budget, "
+                        "e.g. ORB:nfeatures=300,FAST:threshold=40 (default: %(default)s)")
     p.add_argument("--policy", default="auto", help="the PIXER selection measured as `pixer`")
     p.add_argument("--weights", default=None, help="its weight file (.pt or .onnx; default: shipped)")
     p.add_argument("--candidate", action="append", default=[], metavar="NAME=POLICY[@WEIGHTS][@scale=S]",
@@ -158,7 +160,7 @@ def _task(seq_dir: str, frames: Optional[Tuple[int, int]], step: int, det: str, 
         from ..eval.position_prior import PositionPrior
 
         prior = PositionPrior.load(position_prior)
-    res = evaluate_pose_quality(seq, features.create(det), _choices(policy, weights, candidates),
+    res = evaluate_pose_quality(seq, features.create_spec(det), _choices(policy, weights, candidates),
                                 PoseQualityConfig(step=step, **config), prior=prior)
     return {"sequence": seq.name, "path": seq_dir, "detector": det, "step": step, **res}
 
@@ -180,10 +182,11 @@ def _check(args: argparse.Namespace, dets: List[str]) -> None:
     from ..data.sequences import load_sequence
     from ..eval.pose_quality import PoseQualityConfig
 
-    unknown = [d for d in dets if d.upper() not in features.available()]
-    if unknown or not dets:
-        raise ValueError(f"unknown feature type(s) {unknown or dets}; available: {', '.join(features.available())}")
-    blind = [d for d in dets if not describes(features.create(d))]
+    if not dets:
+        raise ValueError(f"--detectors is empty; available: {', '.join(features.available())}")
+    for d in dets:
+        features.parse_spec(d)  # an unknown name or a bad argument now
+    blind = [d for d in dets if not describes(features.create_spec(d))]
     if blind:
         raise ValueError(f"{', '.join(blind)}: no descriptor, and pose-quality matches descriptors "
                          "(a detector paired with one, e.g. FAST = FAST + ORB)")
