@@ -335,6 +335,25 @@ def test_cli_writes_the_report_and_refuses_bad_flags(tmp_path, capsys):
     capsys.readouterr()
     for bad in (["--step", "0"], ["--step", "1,2"], ["--frames", "3:1"], ["--frames", "0:999"],
                 ["--candidate", "nopolicy"], ["--candidate", "pixer=auto"], ["--detectors", "NOPE"],
-                ["--weights", str(tmp_path / "missing.pt")], ["--detectors", "FAST25"]):
+                ["--weights", str(tmp_path / "missing.pt")], ["--detectors", "FAST25"],
+                ["--controls", "ssc"], ["--controls", "spread,octree"], ["--detectors", "ORB:nfeatures=x"],
+                ["--min-baseline", "0.5", "--step", "2"]):
         assert main(["pose-quality", "sample", "--out", str(out), "--quiet", *bad]) == 2, bad
         assert "error:" in capsys.readouterr().err
+
+
+def test_cli_budget_detectors_baseline_pairs_and_chosen_controls(tmp_path):
+    """A detector configured for a budget (ORB:nfeatures=300), pairs by GT baseline, and the
+    controls named on the command line (issue #40): every selection keeps the bare count."""
+    from pixer_cv.cli import main
+
+    out = tmp_path / "pq"
+    assert main(["pose-quality", "sample", "--frames", "0:4", "--detectors", "ORB:nfeatures=300", "--seeds", "1",
+                 "--jobs", "1", "--quiet", "--out", str(out), "--min-baseline", "0.5",
+                 "--controls", "spread,quadtree,ssc"]) == 0
+    data = json.loads((out / "pose_quality.json").read_text())
+    row = data["rows"][0]
+    assert row["detector"] == "ORB:nfeatures=300" and row["selections"] == ["bare", "pixer", "spread", "quadtree", "ssc"]
+    assert {s["keypoints_mean"] for s in row["summary"].values()} == {300.0}
+    assert data["meta"]["min_baseline"] == 0.5 and data["meta"]["estimator"] == "ransac"
+    assert row["pairs"] == [[0, 1], [1, 2], [2, 3]]  # KITTI moves ~0.8 m a frame
