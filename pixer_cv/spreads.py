@@ -82,6 +82,13 @@ def auto_cell(shape: Tuple[int, int], n: int) -> int:
     return max(1, math.isqrt(h * w // int(n)) if h * w >= int(n) else 1)
 
 
+def _nothing_to_choose(m: int, n: int) -> Optional[np.ndarray]:
+    """All ``m`` indices when ``n ≥ m``, none when ``n ≤ 0``, else None (a choice to make)."""
+    if int(n) >= m:
+        return np.arange(m, dtype=np.int64)
+    return np.zeros(0, np.int64) if int(n) <= 0 else None
+
+
 def _finish(first: List[int], order: np.ndarray, n: int) -> np.ndarray:
     """The exact-n finish shared by SSC and the quadtree: the ``first`` choices (indices, best
     first) cut to ``n``, filled up to ``n`` from the rest of ``order`` (best first)."""
@@ -141,15 +148,11 @@ def ssc_select(points: np.ndarray, key: np.ndarray, n: int, cell: int = 0,
     (4 at one side, 1 at the next) fills with points spread at side lo, not with the
     neighbours of the strongest.
     """
-    m = len(points)
-    n = max(int(n), 0)
-    if n >= m:
-        return np.arange(m, dtype=np.int64)
-    if n == 0:
-        return np.zeros(0, np.int64)
-    pts = np.asarray(points, np.float64).reshape(-1, 2)
-    order = rank_order(key, tiebreak)
-    xs, ys = pts[order, 0], pts[order, 1]
+    done = _nothing_to_choose(len(points), n)
+    if done is not None:
+        return done
+    pts, order = np.asarray(points, np.float64).reshape(-1, 2), rank_order(key, tiebreak)
+    n, xs, ys = int(n), pts[order, 0], pts[order, 1]
     extent = float(max(np.ptp(pts[:, 0]), np.ptp(pts[:, 1])))
     lo, hi = 0, int(math.floor(2.0 * extent)) + 1
     below, above = _survivors(xs, ys, hi / 2.0, n), list(range(n + 1))  # at hi, at lo (s = 0: all)
@@ -186,14 +189,11 @@ def quadtree_select(points: np.ndarray, key: np.ndarray, n: int, cell: int = 0,
     winners in rank order; fewer (only when points share positions) → the winners, then the
     other candidates in rank order until ``n``.
     """
-    m = len(points)
-    n = max(int(n), 0)
-    if n >= m:
-        return np.arange(m, dtype=np.int64)
-    if n == 0:
-        return np.zeros(0, np.int64)
-    pts = np.asarray(points, np.float64).reshape(-1, 2)
-    order = rank_order(key, tiebreak)
+    done = _nothing_to_choose(len(points), n)
+    if done is not None:
+        return done
+    pts, order = np.asarray(points, np.float64).reshape(-1, 2), rank_order(key, tiebreak)
+    m, n = len(pts), int(n)
     rank = np.empty(m, np.int64)
     rank[order] = np.arange(m)
     x, y = pts[:, 0], pts[:, 1]
