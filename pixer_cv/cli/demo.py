@@ -40,7 +40,7 @@ def run(args) -> int:
     maps = heatmaps(pixer, seq.image(0), str(out / "frame0"))
     detectors = [d.strip() for d in args.detectors.split(",") if d.strip()]
     print(f"sequence: {seq.name} ({len(seq)} frames), model: {pixer}, policy: {args.policy}")
-    from ..eval.table import VARIANTS
+    from ..eval.table import DEFAULT_VARIANTS as VARIANTS
 
     with tqdm(total=len(detectors) * len(VARIANTS) * args.seeds, desc="demo", unit="run", disable=args.quiet,
               file=sys.stderr) as bar:

@@ -66,7 +66,11 @@ COLUMNS = (
 )
 
 VARIANTS = ("baseline", "pixer") + CONTROLS
-"""Every variant ``table`` runs: the two rows of the paper and each equal-count control."""
+"""Every variant ``table`` can run: the two rows of the paper and each equal-count control."""
+
+DEFAULT_VARIANTS = ("baseline", "pixer", "random", "response", "spread")
+""":func:`run_table`'s (and the demo's) default: the controls before issue #40 (add ``ssc``,
+``quadtree`` by naming them)."""
 
 TABLE_I = ("baseline", "pixer", "random", "response")
 """The variants of the paper's Table I plus the two equal-count controls the VO issue asks for
@@ -201,7 +205,7 @@ def run_table(
     make_detector: MakeDetector = default_make_detector,
     seeds: int = 3,
     max_frames: Optional[int] = None,
-    variants: Seq[str] = VARIANTS,
+    variants: Seq[str] = DEFAULT_VARIANTS,
     progress: Optional[Callable[[str], Any]] = None,
     jobs: int = 1,
     estimator: str = DEFAULT_ESTIMATOR,
@@ -420,6 +424,7 @@ def write_markdown(rows: Seq[TableRow], path: Union[str, Path]) -> None:
     lines.append(
         f"Medians over {n_seeds} seed(s). Controls keep PIXER's keypoint fraction "
         "(KP_mean pixer / baseline) per frame: `random` uniformly, `response` by detector response, "
-        "`spread` by response over a 32-px grid."
+        "`spread` by response over a 32-px grid, `ssc` / `quadtree` by response spread by square "
+        "covering / ORB-SLAM's quadtree."
     )
     Path(path).write_text("\n".join(lines) + "\n", encoding="utf-8")

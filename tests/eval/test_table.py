@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from pixer_cv.data.sequences import load_sequence
-from pixer_cv.eval.table import COLUMNS, run_table
+from pixer_cv.eval.table import COLUMNS, VARIANTS, run_table
 
 
 class _Feat:
@@ -42,7 +42,7 @@ def fake_make_detector(name: str, pixer: bool):
 
 def test_run_table_writes_files(tmp_path):
     seq = load_sequence("sample", max_frames=6)
-    rows = run_table([seq], ["ORB"], tmp_path / "out", make_detector=fake_make_detector, seeds=2)
+    rows = run_table([seq], ["ORB"], tmp_path / "out", make_detector=fake_make_detector, seeds=2, variants=VARIANTS)
     assert [r.variant for r in rows] == ["baseline", "pixer", "random", "response", "spread", "ssc", "quadtree"]
     base, pix, rnd, rsp, spr, ssc, quad = rows
     assert ssc.kp_mean == pytest.approx(pix.kp_mean, rel=0.02)  # issue #40: the count holds
@@ -95,7 +95,7 @@ def test_keep_all_controls_reuse_the_baseline(tmp_path):
         calls.append(pixer)
         return cv2.ORB_create(500)  # "pixer" variant identical to the baseline: keep ratio 1
 
-    rows = run_table([seq], ["ORB"], tmp_path / "o", make_detector=make, seeds=2)
+    rows = run_table([seq], ["ORB"], tmp_path / "o", make_detector=make, seeds=2, variants=VARIANTS)
     base, pix, rnd, rsp, spr, ssc, quad = rows
     assert rnd.keep_ratio == 1.0
     assert all(r.seeds is base.seeds for r in (rnd, rsp, spr, ssc, quad))
