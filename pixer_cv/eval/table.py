@@ -10,6 +10,8 @@ median of every metric over seeds is reported:
 ``spread``    the plain detector keeping a fraction ``r`` ranked by response and spread over a
               32-px grid (the fair control for the ``spread`` policies: the same selection
               without the network);
+``ssc``, ``quadtree``  the same fraction by response, spread by square covering / ORB-SLAM's
+              quadtree (:mod:`pixer_cv.eval.controls`; every name of its ``CONTROLS`` is a variant);
 
 where ``r = KP_mean(pixer) / KP_mean(baseline)`` (median over seeds, clipped to 1) so
 the controls match PIXER's keypoint count. When PIXER's policy over-detects (``pool`` > 1, the
@@ -30,7 +32,8 @@ from typing import TYPE_CHECKING, Any, Callable, Dict, List, Optional, Tuple, Un
 
 from ..policies import Policy
 from ..protocols import Feature2DLike
-from .core import Control, VOConfig, VOResult
+from .controls import CONTROLS
+from .core import DEFAULT_ESTIMATOR, Control, VOConfig, VOResult
 from .frontends import FRONTENDS, RunOptions
 from .klt import KLTOptions
 from .replay import DetectionMemo, RecordingDetector
@@ -60,7 +63,12 @@ COLUMNS = (
     ("kp_reduction_pct", "KP reduction %"),
 )
 
-VARIANTS = ("baseline", "pixer", "random", "response", "spread")
+VARIANTS = ("baseline", "pixer") + CONTROLS
+"""Every variant ``table`` can run: the two rows of the paper and each equal-count control."""
+
+DEFAULT_VARIANTS = ("baseline", "pixer", "random", "response", "spread")
+""":func:`run_table`'s (and the demo's) default: the controls before issue #40 (add ``ssc``,
+``quadtree`` by naming them)."""
 
 TABLE_I = ("baseline", "pixer", "random", "response")
 """The variants of the paper's Table I plus the two equal-count controls the VO issue asks for
@@ -195,10 +203,10 @@ def run_table(
     make_detector: MakeDetector = default_make_detector,
     seeds: int = 3,
     max_frames: Optional[int] = None,
-    variants: Seq[str] = VARIANTS,
+    variants: Seq[str] = DEFAULT_VARIANTS,
     progress: Optional[Callable[[str], Any]] = None,
     jobs: int = 1,
-    estimator: str = "ransac",
+    estimator: str = DEFAULT_ESTIMATOR,
     order: str = "none",
     frontend: str = "matching",
     klt: Optional[KLTOptions] = None,
@@ -268,8 +276,8 @@ def _check_variants(variants: Seq[str], seeds: int) -> None:
     unknown = set(variants) - set(VARIANTS)
     if unknown:
         raise ValueError(f"unknown variants {sorted(unknown)}; choose from {VARIANTS}")
-    if {"random", "response", "spread"} & set(variants) and not {"baseline", "pixer"} <= set(variants):
-        raise ValueError("the random/response controls need the baseline and pixer variants")
+    if set(CONTROLS) & set(variants) and not {"baseline", "pixer"} <= set(variants):
+        raise ValueError(f"the controls need the baseline and pixer variants (controls: {', '.join(CONTROLS)})")
     if seeds < 1:
         raise ValueError(f"seeds must be >= 1, got {seeds}")
 
@@ -319,7 +327,7 @@ def _run_blocks(seqs, detectors, make_detector, seeds, variants, progress,
             if factor > 1.0:  # the controls choose from the same over-detected candidates
                 make_control = control_detector(make_detector, name, policy)
                 plain = None
-            for ctrl in ("random", "response", "spread"):
+            for ctrl in CONTROLS:
                 if ctrl in variants:
                     if keep >= 1.0 and factor <= 1.0 and "baseline" in runs:
                         runs[ctrl] = runs["baseline"]  # keeping everything is the baseline
@@ -390,6 +398,7 @@ def write_markdown(rows: Seq[TableRow], path: Union[str, Path]) -> None:
     lines.append(
         f"Medians over {n_seeds} seed(s). Controls keep PIXER's keypoint fraction "
         "(KP_mean pixer / baseline) per frame: `random` uniformly, `response` by detector response, "
-        "`spread` by response over a 32-px grid."
+        "`spread` by response over a 32-px grid, `ssc` / `quadtree` by response spread by square "
+        "covering / ORB-SLAM's quadtree."
     )
     Path(path).write_text("\n".join(lines) + "\n", encoding="utf-8")
