@@ -258,7 +258,7 @@ def test_evaluate_sequence_on_known_keypoints(tmp_path, random_pixer):
     choices = [Choice("pixer", resolve_policy(policy="auto", model=random_pixer), random_pixer)]
     res = evaluate_sequence(read_sequence(seq), DotDetector(), choices, HPatchesConfig())
     assert res["kind"] == "viewpoint" and res["targets"] == [2, 3]
-    assert res["selections"] == ["bare", "pixer", "random", "response", "spread"]
+    assert res["selections"] == ["bare", "pixer", "random", "response", "spread", "ssc", "quadtree"]
     for name in res["selections"]:  # a detector with no over-detection lever: every selection keeps all
         p2, p3 = res["per_pair"][name]
         assert p2["keypoints"] == [6, 5] and p3["keypoints"] == [6, 6]
