@@ -51,6 +51,7 @@ from __future__ import annotations
 import math
 import threading
 from dataclasses import dataclass
+from operator import itemgetter
 from typing import Any, Callable, Hashable, Optional, Sequence, Tuple
 
 import cv2
@@ -202,9 +203,24 @@ class Candidates:
     factor: float
 
 
-def _strongest(keypoints: Sequence[cv2.KeyPoint], n: int) -> np.ndarray:
-    """Indices (sorted) of the ``n`` keypoints with the highest response (ties: earlier first)."""
-    resp = np.fromiter((kp.response for kp in keypoints), np.float64, len(keypoints))
+def responses(keypoints: Sequence[cv2.KeyPoint]) -> np.ndarray:
+    """(N,) float64: each keypoint's ``response`` (float32 values, exact in float64)."""
+    return np.fromiter((kp.response for kp in keypoints), np.float64, len(keypoints))
+
+
+def pick(keypoints: Sequence[cv2.KeyPoint], indices: np.ndarray) -> Tuple[cv2.KeyPoint, ...]:
+    """The keypoints at ``indices`` (int (K,), in that order) as a tuple, without a Python loop."""
+    idx = np.asarray(indices).reshape(-1).tolist()
+    if not idx:
+        return ()
+    got = itemgetter(*idx)(keypoints)
+    return (got,) if len(idx) == 1 else got
+
+
+def _strongest(keypoints: Sequence[cv2.KeyPoint], n: int, resp: Optional[np.ndarray] = None) -> np.ndarray:
+    """Indices (sorted) of the ``n`` keypoints with the highest response (ties: earlier first);
+    ``resp``: their :func:`responses`, when already known."""
+    resp = responses(keypoints) if resp is None else resp
     return np.sort(np.argsort(-resp, kind="stable")[:n])
 
 
@@ -366,7 +382,7 @@ class OverDetector:
         kps, des = widened_call()
         if len(kps) > limit:
             keep = _strongest(kps, limit)
-            kps = tuple(kps[i] for i in keep)
+            kps = pick(kps, keep)
             des = None if des is None else np.ascontiguousarray(des[keep])
         return Candidates(kps, des, cands.n_bare, self.factor)
 
@@ -381,12 +397,13 @@ class OverDetector:
             else:
                 n_bare = min(int(original), len(kps))
             return Candidates(kps, des, n_bare, self.factor)
-        n_bare = (sum(1 for kp in kps if kp.response >= original) if knob.count_by_response
+        resp = responses(kps)
+        n_bare = (int(np.count_nonzero(resp >= original)) if knob.count_by_response
                   else len(_bare_detect(lever.target, image, mask, invoke)))
         limit = int(math.ceil(self.factor * n_bare))
         if len(kps) > limit:
-            keep = _strongest(kps, limit)
-            kps = tuple(kps[i] for i in keep)
+            keep = _strongest(kps, limit, resp)
+            kps = pick(kps, keep)
             des = None if des is None else np.ascontiguousarray(des[keep])
         return Candidates(kps, des, n_bare, self.factor)
 
@@ -399,21 +416,22 @@ class OverDetector:
         pair's ``detectAndCompute`` count."""
         knob, original = lever.knob, lever.original
         raw = _bare_detect(lever.twin, image, mask, invoke)  # the twin's lever is moved
+        resp = None  # the responses of raw, where already read
         if knob.kind == "cap":  # GFTT accepts corners strongest first and stops at the cap
             bare = raw[: int(original)]
         elif knob.count_by_response:
-            bare = tuple(kp for kp in raw if kp.response >= original)
+            resp = responses(raw)
+            bare = pick(raw, np.flatnonzero(resp >= original))
         else:
             bare = _bare_detect(lever.target, image, mask, invoke)
         limit = int(math.ceil(self.factor * len(bare)))
         if lever.widened is not None and knob.kind == "cap" and len(raw) < limit:
-            raw = _bare_detect(lever.widened, image, mask, invoke)  # the cap was not reached
+            raw, resp = _bare_detect(lever.widened, image, mask, invoke), None  # the cap was not reached
         if len(raw) > limit:
-            raw = tuple(raw[i] for i in _strongest(raw, limit))
+            raw = pick(raw, _strongest(raw, limit, resp))
         kps, des = invoke(self.detector, "compute", image, raw)
         kps = tuple(kps) if kps is not None else ()
-        bare_pos = {_position(kp) for kp in bare}
-        n_bare = sum(1 for kp in kps if _position(kp) in bare_pos)
+        n_bare = int(np.count_nonzero(np.isin(_positions(kps), _positions(bare))))
         return Candidates(kps, des, n_bare, self.factor)
 
 
@@ -423,5 +441,12 @@ def _bare_detect(target: Any, image: np.ndarray, mask: Optional[np.ndarray], inv
     return tuple(invoke(target, "detect", image, mask) or ())
 
 
-def _position(kp: cv2.KeyPoint) -> Tuple[float, float]:
-    return round(kp.pt[0], 3), round(kp.pt[1], 3)
+def _positions(keypoints: Sequence[cv2.KeyPoint]) -> np.ndarray:
+    """(N,) complex128 x + iy, each rounded to 3 decimals: a keypoint's identity across a
+    describe call. The same values as Python's ``round(v, 3)``: a float32 coordinate times 1000
+    is exact in float64, so ``np.round``'s half-to-even on it is the correctly rounded one."""
+    if not keypoints:
+        return np.zeros(0, np.complex128)
+    pts = cv2.KeyPoint_convert(list(keypoints)).reshape(-1, 2).astype(np.float64)
+    rounded = np.round(pts, 3)
+    return rounded[:, 0] + 1j * rounded[:, 1]

@@ -22,7 +22,6 @@ import copy
 import os
 import threading
 import warnings
-from operator import itemgetter
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 from typing import Any, Callable, List, Literal, Optional, Sequence, Tuple, Union
@@ -34,7 +33,7 @@ from .registry import Registry
 from .policies import Policy, PolicyLike, apply_policy
 from .protocols import PROBES, Feature2DLike, ImageOrList, KeyPoints, Mask
 from .runtime.pixer import NORMALIZERS, Featureness, Pixer
-from .overdetect import Candidates, OverDetector
+from .overdetect import Candidates, OverDetector, pick, responses
 from .runtime.preprocess import check_image, check_mask, pixel_index
 
 @dataclass(frozen=True)
@@ -137,11 +136,7 @@ def _executor() -> ThreadPoolExecutor:
 
 def _take(keypoints: Sequence[cv2.KeyPoint], ok: np.ndarray) -> Tuple[cv2.KeyPoint, ...]:
     """The keypoints where ``ok`` (bool (N,)) is True, in order, as a tuple."""
-    idx = np.flatnonzero(ok).tolist()
-    if not idx:
-        return ()
-    got = itemgetter(*idx)(keypoints)
-    return (got,) if len(idx) == 1 else got
+    return pick(keypoints, np.flatnonzero(ok))
 
 
 class DetectorInputError(ValueError):
@@ -328,7 +323,7 @@ class FeaturenessDetector:
                     utility = feat.utility_at(pts[idx])
             else:  # a policy that reads neither P nor U
                 prob = unc = np.zeros(len(idx), np.float32)
-            resp = np.asarray([keypoints[i].response for i in idx], np.float32)
+            resp = responses(keypoints)[idx].astype(np.float32)
             chosen = self._policy.select(pts[idx], prob, unc, resp, shape, n_bare=cands.n_bare,
                                          utility_at=utility)
             if chosen is not None:

@@ -110,3 +110,41 @@ def test_the_callers_lever_is_untouched_by_a_failing_call():
     with pytest.raises(RuntimeError):
         OverDetector(det, 2.0).candidates("detect", IMG, None)
     assert det.set_calls == [] and det.getThreshold() == 20
+
+
+# ---------------------------------------------------------------- vectorised helpers (issue #42)
+def test_responses_and_pick_exact():
+    from pixer_cv.overdetect import pick, responses
+
+    kps = tuple(cv2.KeyPoint(float(i), 0.0, 1.0, -1, r) for i, r in enumerate([0.5, 2.25, 1.0]))
+    assert responses(kps).tolist() == [0.5, 2.25, 1.0] and responses(kps).dtype == np.float64
+    assert responses(()).shape == (0,)
+    assert [kp.pt[0] for kp in pick(kps, np.array([2, 0]))] == [2.0, 0.0]  # in the given order
+    one = pick(kps, np.array([1]))
+    assert isinstance(one, tuple) and len(one) == 1 and one[0].response == 2.25
+    assert pick(kps, np.array([], np.int64)) == ()
+
+
+def test_positions_round_like_python():
+    """Half-way ties (0.0625 → 0.062, 0.1875 → 0.188: half to even), a float32 value with a long
+    binary tail, an integer, and a negative coordinate: the same values as ``round(v, 3)``."""
+    from pixer_cv.overdetect import _positions
+
+    xs = [0.0625, 0.1875, 10.123456789, 7.0, -0.0004]
+    ys = [3.0005, 1.0, 2.5, 0.0, 4.4445]
+    kps = [cv2.KeyPoint(x, y, 1.0) for x, y in zip(xs, ys)]
+    got = _positions(kps)
+    want = [complex(round(k.pt[0], 3), round(k.pt[1], 3)) for k in kps]
+    assert got.tolist() == want
+    assert got[0] == complex(0.062, round(np.float32(3.0005).item(), 3))
+    assert got[1].real == 0.188 and got[3] == complex(7.0, 0.0)
+    assert _positions(()).shape == (0,)
+
+
+def test_positions_match_python_round_on_many_float32_values():
+    from pixer_cv.overdetect import _positions
+
+    rng = np.random.default_rng(0)
+    vals = np.concatenate([rng.uniform(0, 1300, 4000), np.arange(0, 4, 1 / 2048)]).astype(np.float32)
+    kps = [cv2.KeyPoint(float(v), float(v), 1.0) for v in vals]
+    assert _positions(kps).real.tolist() == [round(k.pt[0], 3) for k in kps]
