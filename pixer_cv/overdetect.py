@@ -39,6 +39,9 @@ The path of one over-detecting ``detectAndCompute`` (:meth:`OverDetector.candida
     threshold, BRISK:      T.detectAndCompute, then D.detect for N                    2 calls
     pair (GFTT + ORB):     T.detect (inner detector), [W.detect,] the cut, then the
                            pair's compute describes; N = bare keypoints that survive  2 calls
+                           (for the wrapper, ``deferred``: compute's border rule says
+                           which survive, compute describes the chosen ones after the
+                           selection, :mod:`pixer_cv.describe`)                        2 calls
     no lever / factor 1:   D.detectAndCompute                                          1 call
 
 ``detect`` follows the same path without descriptors. :class:`OverDetector` serves the wrapper
@@ -51,13 +54,14 @@ from __future__ import annotations
 import math
 import threading
 from dataclasses import dataclass
-from operator import itemgetter
 from typing import Any, Callable, Hashable, Optional, Sequence, Tuple
 
 import cv2
 import numpy as np
 
+from .describe import defer
 from .features import DetectWithDescribe, detector_name
+from .keypoints import pick, responses, xy
 from .registry import Registry
 from .protocols import Feature2DLike, KeyPoints, Mask
 from .twin import clone, is_opencv, state_key
@@ -195,26 +199,16 @@ class Candidates:
         descriptors: (M, D) rows aligned with ``keypoints`` (``detectAndCompute``), else None.
         n_bare: how many keypoints the bare detector returns on this image (and mask).
         factor: the over-detection factor used (1.0 when the detector has no lever).
+        describe: asked for deferred descriptors and given them (:mod:`pixer_cv.describe`):
+            ``describe(indices)`` → the (K, D) rows of ``keypoints[indices]`` a describe-all
+            call gives (None for K = 0); ``descriptors`` is then None.
     """
 
     keypoints: Tuple[cv2.KeyPoint, ...]
     descriptors: Optional[np.ndarray]
     n_bare: int
     factor: float
-
-
-def responses(keypoints: Sequence[cv2.KeyPoint]) -> np.ndarray:
-    """(N,) float64: each keypoint's ``response`` (float32 values, exact in float64)."""
-    return np.fromiter((kp.response for kp in keypoints), np.float64, len(keypoints))
-
-
-def pick(keypoints: Sequence[cv2.KeyPoint], indices: np.ndarray) -> Tuple[cv2.KeyPoint, ...]:
-    """The keypoints at ``indices`` (int (K,), in that order) as a tuple, without a Python loop."""
-    idx = np.asarray(indices).reshape(-1).tolist()
-    if not idx:
-        return ()
-    got = itemgetter(*idx)(keypoints)
-    return (got,) if len(idx) == 1 else got
+    describe: Optional[Callable[[np.ndarray], Optional[np.ndarray]]] = None
 
 
 def _strongest(keypoints: Sequence[cv2.KeyPoint], n: int, resp: Optional[np.ndarray] = None) -> np.ndarray:
@@ -269,6 +263,7 @@ class OverDetector:
         self.last_n_bare: Optional[int] = None
         self._lock = threading.Lock()
         self._lever: Optional[Tuple[Hashable, Optional[Lever]]] = None
+        self._border_checked: dict = {}  # pixer_cv.describe.border_rule_holds, by extractor and size
 
     # -- the Feature2D-like face (controls, labels)
     def detect(self, image: np.ndarray, mask: Mask = None) -> Tuple[cv2.KeyPoint, ...]:
@@ -339,7 +334,7 @@ class OverDetector:
         return Lever(target, knob, twin, original, widened)
 
     def candidates(self, method: str, image: np.ndarray, mask: Optional[np.ndarray], *args: Any,
-                   call: Any = None, **kwargs: Any) -> Candidates:
+                   call: Any = None, deferred: bool = False, **kwargs: Any) -> Candidates:
         """Run ``<detector>.<method>(image, mask, *args, **kwargs)`` over-detecting (the path in
         the module docstring).
 
@@ -348,6 +343,9 @@ class OverDetector:
             image / mask: as the detector takes them (mask None or uint8 H×W).
             call: ``call(obj, method, *args, **kwargs)`` to invoke a detector method (the
                 wrapper turns cv2 errors into clear ones); default plain ``getattr``.
+            deferred: the caller describes only the keypoints it keeps: where the extractor
+                allows it (:func:`pixer_cv.describe.defer`: a pair with ORB descriptors), the
+                candidates come with ``describe`` instead of ``descriptors``.
         """
         invoke = call or (lambda obj, m, *a, **k: getattr(obj, m)(*a, **k))
         lever = self.lever()
@@ -363,7 +361,7 @@ class OverDetector:
             return Candidates(kps, des, len(kps), 1.0)
         if lever.target is not self.detector:
             if method == "detectAndCompute":
-                return self._paired(lever, image, mask, invoke)
+                return self._paired(lever, image, mask, invoke, deferred)
             kps = _bare_detect(lever.twin, image, mask, invoke)
             return self._widen(lever, self._finish(lever, kps, None, image, mask, invoke),
                                lambda: (_bare_detect(lever.widened, image, mask, invoke), None))
@@ -408,7 +406,7 @@ class OverDetector:
         return Candidates(kps, des, n_bare, self.factor)
 
     def _paired(self, lever: Lever, image: np.ndarray, mask: Optional[np.ndarray],
-                invoke: Any) -> Candidates:
+                invoke: Any, deferred: bool = False) -> Candidates:
         """:class:`~pixer_cv.features.DetectWithDescribe` (``pixer_cv.create("GFTT")``):
         over-detect with the inner detector's twin, find which candidates the bare inner
         detector returns, describe the candidates with the pair's ``compute`` (which may drop
@@ -429,10 +427,15 @@ class OverDetector:
             raw, resp = _bare_detect(lever.widened, image, mask, invoke), None  # the cap was not reached
         if len(raw) > limit:
             raw = pick(raw, _strongest(raw, limit, resp))
-        kps, des = invoke(self.detector, "compute", image, raw)
-        kps = tuple(kps) if kps is not None else ()
+        later = (defer(self.detector.extractor, lambda k: invoke(self.detector, "compute", image, k),
+                       image.shape[:2], raw, self._border_checked) if deferred else None)
+        if later is None:
+            kps, des = invoke(self.detector, "compute", image, raw)
+            kps = tuple(kps) if kps is not None else ()
+        else:
+            kps, des = later.keypoints, None
         n_bare = int(np.count_nonzero(np.isin(_positions(kps), _positions(bare))))
-        return Candidates(kps, des, n_bare, self.factor)
+        return Candidates(kps, des, n_bare, self.factor, None if later is None else later.rows)
 
 
 def _bare_detect(target: Any, image: np.ndarray, mask: Optional[np.ndarray], invoke: Any) -> tuple:
@@ -445,8 +448,5 @@ def _positions(keypoints: Sequence[cv2.KeyPoint]) -> np.ndarray:
     """(N,) complex128 x + iy, each rounded to 3 decimals: a keypoint's identity across a
     describe call. The same values as Python's ``round(v, 3)``: a float32 coordinate times 1000
     is exact in float64, so ``np.round``'s half-to-even on it is the correctly rounded one."""
-    if not keypoints:
-        return np.zeros(0, np.complex128)
-    pts = cv2.KeyPoint_convert(list(keypoints)).reshape(-1, 2).astype(np.float64)
-    rounded = np.round(pts, 3)
+    rounded = np.round(xy(keypoints), 3)
     return rounded[:, 0] + 1j * rounded[:, 1]

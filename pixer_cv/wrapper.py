@@ -33,7 +33,8 @@ from .registry import Registry
 from .policies import Policy, PolicyLike, apply_policy
 from .protocols import PROBES, Feature2DLike, ImageOrList, KeyPoints, Mask
 from .runtime.pixer import NORMALIZERS, Featureness, Pixer
-from .overdetect import Candidates, OverDetector, pick, responses
+from .keypoints import pick, responses
+from .overdetect import Candidates, OverDetector
 from .runtime.preprocess import check_image, check_mask, pixel_index
 
 @dataclass(frozen=True)
@@ -255,8 +256,10 @@ class FeaturenessDetector:
 
     def _detector_call(self, method: str, image: np.ndarray, det_mask: Optional[np.ndarray],
                        *args: Any, **extra: Any) -> Candidates:
-        """The wrapped detector's ``method``, over-detecting by the policy's pool factor."""
-        return self._over.candidates(method, image, det_mask, *args, call=_call, **extra)
+        """The wrapped detector's ``method``, over-detecting by the policy's pool factor (the
+        descriptors of a pair made after the selection, for the kept keypoints only)."""
+        return self._over.candidates(method, image, det_mask, *args, call=_call,
+                                     deferred=method == "detectAndCompute", **extra)
 
     def _passes_through(self) -> bool:
         """The policy keeps the bare count and the detector has no lever: nothing to choose
@@ -360,6 +363,9 @@ class FeaturenessDetector:
         cands, keep = self._run_detector("detectAndCompute", image, mask, descriptors)
         keypoints, desc = cands.keypoints, cands.descriptors
         ok = self._survivors(cands, keep, image.shape[:2])
+        if cands.describe is not None:  # described now, the kept keypoints only
+            kept = _take(keypoints, ok)
+            return kept, (cands.describe(np.flatnonzero(ok)) if kept else None)
         if ok.all():
             return tuple(keypoints), desc
         kept = _take(keypoints, ok)

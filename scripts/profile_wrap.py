@@ -21,6 +21,7 @@ import time
 from typing import Callable, Dict, List
 
 import cv2
+import numpy as np
 
 
 def median_ms(fn: Callable[[], object], runs: int, repeat: int) -> float:
@@ -56,6 +57,12 @@ def stages(name: str, runs: int, repeat: int) -> tuple:
     out["bare detectAndCompute"] = median_ms(lambda: det.detectAndCompute(img, None), runs, repeat)
     out["over-detecting candidates (twin, + bare count)"] = median_ms(
         lambda: over.candidates("detectAndCompute", img, None), runs, repeat)
+    deferred = over.candidates("detectAndCompute", img, None, deferred=True)
+    if deferred.describe is not None:  # a pair: the wrapper describes the kept ones only
+        out["  the same, descriptors deferred"] = median_ms(
+            lambda: over.candidates("detectAndCompute", img, None, deferred=True), runs, repeat)
+        kept = np.flatnonzero(wrapped._survivors(deferred, None, img.shape[:2]))
+        out["  describe the kept (deferred)"] = median_ms(lambda: deferred.describe(kept), runs, repeat)
     if lever is not None:
         out["  twin detect only"] = median_ms(lambda: lever.twin.detect(img, None), runs, repeat)
     out["twin lookup (OverDetector.lever)"] = median_ms(over.lever, runs, repeat)

@@ -113,18 +113,6 @@ def test_the_callers_lever_is_untouched_by_a_failing_call():
 
 
 # ---------------------------------------------------------------- vectorised helpers (issue #42)
-def test_responses_and_pick_exact():
-    from pixer_cv.overdetect import pick, responses
-
-    kps = tuple(cv2.KeyPoint(float(i), 0.0, 1.0, -1, r) for i, r in enumerate([0.5, 2.25, 1.0]))
-    assert responses(kps).tolist() == [0.5, 2.25, 1.0] and responses(kps).dtype == np.float64
-    assert responses(()).shape == (0,)
-    assert [kp.pt[0] for kp in pick(kps, np.array([2, 0]))] == [2.0, 0.0]  # in the given order
-    one = pick(kps, np.array([1]))
-    assert isinstance(one, tuple) and len(one) == 1 and one[0].response == 2.25
-    assert pick(kps, np.array([], np.int64)) == ()
-
-
 def test_positions_round_like_python():
     """Half-way ties (0.0625 → 0.062, 0.1875 → 0.188: half to even), a float32 value with a long
     binary tail, an integer, and a negative coordinate: the same values as ``round(v, 3)``."""
