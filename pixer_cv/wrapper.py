@@ -1,4 +1,11 @@
-"""``wrap()``: a cv2-compatible Feature2D that keeps only keypoints where PIXER's F says "keep".
+"""``wrap()``: a cv2-compatible Feature2D whose keypoints PIXER chooses.
+
+What the default (policy ``auto`` = :data:`pixer_cv.policies.AUTO`, ``spread:keep=1,pool=1.5``)
+does: the detector over-detects 1.5 × (its cap raised or its threshold lowered on a private twin,
+:mod:`pixer_cv.overdetect`; the caller's detector is never changed), and the wrapper returns the
+bare detector's count from those candidates, ranked by S = P·(1−U) and taken round-robin over
+32-px cells. Other policies (:mod:`pixer_cv.policies`): fewer keypoints (``spread:0.5,pool=1``),
+an area quantile, or the paper's rule, which keeps only keypoints where F = (P ≥ p_t) ∧ (U ≤ σ_t).
 
 Contract (same as cv2's Feature2D unless stated):
   * ``detect(image, mask=None)`` → tuple of ``cv2.KeyPoint``; ``detectAndCompute(image, mask)`` →

@@ -105,31 +105,16 @@ def test_spread_keep_and_spread_control_spread_out(kitti_frame, ramp_pixer):
     assert list(spread_select(pts, np.array([3.0, 2.0, 1.0]), 2)) == [0, 2]
 
 
-def test_retired_policy_texts_live_on_in_experiments():
-    """experiments/legacy_policies.py keeps the retired texts parsing for the scripts that
-    measured them; the package itself no longer knows them."""
-    import importlib
-    import sys
-    from pathlib import Path
-
-    with pytest.raises(ValueError, match="unknown policy"):
-        parse_policy("veto:0.3")
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "experiments"))
-    try:
-        legacy = importlib.import_module("legacy_policies")
-        legacy.register()
-        pts = np.array([[1, 1], [2, 2], [3, 3], [40, 40], [70, 5], [71, 6]], float)
-        s, z = np.array([0.9, 0.1, 0.5, 0.2, 0.3, 0.8]), np.zeros(6)
-        # veto ⌈0.3·6⌉ = 2 lowest S (indices 1, 3); the equivalent spread text gives the same
-        assert parse_policy("veto:0.3").select(pts, s, z, z, (100, 100)).tolist() == [0, 2, 4, 5]
-        assert Spread(keep=0.7, pool=1, veto=0.3).select(pts, s, z, z, (100, 100)).tolist() == [0, 2, 4, 5]
-    finally:
-        from pixer_cv.policies import POLICIES
-
-        for cls in legacy.LEGACY:  # leave the registry as the package defines it
-            if cls.name in POLICIES:
-                POLICIES.unregister(cls.name)
-        sys.path.pop(0)
+def test_retired_policy_texts_are_refused():
+    """The policies retired from the package (docs/results.md, retired experiments) no longer
+    parse; each but ``cell-veto`` has an equivalent ``spread:`` text."""
+    for text in ("veto:0.3", "keypoint-keep:0.5", "spread-keep:0.5", "budget:1000"):
+        with pytest.raises(ValueError, match="unknown policy"):
+            parse_policy(text)
+    pts = np.array([[1, 1], [2, 2], [3, 3], [40, 40], [70, 5], [71, 6]], float)
+    s, z = np.array([0.9, 0.1, 0.5, 0.2, 0.3, 0.8]), np.zeros(6)
+    # what `veto:0.3` did: veto ⌈0.3·6⌉ = 2 lowest S (indices 1, 3)
+    assert Spread(keep=0.7, pool=1, veto=0.3).select(pts, s, z, z, (100, 100)).tolist() == [0, 2, 4, 5]
 
 
 def test_every_documented_policy_text_parses():
