@@ -45,7 +45,8 @@ def main(path: str) -> str:
     lines.append(f"| featureness(1241×376, default, ½ scale) / ORB-2000 | "
                  f"{ratio('test_featureness_half_scale[0.5]', 'test_detect_and_compute[ORB-bare]')} | ≤ 1.0 |")
     for d in HANDCRAFTED:
-        for v in ("wrapped", "wrapped-half", "wrapped-fp32", "wrapped-sequential", "wrapped-torch"):
+        for v in ("wrapped", "wrapped-half", "wrapped-fp32", "wrapped-sequential", "wrapped-torch",
+                  "wrapped-spread"):
             lines.append(f"| {d} {v} / bare detectAndCompute | "
                          f"{ratio(f'test_detect_and_compute[{d}-{v}]', f'test_detect_and_compute[{d}-bare]')} | "
                          f"{'≤ 2.0' if d == 'ORB' and v == 'wrapped' else ''} |")

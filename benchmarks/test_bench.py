@@ -47,19 +47,21 @@ def test_featureness_half_scale(benchmark, frames, pixer, scale):
 
 
 @pytest.mark.parametrize("variant", ["bare", "wrapped", "wrapped-half", "wrapped-fp32",
-                                     "wrapped-sequential", "wrapped-torch"])
+                                     "wrapped-sequential", "wrapped-torch", "wrapped-spread"])
 @pytest.mark.parametrize("name", DETECTORS)
 def test_detect_and_compute(benchmark, frames, pixer, name, variant):
     """``wrapped`` = the defaults of ``pixer_cv.wrap`` (shipped int8 graph on onnxruntime, the
     count-preserving auto policy — over-detection included —, network concurrent with the
     detector); ``-half``: ``spread:0.5,pool=1`` (no over-detection, half the keypoints);
     ``-fp32``: the float graph on onnxruntime; ``-sequential``: concurrent=False; ``-torch``:
-    torch backend."""
+    torch backend; ``-spread``: the no-learning ``spread`` control (``rank=response``: the same
+    over-detection and grid, no network)."""
     benchmark.group = f"detectAndCompute-{name}-1241x376"
     det = features.create(name)
     if variant != "bare":
         backend = {"wrapped-torch": "torch", "wrapped-fp32": "onnxruntime"}.get(variant, "default")
-        policy = "spread:0.5,pool=1" if variant == "wrapped-half" else None
+        policy = {"wrapped-half": "spread:0.5,pool=1",
+                  "wrapped-spread": "spread:keep=1,pool=1.5,rank=response"}.get(variant)
         det = pixer_cv.wrap(det, model=_model(backend, pixer), policy=policy,
                             concurrent=variant != "wrapped-sequential")
     _timed(benchmark, det.detectAndCompute, frames["1241x376"], None)

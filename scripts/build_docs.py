@@ -1,6 +1,7 @@
 """Refresh the generated tables in README.md and docs/*.md: every ``<!-- include: PATH -->`` … ``<!-- /include -->``
 block is replaced by the current content of PATH (relative to the repo root; a result file
-written by the command that the surrounding text names).
+written by the command that the surrounding text names). First the summaries computed from
+result files (``scripts/readme_summary.py``: the README's claim and table) are rewritten.
 
     python scripts/build_docs.py [--check]     # --check: exit 1 when a docs page is stale
 """
@@ -26,8 +27,25 @@ def refresh(text: str) -> str:
     return BLOCK.sub(repl, text)
 
 
+def write_generated(check: bool) -> list:
+    """(Re)write the files of ``readme_summary.generated()``; the names of those that changed."""
+    sys.path.insert(0, str(ROOT / "scripts"))
+    try:
+        from readme_summary import generated
+    finally:
+        sys.path.pop(0)
+    changed = []
+    for rel, make in generated(ROOT).items():
+        path, text = ROOT / rel, make() + "\n"
+        if not path.is_file() or path.read_text(encoding="utf-8") != text:
+            changed.append(rel)
+            if not check:
+                path.write_text(text, encoding="utf-8")
+    return changed
+
+
 def main(argv: list) -> int:
-    stale = []
+    stale = write_generated("--check" in argv)
     for page in [ROOT / "README.md"] + sorted((ROOT / "docs").glob("*.md")):
         old = page.read_text(encoding="utf-8")
         new = refresh(old)
