@@ -212,14 +212,17 @@ def spread_select(points: np.ndarray, score: np.ndarray, n: int, cell: int = 32,
     cells = cy * 1_000_003 + cx
     # rank of each point within its cell (0 = best) = the round it is taken in
     idx = np.arange(m, dtype=np.int64)
-    # groups cells, keeps score order inside each (unique keys: a plain sort is a stable one)
-    by_cell = np.argsort(np.unique(cells, return_inverse=True)[1].astype(np.int64) * m + idx)
+    by_cell = np.argsort(cells, kind="stable")  # groups cells, keeps score order inside each
     sorted_cells = cells[by_cell]
     starts = np.flatnonzero(np.r_[True, sorted_cells[1:] != sorted_cells[:-1]])
     first = np.repeat(starts, np.diff(np.r_[starts, m]))
     rank = np.empty(m, np.int64)
     rank[by_cell] = idx - first
-    pick = np.argsort(rank * m + idx)[: max(int(n), 0)]  # by round, then by score
+    k = max(int(n), 0)
+    if k == 0:
+        return np.zeros(0, np.int64)
+    # the k first by round, then by score: keys are unique, so the set is, and it is returned sorted
+    pick = np.argpartition(rank * m + idx, k - 1)[:k]
     return np.sort(order[pick])
 
 

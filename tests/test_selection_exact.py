@@ -178,3 +178,32 @@ def test_apply_control_count_equals_the_policy_target():
     the same count. keep 0.5 of n_bare = 5 → Spread: 3 (halves up)."""
     kept, _ = apply_control(_kps(), None, ("response", 0.5), np.random.default_rng(0), n_bare=5)
     assert len(kept) == Spread(keep=0.5).target(5) == 3
+
+
+def _round_robin_reference(points, score, n, cell, tiebreak):
+    """spread_select by its definition, in plain Python: order by (score, tiebreak) descending,
+    earlier first on ties; a point's round is its rank inside its cell; take by round, then
+    by that order."""
+    m = len(points)
+    tb = [0.0] * m if tiebreak is None else list(tiebreak)
+    order = sorted(range(m), key=lambda i: (-score[i], -tb[i], i))
+    seen, rounds = {}, {}
+    for pos, i in enumerate(order):
+        c = (int(points[i][1] // cell), int(points[i][0] // cell))
+        rounds[i] = (seen.get(c, 0), pos)
+        seen[c] = seen.get(c, 0) + 1
+    return sorted(sorted(range(m), key=lambda i: rounds[i])[: max(n, 0)])
+
+
+def test_spread_select_equals_its_definition_on_random_ties():
+    """Cell-border coordinates, tied scores and tied responses, every budget from 0 to m + 1."""
+    rng = np.random.default_rng(7)
+    for trial in range(300):
+        m = int(rng.integers(1, 40))
+        pts = np.round(rng.uniform(-40, 120, (m, 2)) / 16) * 16
+        score = rng.integers(0, 4, m).astype(float)
+        tie = None if trial % 3 == 0 else rng.integers(0, 3, m).astype(float)
+        for n in range(m + 2):
+            got = spread_select(pts, score, n, 32, tie)
+            want = list(range(m)) if n >= m else _round_robin_reference(pts, score, n, 32, tie)
+            assert got.tolist() == want, (trial, n)
