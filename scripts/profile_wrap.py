@@ -3,8 +3,8 @@
     python scripts/profile_wrap.py [--detector ORB] [--runs 30] [--repeat 5] [--top 25]
 
 On a 1241×376 frame of the bundled KITTI 00 sample, with the default ``pixer_cv.wrap`` (shipped
-model, default policy): first the wall time of each stage called on its own (median over
-``--repeat`` medians of ``--runs`` calls each), then a cProfile of the *sequential* wrapped call
+model, default policy): first the wall time of each stage called on its own (median and min over
+``--repeat`` rounds of the median of ``--runs`` calls; the stages interleaved), then a cProfile of the *sequential* wrapped call
 (``concurrent=False``: cProfile sees only the calling thread, and in the concurrent call the
 network runs in a worker thread). Prints a Markdown table (docs/performance.md) and the
 profile's top functions.
@@ -18,28 +18,33 @@ import pstats
 import statistics
 import sys
 import time
-from typing import Callable, Dict, List
+from typing import Callable, Dict, List, Tuple
 
 import cv2
 import numpy as np
 
 
-def median_ms(fn: Callable[[], object], runs: int, repeat: int) -> float:
-    """Median over ``repeat`` blocks of the median of ``runs`` calls, in ms (after 5 warm calls)."""
-    for _ in range(5):
-        fn()
-    blocks: List[float] = []
-    for _ in range(repeat):
-        times = []
-        for _ in range(runs):
-            t = time.perf_counter()
+def interleaved_ms(stages: Dict[str, Callable[[], object]], runs: int, repeat: int) -> Dict[str, Tuple[float, float]]:
+    """Per stage (median, min) in ms over ``repeat`` rounds; a round times ``runs`` calls of each
+    stage in turn (so a load that comes and goes hits every stage alike), after 5 warm calls."""
+    for fn in stages.values():
+        for _ in range(5):
             fn()
-            times.append(time.perf_counter() - t)
-        blocks.append(statistics.median(times))
-    return 1e3 * statistics.median(blocks)
+    blocks: Dict[str, List[float]] = {k: [] for k in stages}
+    for _ in range(repeat):
+        for name, fn in stages.items():
+            times = []
+            for _ in range(runs):
+                t = time.perf_counter()
+                fn()
+                times.append(time.perf_counter() - t)
+            blocks[name].append(statistics.median(times))
+    return {k: (1e3 * statistics.median(v), 1e3 * min(v)) for k, v in blocks.items()}
 
 
-def stages(name: str, runs: int, repeat: int) -> tuple:
+def stages(name: str) -> tuple:
+    """The stages of one wrapped ``detectAndCompute`` of ``name`` as callables, the sequential
+    wrapper (for the profile), the image and (candidates, bare count)."""
     import pixer_cv
     from pixer_cv import features
     from pixer_cv.data.sequences import load_sequence, sample_path
@@ -48,37 +53,35 @@ def stages(name: str, runs: int, repeat: int) -> tuple:
     det = features.create(name)
     wrapped = pixer_cv.wrap(det)
     sequential = pixer_cv.wrap(features.create(name), model=wrapped.pixer, concurrent=False)
-    over = wrapped._over
+    spread = pixer_cv.wrap(features.create(name), model=wrapped.pixer,
+                           policy="spread:keep=1,pool=1.5,rank=response")
+    over, model = wrapped._over, wrapped.pixer
     lever = over.lever()
-    model = wrapped.pixer
     cands = over.candidates("detectAndCompute", img, None)
-    wrapped.detectAndCompute(img, None)  # last featureness for the selection stage
-    out: Dict[str, float] = {}
-    out["bare detectAndCompute"] = median_ms(lambda: det.detectAndCompute(img, None), runs, repeat)
-    out["over-detecting candidates (twin, + bare count)"] = median_ms(
-        lambda: over.candidates("detectAndCompute", img, None), runs, repeat)
+    wrapped.detectAndCompute(img, None)  # the last featureness, for the selection stage
+    batch = model._prepare(img, "image")[None, None]
+    out: Dict[str, Callable[[], object]] = {
+        "bare detectAndCompute": lambda: det.detectAndCompute(img, None),
+        "over-detecting candidates, every one described (twin, + bare count)":
+            lambda: over.candidates("detectAndCompute", img, None)}
     deferred = over.candidates("detectAndCompute", img, None, deferred=True)
     if deferred.describe is not None:  # a pair: the wrapper describes the kept ones only
-        out["  the same, descriptors deferred"] = median_ms(
-            lambda: over.candidates("detectAndCompute", img, None, deferred=True), runs, repeat)
         kept = np.flatnonzero(wrapped._survivors(deferred, None, img.shape[:2]))
-        out["  describe the kept (deferred)"] = median_ms(lambda: deferred.describe(kept), runs, repeat)
+        out["  the same, descriptors deferred (what the wrapper runs)"] = (
+            lambda: over.candidates("detectAndCompute", img, None, deferred=True))
+        out["  describe the kept (deferred)"] = lambda: deferred.describe(kept)
     if lever is not None:
-        out["  twin detect only"] = median_ms(lambda: lever.twin.detect(img, None), runs, repeat)
-    out["twin lookup (OverDetector.lever)"] = median_ms(over.lever, runs, repeat)
-    out["preprocessing (grey, pad)"] = median_ms(lambda: model._prepare(img, "image"), runs, repeat)
-    batch = model._prepare(img, "image")[None, None]
-    out["network (backend run)"] = median_ms(lambda: model._run(batch), runs, repeat)
-    out["network + pre/post (wrapper's featureness)"] = median_ms(
-        lambda: wrapped._compute_featureness(img), runs, repeat)
-    out["selection (_survivors)"] = median_ms(
-        lambda: wrapped._survivors(cands, None, img.shape[:2]), runs, repeat)
-    out["wrapped, sequential"] = median_ms(lambda: sequential.detectAndCompute(img, None), runs, repeat)
-    out["wrapped (default, concurrent)"] = median_ms(lambda: wrapped.detectAndCompute(img, None),
-                                                     runs, repeat)
-    out["_meta_candidates"] = float(len(cands.keypoints))
-    out["_meta_bare"] = float(cands.n_bare)
-    return out, sequential, img
+        out["  twin detect only (no descriptors)"] = lambda: lever.twin.detect(img, None)
+    out.update({
+        "twin lookup (OverDetector.lever)": over.lever,
+        "preprocessing (grey, pad)": lambda: model._prepare(img, "image"),
+        "network (onnxruntime run)": lambda: model._run(batch),
+        "network + pre/post (the wrapper's featureness)": lambda: wrapped._compute_featureness(img),
+        "selection (_survivors: sample P, U; the grid)": lambda: wrapped._survivors(cands, None, img.shape[:2]),
+        "wrapped, concurrent=False": lambda: sequential.detectAndCompute(img, None),
+        "wrapped, `spread` control (no network)": lambda: spread.detectAndCompute(img, None),
+        "wrapped (default: network in a worker thread)": lambda: wrapped.detectAndCompute(img, None)})
+    return out, sequential, img, (len(cands.keypoints), cands.n_bare)
 
 
 def main(argv: List[str]) -> int:
@@ -90,14 +93,15 @@ def main(argv: List[str]) -> int:
     args = ap.parse_args(argv)
     from pixer_cv.runtime.cpu import isa_summary
 
-    out, sequential, img = stages(args.detector, args.runs, args.repeat)
-    bare = out["bare detectAndCompute"]
-    print(f"# {args.detector}, {img.shape[1]}x{img.shape[0]}, {int(out.pop('_meta_candidates'))} "
-          f"candidates, bare count {int(out.pop('_meta_bare'))}; {isa_summary()}; "
-          f"cv2 threads {cv2.getNumThreads()}")
-    print("| stage (called alone) | ms | × bare |\n|---|---:|---:|")
-    for k, v in out.items():
-        print(f"| {k} | {v:.2f} | {v / bare:.2f} |")
+    fns, sequential, img, (n_cands, n_bare) = stages(args.detector)
+    out = interleaved_ms(fns, args.runs, args.repeat)
+    bare = out["bare detectAndCompute"][0]
+    print(f"# {args.detector}, {img.shape[1]}x{img.shape[0]}, {n_cands} candidates, bare count "
+          f"{n_bare}; {isa_summary()}; cv2 threads {cv2.getNumThreads()}; median (min) of "
+          f"{args.repeat} rounds × {args.runs} calls")
+    print("| stage (called alone) | ms, median (min) | × bare |\n|---|---:|---:|")
+    for k, (med, low) in out.items():
+        print(f"| {k} | {med:.2f} ({low:.2f}) | {med / bare:.2f} |")
     prof = cProfile.Profile()
     prof.enable()
     for _ in range(args.runs * args.repeat):
