@@ -96,9 +96,9 @@ MUTATIONS: list[Mutation] = [
     # ------------------------------------------------------------------ policies / selection
     M("spread cells keyed by x only", code("cells = cy * 1_000_003 + cx"), "cells = cx",
       "test_spread_select_exact_picks"),
-    M("spread round ordered by cell id",  # (either form of the "by round, then by score" sort)
-      rf"pick = (?:{code('np.lexsort((np.arange(m), rank))')}|{code('np.argsort(rank * m + idx)')})",
-      "pick = np.lexsort((cells, rank))", "test_spread_select_exact_picks"),
+    M("spread round ordered by cell id",  # the k first by round, then by cell id (not by score)
+      code("pick = np.argpartition(rank * m + idx, k - 1)"),
+      "pick = np.argpartition(np.lexsort((cells, rank)).argsort(), k - 1)", "test_spread_select_exact_picks"),
     M("spread tie-break inverted",  # (the lexsort form or the two-stable-sorts form)
       r"(?<=else )-(?=np\.asarray\(tiebreak, np\.float64\))|"
       r"(?<=np\.argsort\()-(?=np\.asarray\(tiebreak, np\.float64\))",
@@ -139,9 +139,12 @@ MUTATIONS: list[Mutation] = [
       "return int(current * factor) if self.integer else current * factor",
       "test_knob_over_values_at_the_boundaries"),
     M("bare count by response excludes the threshold itself",
-      code("(sum(1 for kp in kps if kp.response >= original) if knob.count_by_response"),
-      "(sum(1 for kp in kps if kp.response > original) if knob.count_by_response",
+      code("int(np.count_nonzero(resp >= original)) if knob.count_by_response"),
+      "int(np.count_nonzero(resp > original)) if knob.count_by_response",
       "test_threshold_knob_counts_the_bare_keypoints_by_response"),
+    M("deferred descriptors keep the far border column",
+      code("(pts[:, 0] < w - b)"), "(pts[:, 0] <= w - b)",
+      "test_deferred_keypoints_and_rows_equal_describe_all"),
     M("candidate limit floor(factor · bare)",
       code("limit = int(math.ceil(self.factor * n_bare))"), "limit = int(self.factor * n_bare)",
       "test_threshold_knob_counts_the_bare_keypoints_by_response"),
