@@ -39,6 +39,9 @@ The path of one over-detecting ``detectAndCompute`` (:meth:`OverDetector.candida
     threshold, BRISK:      T.detectAndCompute, then D.detect for N                    2 calls
     pair (GFTT + ORB):     T.detect (inner detector), [W.detect,] the cut, then the
                            pair's compute describes; N = bare keypoints that survive  2 calls
+                           (for the wrapper, ``deferred``: compute's border rule says
+                           which survive, compute describes the chosen ones after the
+                           selection, :mod:`pixer_cv.describe`)                        2 calls
     no lever / factor 1:   D.detectAndCompute                                          1 call
 
 ``detect`` follows the same path without descriptors. :class:`OverDetector` serves the wrapper
@@ -56,7 +59,9 @@ from typing import Any, Callable, Hashable, Optional, Sequence, Tuple
 import cv2
 import numpy as np
 
+from .describe import defer
 from .features import DetectWithDescribe, detector_name
+from .keypoints import pick, responses, xy
 from .registry import Registry
 from .protocols import Feature2DLike, KeyPoints, Mask
 from .twin import clone, is_opencv, state_key
@@ -194,17 +199,22 @@ class Candidates:
         descriptors: (M, D) rows aligned with ``keypoints`` (``detectAndCompute``), else None.
         n_bare: how many keypoints the bare detector returns on this image (and mask).
         factor: the over-detection factor used (1.0 when the detector has no lever).
+        describe: asked for deferred descriptors and given them (:mod:`pixer_cv.describe`):
+            ``describe(indices)`` → the (K, D) rows of ``keypoints[indices]`` a describe-all
+            call gives (None for K = 0); ``descriptors`` is then None.
     """
 
     keypoints: Tuple[cv2.KeyPoint, ...]
     descriptors: Optional[np.ndarray]
     n_bare: int
     factor: float
+    describe: Optional[Callable[[np.ndarray], Optional[np.ndarray]]] = None
 
 
-def _strongest(keypoints: Sequence[cv2.KeyPoint], n: int) -> np.ndarray:
-    """Indices (sorted) of the ``n`` keypoints with the highest response (ties: earlier first)."""
-    resp = np.fromiter((kp.response for kp in keypoints), np.float64, len(keypoints))
+def _strongest(keypoints: Sequence[cv2.KeyPoint], n: int, resp: Optional[np.ndarray] = None) -> np.ndarray:
+    """Indices (sorted) of the ``n`` keypoints with the highest response (ties: earlier first);
+    ``resp``: their :func:`responses`, when already known."""
+    resp = responses(keypoints) if resp is None else resp
     return np.sort(np.argsort(-resp, kind="stable")[:n])
 
 
@@ -253,6 +263,7 @@ class OverDetector:
         self.last_n_bare: Optional[int] = None
         self._lock = threading.Lock()
         self._lever: Optional[Tuple[Hashable, Optional[Lever]]] = None
+        self._border_checked: dict = {}  # pixer_cv.describe.border_rule_holds, by extractor and size
 
     # -- the Feature2D-like face (controls, labels)
     def detect(self, image: np.ndarray, mask: Mask = None) -> Tuple[cv2.KeyPoint, ...]:
@@ -323,7 +334,7 @@ class OverDetector:
         return Lever(target, knob, twin, original, widened)
 
     def candidates(self, method: str, image: np.ndarray, mask: Optional[np.ndarray], *args: Any,
-                   call: Any = None, **kwargs: Any) -> Candidates:
+                   call: Any = None, deferred: bool = False, **kwargs: Any) -> Candidates:
         """Run ``<detector>.<method>(image, mask, *args, **kwargs)`` over-detecting (the path in
         the module docstring).
 
@@ -332,6 +343,9 @@ class OverDetector:
             image / mask: as the detector takes them (mask None or uint8 H×W).
             call: ``call(obj, method, *args, **kwargs)`` to invoke a detector method (the
                 wrapper turns cv2 errors into clear ones); default plain ``getattr``.
+            deferred: the caller describes only the keypoints it keeps: where the extractor
+                allows it (:func:`pixer_cv.describe.defer`: a pair with ORB descriptors), the
+                candidates come with ``describe`` instead of ``descriptors``.
         """
         invoke = call or (lambda obj, m, *a, **k: getattr(obj, m)(*a, **k))
         lever = self.lever()
@@ -347,7 +361,7 @@ class OverDetector:
             return Candidates(kps, des, len(kps), 1.0)
         if lever.target is not self.detector:
             if method == "detectAndCompute":
-                return self._paired(lever, image, mask, invoke)
+                return self._paired(lever, image, mask, invoke, deferred)
             kps = _bare_detect(lever.twin, image, mask, invoke)
             return self._widen(lever, self._finish(lever, kps, None, image, mask, invoke),
                                lambda: (_bare_detect(lever.widened, image, mask, invoke), None))
@@ -366,7 +380,7 @@ class OverDetector:
         kps, des = widened_call()
         if len(kps) > limit:
             keep = _strongest(kps, limit)
-            kps = tuple(kps[i] for i in keep)
+            kps = pick(kps, keep)
             des = None if des is None else np.ascontiguousarray(des[keep])
         return Candidates(kps, des, cands.n_bare, self.factor)
 
@@ -381,17 +395,18 @@ class OverDetector:
             else:
                 n_bare = min(int(original), len(kps))
             return Candidates(kps, des, n_bare, self.factor)
-        n_bare = (sum(1 for kp in kps if kp.response >= original) if knob.count_by_response
+        resp = responses(kps)
+        n_bare = (int(np.count_nonzero(resp >= original)) if knob.count_by_response
                   else len(_bare_detect(lever.target, image, mask, invoke)))
         limit = int(math.ceil(self.factor * n_bare))
         if len(kps) > limit:
-            keep = _strongest(kps, limit)
-            kps = tuple(kps[i] for i in keep)
+            keep = _strongest(kps, limit, resp)
+            kps = pick(kps, keep)
             des = None if des is None else np.ascontiguousarray(des[keep])
         return Candidates(kps, des, n_bare, self.factor)
 
     def _paired(self, lever: Lever, image: np.ndarray, mask: Optional[np.ndarray],
-                invoke: Any) -> Candidates:
+                invoke: Any, deferred: bool = False) -> Candidates:
         """:class:`~pixer_cv.features.DetectWithDescribe` (``pixer_cv.create("GFTT")``):
         over-detect with the inner detector's twin, find which candidates the bare inner
         detector returns, describe the candidates with the pair's ``compute`` (which may drop
@@ -399,22 +414,28 @@ class OverDetector:
         pair's ``detectAndCompute`` count."""
         knob, original = lever.knob, lever.original
         raw = _bare_detect(lever.twin, image, mask, invoke)  # the twin's lever is moved
+        resp = None  # the responses of raw, where already read
         if knob.kind == "cap":  # GFTT accepts corners strongest first and stops at the cap
             bare = raw[: int(original)]
         elif knob.count_by_response:
-            bare = tuple(kp for kp in raw if kp.response >= original)
+            resp = responses(raw)
+            bare = pick(raw, np.flatnonzero(resp >= original))
         else:
             bare = _bare_detect(lever.target, image, mask, invoke)
         limit = int(math.ceil(self.factor * len(bare)))
         if lever.widened is not None and knob.kind == "cap" and len(raw) < limit:
-            raw = _bare_detect(lever.widened, image, mask, invoke)  # the cap was not reached
+            raw, resp = _bare_detect(lever.widened, image, mask, invoke), None  # the cap was not reached
         if len(raw) > limit:
-            raw = tuple(raw[i] for i in _strongest(raw, limit))
-        kps, des = invoke(self.detector, "compute", image, raw)
-        kps = tuple(kps) if kps is not None else ()
-        bare_pos = {_position(kp) for kp in bare}
-        n_bare = sum(1 for kp in kps if _position(kp) in bare_pos)
-        return Candidates(kps, des, n_bare, self.factor)
+            raw = pick(raw, _strongest(raw, limit, resp))
+        later = (defer(self.detector.extractor, lambda k: invoke(self.detector, "compute", image, k),
+                       image.shape[:2], raw, self._border_checked) if deferred else None)
+        if later is None:
+            kps, des = invoke(self.detector, "compute", image, raw)
+            kps = tuple(kps) if kps is not None else ()
+        else:
+            kps, des = later.keypoints, None
+        n_bare = int(np.count_nonzero(np.isin(_positions(kps), _positions(bare))))
+        return Candidates(kps, des, n_bare, self.factor, None if later is None else later.rows)
 
 
 def _bare_detect(target: Any, image: np.ndarray, mask: Optional[np.ndarray], invoke: Any) -> tuple:
@@ -423,5 +444,9 @@ def _bare_detect(target: Any, image: np.ndarray, mask: Optional[np.ndarray], inv
     return tuple(invoke(target, "detect", image, mask) or ())
 
 
-def _position(kp: cv2.KeyPoint) -> Tuple[float, float]:
-    return round(kp.pt[0], 3), round(kp.pt[1], 3)
+def _positions(keypoints: Sequence[cv2.KeyPoint]) -> np.ndarray:
+    """(N,) complex128 x + iy, each rounded to 3 decimals: a keypoint's identity across a
+    describe call. The same values as Python's ``round(v, 3)``: a float32 coordinate times 1000
+    is exact in float64, so ``np.round``'s half-to-even on it is the correctly rounded one."""
+    rounded = np.round(xy(keypoints), 3)
+    return rounded[:, 0] + 1j * rounded[:, 1]

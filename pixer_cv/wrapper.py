@@ -1,4 +1,11 @@
-"""``wrap()``: a cv2-compatible Feature2D that keeps only keypoints where PIXER's F says "keep".
+"""``wrap()``: a cv2-compatible Feature2D whose keypoints PIXER chooses.
+
+What the default (policy ``auto`` = :data:`pixer_cv.policies.AUTO`, ``spread:keep=1,pool=1.5``)
+does: the detector over-detects 1.5 × (its cap raised or its threshold lowered on a private twin,
+:mod:`pixer_cv.overdetect`; the caller's detector is never changed), and the wrapper returns the
+bare detector's count from those candidates, ranked by S = P·(1−U) and taken round-robin over
+32-px cells. Other policies (:mod:`pixer_cv.policies`): fewer keypoints (``spread:0.5,pool=1``),
+an area quantile, or the paper's rule, which keeps only keypoints where F = (P ≥ p_t) ∧ (U ≤ σ_t).
 
 Contract (same as cv2's Feature2D unless stated):
   * ``detect(image, mask=None)`` → tuple of ``cv2.KeyPoint``; ``detectAndCompute(image, mask)`` →
@@ -22,7 +29,6 @@ import copy
 import os
 import threading
 import warnings
-from operator import itemgetter
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 from typing import Any, Callable, List, Literal, Optional, Sequence, Tuple, Union
@@ -34,6 +40,7 @@ from .registry import Registry
 from .policies import Policy, PolicyLike, apply_policy
 from .protocols import PROBES, Feature2DLike, ImageOrList, KeyPoints, Mask
 from .runtime.pixer import NORMALIZERS, Featureness, Pixer
+from .keypoints import pick, responses
 from .overdetect import Candidates, OverDetector
 from .runtime.preprocess import check_image, check_mask, pixel_index
 
@@ -137,11 +144,7 @@ def _executor() -> ThreadPoolExecutor:
 
 def _take(keypoints: Sequence[cv2.KeyPoint], ok: np.ndarray) -> Tuple[cv2.KeyPoint, ...]:
     """The keypoints where ``ok`` (bool (N,)) is True, in order, as a tuple."""
-    idx = np.flatnonzero(ok).tolist()
-    if not idx:
-        return ()
-    got = itemgetter(*idx)(keypoints)
-    return (got,) if len(idx) == 1 else got
+    return pick(keypoints, np.flatnonzero(ok))
 
 
 class DetectorInputError(ValueError):
@@ -260,8 +263,10 @@ class FeaturenessDetector:
 
     def _detector_call(self, method: str, image: np.ndarray, det_mask: Optional[np.ndarray],
                        *args: Any, **extra: Any) -> Candidates:
-        """The wrapped detector's ``method``, over-detecting by the policy's pool factor."""
-        return self._over.candidates(method, image, det_mask, *args, call=_call, **extra)
+        """The wrapped detector's ``method``, over-detecting by the policy's pool factor (the
+        descriptors of a pair made after the selection, for the kept keypoints only)."""
+        return self._over.candidates(method, image, det_mask, *args, call=_call,
+                                     deferred=method == "detectAndCompute", **extra)
 
     def _passes_through(self) -> bool:
         """The policy keeps the bare count and the detector has no lever: nothing to choose
@@ -328,7 +333,7 @@ class FeaturenessDetector:
                     utility = feat.utility_at(pts[idx])
             else:  # a policy that reads neither P nor U
                 prob = unc = np.zeros(len(idx), np.float32)
-            resp = np.asarray([keypoints[i].response for i in idx], np.float32)
+            resp = responses(keypoints)[idx].astype(np.float32)
             chosen = self._policy.select(pts[idx], prob, unc, resp, shape, n_bare=cands.n_bare,
                                          utility_at=utility)
             if chosen is not None:
@@ -365,6 +370,9 @@ class FeaturenessDetector:
         cands, keep = self._run_detector("detectAndCompute", image, mask, descriptors)
         keypoints, desc = cands.keypoints, cands.descriptors
         ok = self._survivors(cands, keep, image.shape[:2])
+        if cands.describe is not None:  # described now, the kept keypoints only
+            kept = _take(keypoints, ok)
+            return kept, (cands.describe(np.flatnonzero(ok)) if kept else None)
         if ok.all():
             return tuple(keypoints), desc
         kept = _take(keypoints, ok)

@@ -206,3 +206,29 @@ def test_a_detector_extractor_pair_is_cut_before_describing(cap, quality, widen,
     assert c.n_bare == len(bare_kps) == 2
     assert c.descriptors.ravel().tolist() == [int(kp.pt[0]) for kp in c.keypoints]
     assert pair.detector.getMaxFeatures() == cap and pair.detector.getQualityLevel() == quality
+
+
+# ---------------------------------------------------------------- vectorised helpers (issue #42)
+def test_positions_round_like_python():
+    """Half-way ties (0.0625 → 0.062, 0.1875 → 0.188: half to even), a float32 value with a long
+    binary tail, an integer, and a negative coordinate: the same values as ``round(v, 3)``."""
+    from pixer_cv.overdetect import _positions
+
+    xs = [0.0625, 0.1875, 10.123456789, 7.0, -0.0004]
+    ys = [3.0005, 1.0, 2.5, 0.0, 4.4445]
+    kps = [cv2.KeyPoint(x, y, 1.0) for x, y in zip(xs, ys)]
+    got = _positions(kps)
+    want = [complex(round(k.pt[0], 3), round(k.pt[1], 3)) for k in kps]
+    assert got.tolist() == want
+    assert got[0] == complex(0.062, round(np.float32(3.0005).item(), 3))
+    assert got[1].real == 0.188 and got[3] == complex(7.0, 0.0)
+    assert _positions(()).shape == (0,)
+
+
+def test_positions_match_python_round_on_many_float32_values():
+    from pixer_cv.overdetect import _positions
+
+    rng = np.random.default_rng(0)
+    vals = np.concatenate([rng.uniform(0, 1300, 4000), np.arange(0, 4, 1 / 2048)]).astype(np.float32)
+    kps = [cv2.KeyPoint(float(v), float(v), 1.0) for v in vals]
+    assert _positions(kps).real.tolist() == [round(k.pt[0], 3) for k in kps]
