@@ -114,7 +114,7 @@ def stop_pool(pool: "ProcessPoolExecutor", timeout_s: float = 3.0) -> None:
         p.join(max(0.0, deadline - time.monotonic()))
         if p.is_alive():
             p.kill()
-            p.join(1.0)
+            p.join()  # SIGKILL cannot be ignored: this returns
 
 
 class _LocalPool:

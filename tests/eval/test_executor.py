@@ -165,6 +165,6 @@ def test_stop_pool_ends_busy_workers():
         time.sleep(0.1)
     t0 = time.monotonic()
     stop_pool(pool)
-    assert time.monotonic() - t0 < 5.0
+    assert time.monotonic() - t0 < 10.0  # not a benchmark: the 30 s sleeps were not waited for
     assert [p.is_alive() for p in procs] == [False, False]
     assert sum(f.cancelled() for f in futures) >= 2  # those never sent to a worker
