@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import re
 import shutil
 import signal
 import subprocess
@@ -30,7 +31,7 @@ import time
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Dict, List, Optional
+from typing import Callable, Dict, List, Optional, Sequence, Tuple
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIG = ROOT / "scripts" / "mutation.toml"
@@ -59,6 +60,49 @@ class Report:
 def mutated_line(diff: str) -> str:
     """The added lines of a mutant's diff, stripped and joined (what an explanation is tied to)."""
     return " | ".join(ln[1:].strip() for ln in diff.splitlines() if ln.startswith("+") and not ln.startswith("+++"))
+
+
+def _changed(diff: str) -> Tuple[str, str]:
+    """(removed, added) lines of a one-line mutant's diff, whitespace removed."""
+    rem = "".join(ln[1:] for ln in diff.splitlines() if ln.startswith("-") and not ln.startswith("---"))
+    add = "".join(ln[1:] for ln in diff.splitlines() if ln.startswith("+") and not ln.startswith("+++"))
+    return re.sub(r"\s+", "", rem), re.sub(r"\s+", "", add)
+
+
+def _same_but(removed: str, added: str, pairs: Sequence[Tuple[str, str]]) -> bool:
+    """Whether ``added`` is ``removed`` with one occurrence of some ``a`` written as ``b``."""
+    for a, b in pairs:
+        start = removed.find(a)
+        while start >= 0:
+            if removed[:start] + b + removed[start + len(a):] == added:
+                return True
+            start = removed.find(a, start + 1)
+    return False
+
+
+EQUIVALENCE_RULES: Dict[str, Tuple[Callable[[str, str], bool], str]] = {
+    "float-literal-case": (
+        lambda r, a: _same_but(r, a, [('float("nan")', 'float("NAN")'), ('float("inf")', 'float("INF")')]),
+        'float() parses "NAN" / "INF" as nan / inf: the same value'),
+    "reshape-negative": (
+        lambda r, a: _same_but(r, a, [("reshape(-1)", "reshape(-2)")]),
+        "numpy reads any negative size in reshape as the one unknown dimension: -2 is -1"),
+    "float64-dtype-dropped": (
+        lambda r, a: _same_but(r, a, [(",np.float64)", ",None)"), (",np.float64)", ",)")]),
+        "np.asarray(x, None) keeps x's dtype: the package passes float64 arrays here (pose errors, "
+        "poses, counts computed in float64), and integer input gives the same values through the "
+        "float arithmetic that follows; only float32 input would round differently"),
+}
+"""Classes of mutants that cannot change a result, each with its reason (applied to survivors
+only, by the exact form of the change: anything else must be killed or explained one by one)."""
+
+
+def equivalence_class(diff: str) -> Optional[str]:
+    removed, added = _changed(diff)
+    for name, (rule, _) in EQUIVALENCE_RULES.items():
+        if rule(removed, added):
+            return name
+    return None
 
 
 def load_equivalents(path: Path) -> Dict[str, Dict[str, dict]]:
@@ -108,8 +152,11 @@ def run_module(module: str, tests: List[str], jobs: int, equivalents: Dict[str, 
                                       text=True).stdout
                 rep.survivors[name] = diff
                 known = equivalents.get(name)
+                cls = equivalence_class(diff)
                 if known is not None and known.get("line") == mutated_line(diff):
                     rep.explained[name] = known["reason"]
+                elif cls is not None:
+                    rep.explained[name] = f"[{cls}] {EQUIVALENCE_RULES[cls][1]}"
     rep.seconds = time.time() - t0
     return rep
 
@@ -167,8 +214,6 @@ def write_summary(out: Path) -> None:
 
 
 def _cells(lines: List[str]) -> str:
-    import re
-
     head = next(ln for ln in lines if ln.startswith("- mutants:"))
     total = int(re.search(r"mutants: (\d+)", head).group(1))
     get = lambda k: int(m.group(1)) if (m := re.search(rf"{k} (\d+)", head)) else 0  # noqa: E731
@@ -185,6 +230,10 @@ def main(argv: Optional[List[str]] = None) -> int:
     args = ap.parse_args(argv)
     config = tomllib.loads(CONFIG.read_text())["modules"]
     modules = args.modules or list(config)
+    missing = [t for m in modules if m in config for t in config[m]["tests"] if not (ROOT / t).is_file()]
+    if missing:
+        print(f"mutation.py: tests named in scripts/mutation.toml do not exist: {', '.join(missing)}", file=sys.stderr)
+        return 2
     unknown = [m for m in modules if m not in config]
     if unknown:
         print(f"mutation.py: not in scripts/mutation.toml: {', '.join(unknown)}", file=sys.stderr)
@@ -203,6 +252,10 @@ def main(argv: Optional[List[str]] = None) -> int:
     try:
         for module in modules:
             rep = run_module(module, config[module]["tests"], args.jobs, equivalents.get(module, {}), mutmut, log)
+            if rep.total and not rep.counts.get("killed"):
+                print(f"mutation.py: {module}: no mutant killed — the tests did not run (see mutmut's output)",
+                      file=sys.stderr)
+                return 1
             path = write_report(rep, out)
             done += 1
             print(f"{module}: {rep.total} mutants, {100 * rep.score:.1f} % killed "
