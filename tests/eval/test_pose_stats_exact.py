@@ -82,7 +82,10 @@ def test_cluster_bootstrap_level_seed_and_draws_by_hand():
         lo, hi = np.quantile(stats, [(1 - level) / 2, (1 + level) / 2])
         assert ps.cluster_bootstrap(sums, counts, n_boot=9, level=level) == (4 / 6, float(lo), float(hi))
     assert ps.cluster_bootstrap(sums, counts, n_boot=9) == ps.cluster_bootstrap(sums, counts, n_boot=9, seed=0)
-    assert ps.cluster_bootstrap(sums, counts) == ps.cluster_bootstrap(sums, counts, n_boot=2000, seed=0, level=0.95)
+    rng = np.random.default_rng(3)  # seven clusters of continuous values: every resample count shows
+    many, sizes = rng.normal(size=7), rng.integers(1, 5, size=7).astype(float)
+    assert ps.cluster_bootstrap(many, sizes) == ps.cluster_bootstrap(many, sizes, n_boot=2000, seed=0, level=0.95)
+    assert ps.cluster_bootstrap(many, sizes) != ps.cluster_bootstrap(many, sizes, n_boot=2001)
     assert ps.cluster_bootstrap(sums, counts, n_boot=9) != ps.cluster_bootstrap(sums, counts, n_boot=9, seed=1)
     with pytest.raises(ValueError, match="^sums and counts must be equal-length, non-empty 1-D sequences$"):
         ps.cluster_bootstrap(np.ones((2, 2)), np.ones((2, 2)))
