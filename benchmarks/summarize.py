@@ -1,6 +1,7 @@
 """Turn a pytest-benchmark JSON into a Markdown table of ratios measured in the same run.
 
-    python benchmarks/summarize.py bench.json > benchmarks/RESULTS.md
+    python benchmarks/summarize.py benchmarks/results/<isa>.json > benchmarks/results/<isa>.md
+    python benchmarks/summarize.py --index benchmarks/results > benchmarks/RESULTS.md
 """
 from __future__ import annotations
 
@@ -87,5 +88,26 @@ def peak_memory() -> str:
     return out.stdout.strip() or out.stderr.strip()[-300:]
 
 
+def index(folder: str) -> str:
+    """benchmarks/RESULTS.md: one line per CPU instruction set measured, with its headline ratio."""
+    from pathlib import Path
+
+    lines = ["# Benchmark results, one file per CPU instruction set", "",
+             "Each file is one run of `bash benchmarks/run.sh` on a quiet machine of that kind (ratios are "
+             "comparable within a file only). The int8 graph runs 7-bit integer kernels and float "
+             "elsewhere, so VNNI and AVX2 CPUs compute the same integers but at different speeds.", "",
+             "| instruction sets | file | machine | wrapped / bare ORB (median) |", "|---|---|---|---|"]
+    for md in sorted(Path(folder).glob("*.md")):
+        text = md.read_text().splitlines()
+        machine = text[0].removeprefix("Machine: ") if text else "?"
+        orb = next((ln.split("|")[2].strip() for ln in text
+                    if ln.startswith("| ORB wrapped / bare detectAndCompute")), "n/a")
+        lines.append(f"| {md.stem} | [`{md.name}`](results/{md.name}) | {machine} | {orb} |")
+    return "\n".join(lines)
+
+
 if __name__ == "__main__":
-    print(main(sys.argv[1]))
+    if sys.argv[1] == "--index":
+        print(index(sys.argv[2]))
+    else:
+        print(main(sys.argv[1]))

@@ -7,7 +7,7 @@ Sources (each written by the command its docs section names):
 * ``results/pose_quality/summary.md`` — two-view pose failures per pair, paired against
   ``spread`` (cluster-bootstrap 95 % intervals), row ``**training + dev**``;
 * ``results/count_default/summary.md`` — VO ATE per row; the held-out desk rows;
-* ``benchmarks/RESULTS.md`` — wrapped / bare ORB ``detectAndCompute`` (median ratio).
+* ``BENCH`` (one CPU's file in benchmarks/results/) — wrapped / bare ORB ``detectAndCompute`` (median ratio).
 
 Outputs: ``results/readme_claim.md`` (what the learning adds, with its interval) and
 ``results/readme_table.md`` (bare / default / ``spread``), included by README.md.
@@ -23,7 +23,7 @@ from typing import Callable, Dict, List, Optional, Tuple
 ROOT = Path(__file__).resolve().parents[1]
 POSE = "results/pose_quality/summary.md"
 COUNT = "results/count_default/summary.md"
-BENCH = "benchmarks/RESULTS.md"
+BENCH = "benchmarks/results/x86_64-avx512_vnni-avx512bw-avx2.md"  # the CPU the README cites (one file per ISA)
 POSE_ROW = "**training + dev**"
 DESK = "desk (held out)"
 _CELL = re.compile(r"^(?P<fail>[\d.]+) \((?P<d>[+-]?[\d.]+) \[(?P<lo>[+-]?[\d.]+), (?P<hi>[+-]?[\d.]+)\]\)$")

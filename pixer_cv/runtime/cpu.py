@@ -22,3 +22,11 @@ def isa_summary() -> str:
             break
     have = [f for f in _FLAGS if f in flags]
     return f"{machine}: {' '.join(have) if have else 'none of ' + ', '.join(_FLAGS)}"
+
+
+def isa_slug() -> str:
+    """:func:`isa_summary` as a file name: ``"x86_64-avx512_vnni-avx512bw-avx2"``,
+    ``"x86_64-avx2"``; ``"<machine>-none"`` when none of the sets is reported."""
+    machine, _, flags = isa_summary().partition(": ")
+    names = [] if not flags or flags.startswith("none of") else flags.split()
+    return "-".join([machine] + (names or ["none"]))

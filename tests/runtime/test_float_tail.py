@@ -107,3 +107,69 @@ def test_an_absent_optional_input_is_not_a_dynamic_input():
     g.node.insert(k + 1, helper.make_node("Clip", ["p_raw", "", "clip_max"], ["p"], name="clip"))
     assert _Graph(g).dynamic_inputs(g.node[k + 1]) == ["p_raw"]
     assert tail_nodes(g, ["logit"]) == {"logit", "sigmoid", "clip"}
+
+
+def test_is_quantised_conv_by_hand():
+    """conv_a: Conv whose weight comes from a DequantizeLinear → True; logit: Conv with a float
+    initializer weight → False; a non-Conv whose second input is dequantised → False; a node
+    with one input → False (no second input to look at)."""
+    from pixer_cv.runtime.float_tail import _Graph
+
+    model = _graph()
+    model.graph.node.append(helper.make_node("Add", ["x_dq", "wa"], ["added"], name="add_dq"))
+    g = _Graph(model.graph)
+    by = {n.name: n for n in g.nodes}
+    assert [g.is_quantised_conv(by[k]) for k in ("conv_a", "conv_b", "logit", "add_dq", "sigmoid")] == \
+        [True, True, False, False, False]
+
+
+def _chain(nodes, outputs):
+    inp = [helper.make_tensor_value_info("in", TensorProto.FLOAT, [1])]
+    outs = [helper.make_tensor_value_info(o, TensorProto.FLOAT, [1]) for o in outputs]
+    return helper.make_graph(nodes, "chain", inp, outs)
+
+
+def test_the_tail_walk_continues_past_a_node_already_in_it():
+    """F → X, Q; X → P, Q (Q reads f and x: two dynamic inputs, leads to no quantised conv).
+    Q is reached first (LIFO) and again from X, on top of P: P must still join the tail."""
+    n = helper.make_node
+    g = _chain([n("Sigmoid", ["in"], ["f"], name="F"), n("Relu", ["f"], ["x"], name="X"),
+                n("Neg", ["x"], ["p"], name="P"), n("Add", ["f", "x"], ["q"], name="Q")], ["p", "q"])
+    assert tail_nodes(g, ["F"]) == {"F", "X", "P", "Q"}
+
+
+def test_the_tail_walk_skips_a_quantiser_but_not_the_users_after_it():
+    """F's output goes through Q1 → DQ1, whose users are a second quantiser Q2 (skipped: Q/DQ
+    are never in the tail) and R (a float user: in the tail)."""
+    n = helper.make_node
+    g = _chain([n("Sigmoid", ["in"], ["f"], name="F"),
+                n("QuantizeLinear", ["f", "s", "z"], ["fq"], name="Q1"),
+                n("DequantizeLinear", ["fq", "s", "z"], ["fdq"], name="DQ1"),
+                n("QuantizeLinear", ["fdq", "s", "z"], ["fq2"], name="Q2"),
+                n("Relu", ["fdq"], ["r"], name="R")], ["fq2", "r"])
+    assert tail_nodes(g, ["F"]) == {"F", "R"}
+
+
+def test_the_whole_rewritten_graph_and_its_dropped_scales():
+    """The sigmoid's pair gets scales of its own (sp, zp): the tail keeps P float and drops only
+    what nothing reads any more; every other node is pinned (op, inputs, outputs)."""
+    model = _graph()
+    model.graph.initializer.extend([numpy_helper.from_array(np.array(1 / 16, np.float32), "sl"),
+                                    numpy_helper.from_array(np.array(0, np.uint8), "zl")])
+    for node in model.graph.node:
+        if node.name in ("l_Q", "l_DQ"):
+            node.input[1:] = ["sl", "zl"]
+    removed = keep_tail_float(model, ["logit"])
+    assert removed == {"l_Q", "l_DQ"}
+    assert sorted(t.name for t in model.graph.initializer) == sorted(
+        ["s", "z", "wa_q", "wa_s", "wa_z", "wl", "wb_q", "wb_s", "wb_z"])
+    got = [(n.op_type, list(n.input), list(n.output)) for n in model.graph.node]
+    assert got == [
+        ("QuantizeLinear", ["x", "s", "z"], ["x_q"]), ("DequantizeLinear", ["x_q", "s", "z"], ["x_dq"]),
+        ("DequantizeLinear", ["wa_q", "wa_s", "wa_z"], ["wa"]), ("Conv", ["x_dq", "wa"], ["a"]),
+        ("QuantizeLinear", ["a", "s", "z"], ["a_q"]), ("DequantizeLinear", ["a_q", "s", "z"], ["a_dq"]),
+        ("Conv", ["a_dq", "wl"], ["l"]), ("Sigmoid", ["l"], ["prob"]),
+        ("QuantizeLinear", ["prob", "s", "z"], ["p_q"]), ("DequantizeLinear", ["p_q", "s", "z"], ["prob_quantised"]),
+        ("Concat", ["prob_quantised", "x_dq"], ["c"]), ("QuantizeLinear", ["c", "s", "z"], ["c_q"]),
+        ("DequantizeLinear", ["c_q", "s", "z"], ["c_dq"]), ("DequantizeLinear", ["wb_q", "wb_s", "wb_z"], ["wb"]),
+        ("Conv", ["c_dq", "wb"], ["u"])]
