@@ -85,10 +85,12 @@ EQUIVALENCE_RULES: Dict[str, Tuple[Callable[[str, str], bool], str]] = {
         lambda r, a: _same_but(r, a, [('float("nan")', 'float("NAN")'), ('float("inf")', 'float("INF")')]),
         'float() parses "NAN" / "INF" as nan / inf: the same value'),
     "reshape-negative": (
-        lambda r, a: _same_but(r, a, [("reshape(-1)", "reshape(-2)")]),
+        lambda r, a: _same_but(r, a, [("reshape(-1)", "reshape(-2)"), ("reshape(-1,", "reshape(-2,"),
+                                      (",-1)", ",-2)")]) and "reshape(" in a,
         "numpy reads any negative size in reshape as the one unknown dimension: -2 is -1"),
     "float64-dtype-dropped": (
-        lambda r, a: _same_but(r, a, [(",np.float64)", ",None)"), (",np.float64)", ",)")]),
+        lambda r, a: _same_but(r, a, [(",np.float64)", ",None)"), (",np.float64)", ",)"),
+                                      (".astype(np.float64)", ".astype(None)")]),
         "np.asarray(x, None) keeps x's dtype: the package passes float64 arrays here (pose errors, "
         "poses, counts computed in float64), and integer input gives the same values through the "
         "float arithmetic that follows; only float32 input would round differently"),

@@ -154,3 +154,115 @@ def test_targets_average_only_the_columns_with_a_verdict():
                     shape=(10, 10), extra={"parallax": np.array([[2.0, 0.0], [0.0, 3.0], [0.0, 0.0]], np.float32)})
     t = frames_with_targets([f])[0].extra["target"]
     assert t.tolist() == [1.0, 0.5, -1.0]
+
+
+def test_label_steps_dtypes_shapes_and_the_threshold_boundary(monkeypatch):
+    """Every FrameLabels field has its documented dtype; a Sampson distance exactly at the
+    threshold is not correct (< threshold_px); frames before i leave the cache, i stays."""
+    import pixer_cv.eval.match_quality as mq
+
+    rng = np.random.default_rng(1)
+    X = np.c_[rng.uniform(-1.5, 1.5, 12), rng.uniform(-1, 1, 12), rng.uniform(4, 8, 12)]
+    seq = _TwoViewSequence(X)
+    det = _KnownPoints(seq)
+    (frame,) = label_steps(seq, det, 1)
+    assert (frame.points.dtype, frame.responses.dtype, frame.sizes.dtype, frame.octaves.dtype,
+            frame.labels.dtype, frame.partners.dtype) == (np.float32, np.float32, np.float32, np.int32,
+                                                         np.int8, np.int32)
+    assert frame.shape == (1, 1) and frame.labels.shape == (12, 1) and frame.partners.tolist() == [1]
+    assert frame.extra["parallax"].dtype == np.float32 and frame.extra["parallax"].shape == (12,)
+    monkeypatch.setattr(mq, "sampson_px", lambda F, a, b: np.full(len(a), 1.0))  # exactly 1 px
+    (at,) = label_steps(seq, det, 1, threshold_px=1.0)
+    assert at.labels[:, 0].tolist() == [0] * 12 and np.all(at.extra["parallax"] == 0)
+    (above,) = label_steps(seq, det, 1, threshold_px=1.0 + 1e-9)
+    assert above.labels[:, 0].tolist() == [1] * 12
+
+
+def test_label_steps_ratio_and_a_frame_without_keypoints():
+    """The ratio is passed to the matcher (0 rejects every match); a frame with no keypoints
+    gives an empty label set of the right shapes."""
+    rng = np.random.default_rng(2)
+    seq = _TwoViewSequence(np.c_[rng.uniform(-1, 1, 6), rng.uniform(-1, 1, 6), rng.uniform(4, 8, 6)])
+    (none,) = label_steps(seq, _KnownPoints(seq), 1, ratio=0.0)
+    assert none.labels[:, 0].tolist() == [0] * 6
+
+    for nothing in ((), None):  # cv2 returns (), a Python detector may return None
+        class Empty(_KnownPoints):
+            def detectAndCompute(self, image, mask):
+                return nothing, None
+
+        (empty,) = label_steps(seq, Empty(seq), 1)
+        assert empty.points.shape == (0, 2) and empty.labels.shape == (0, 1) and empty.labels.dtype == np.int8
+
+
+def test_the_frame_shape_is_height_and_width_of_a_colour_image():
+    rng = np.random.default_rng(2)
+
+    class Colour(_TwoViewSequence):
+        def image(self, k):
+            return np.full((1, 1, 3), k, np.uint8)
+
+    seq = Colour(np.c_[rng.uniform(-1, 1, 6), rng.uniform(-1, 1, 6), rng.uniform(4, 8, 6)])
+
+    class Reads(_KnownPoints):
+        def detectAndCompute(self, image, mask):
+            return super().detectAndCompute(image[..., 0], mask)
+
+    (f,) = label_steps(seq, Reads(seq), 1)
+    assert f.shape == (1, 1)
+
+
+def test_parallax_target_reference_below_one_pixel():
+    """A median parallax of 0.5 px still normalises (0.25 → ½, 0.5 → 1)."""
+    assert parallax_target([1, 1, 1], [0.25, 0.5, 2.0]).tolist() == [0.5, 1.0, 1.0]
+    assert parallax_target(np.array([[1], [1]]), np.array([[1.0], [3.0]])).tolist() == [0.5, 1.0]
+
+
+def test_translational_parallax_of_points_given_as_a_column():
+    """(N, 1, 2) points (OpenCV's shape) read as (N, 2); the homogeneous divide is by w alone."""
+    K = np.diag([100.0, 100.0, 1.0])
+    R = np.array([[1.0, 0, 0], [0, 1, 0], [0.001, 0, 1]])  # w = 1 + 0.001·x/100 ≠ 1
+    x_i = np.array([[[50.0, 20.0]], [[-30.0, 40.0]]])
+    w = 1 + 0.001 * x_i[:, 0, 0] / 100
+    expect = np.linalg.norm(x_i[:, 0, :] / w[:, None] - [[1.0, 2.0], [3.0, 4.0]], axis=1)
+    got = translational_parallax(x_i, np.array([[[1.0, 2.0]], [[3.0, 4.0]]]), K, R)
+    np.testing.assert_allclose(got, expect, rtol=1e-12)
+
+
+def test_frames_with_targets_keeps_every_field(labelled):
+    f = labelled[0]
+    g = frames_with_targets([f])[0]
+    for name in ("frame", "points", "responses", "sizes", "octaves", "labels", "partners", "shape"):
+        a, b = getattr(f, name), getattr(g, name)
+        assert (np.array_equal(a, b) if isinstance(a, np.ndarray) else a == b), name
+    assert g.extra["target"].dtype == np.float32 and np.array_equal(g.extra["parallax"], f.extra["parallax"])
+    bare = type(f)(f.frame, f.points, f.responses, f.sizes, f.octaves, f.labels, f.partners, f.shape, {})
+    t = frames_with_targets([bare])[0].extra["target"]  # no parallax recorded: 0 parallax → the labels
+    assert np.array_equal(t, np.where(f.labels[:, 0] == 1, 1.0, 0.0).astype(np.float32))
+
+
+def test_step_labels_cached_names_its_file_and_reads_it_back(tmp_path, monkeypatch):
+    import shutil
+
+    from pixer_cv.data import step_labels as sl
+    from pixer_cv.data.sequences import sample_path
+
+    src = tmp_path / "tiny_seq"
+    (src / "images").mkdir(parents=True)
+    for name in sorted(p.name for p in (sample_path() / "images").iterdir())[:3]:
+        shutil.copy(sample_path() / "images" / name, src / "images" / name)
+    shutil.copy(sample_path() / "calib.txt", src / "calib.txt")
+    (src / "poses.txt").write_text("".join((sample_path() / "poses.txt").read_text().splitlines(True)[:3]))
+    frames = sl.step_labels_cached(src, "orb", tmp_path / "cache", 1)
+    path = tmp_path / "cache" / "tiny_seq__ORB__step1_stride1_pool1.5.npz"
+    assert sorted(p.name for p in (tmp_path / "cache").iterdir()) == [path.name]
+    back, meta = load_labels(path)
+    assert meta == {"sequence": "tiny_seq", "detector": "ORB", "step": 1, "stride": 1, "pool": 1.5}
+    assert [f.frame for f in frames] == [0, 1] and len(frames[0].points) > 2000  # ORB-2000 over-detected
+    monkeypatch.setattr(sl, "label_steps", lambda *a, **k: pytest.fail("the cache was not read"))
+    again = sl.step_labels_cached(src, "ORB", tmp_path / "cache", 1)
+    assert np.array_equal(again[1].labels, frames[1].labels)
+    monkeypatch.undo()
+    plain = sl.step_labels_cached(src, "ORB", tmp_path / "cache", 1, pool=1.0, stride=2)
+    assert (tmp_path / "cache" / "tiny_seq__ORB__step1_stride2_pool1.npz").is_file()
+    assert [f.frame for f in plain] == [0] and len(plain[0].points) <= 2000
