@@ -24,7 +24,10 @@ declare -A DIR=([kitti06]=$D/kitti_06_first51 [kitti01]=$D/kitti_01_first51 [7sc
                 [kitti]=$D/kitti_00_first200 [desk]=$D/vamr_checkerboard_desk)
 declare -A KIND=([kitti06]=driving [kitti01]=driving [kitti]=driving [7scenes]=indoor [desk]=indoor)
 declare -A PAIRS=([kitti06]="--step 1 --stride 1" [kitti01]="--step 1 --stride 1" [kitti]="--step 1 --stride 1"
-                  [7scenes]="--min-baseline 0.10 --stride 5" [desk]="--min-baseline 0.05 --stride 5")
+                  [7scenes]="--min-baseline ${B_7SCENES:-0.20} --stride 5" [desk]="--min-baseline ${B_DESK:-0.10} --stride 5")
+# B: declared 0.10 m (7-Scenes) / 0.05 m (desk); the declared saturation guard fired on 7-Scenes
+# (spread failed 58.0 % of cases with ransac at full count, > 50 %), so B doubled once for both
+# (results/pose_quality_budgets/GUARD.md; the B = 0.10 runs are kept in guard_B0.10/).
 declare -A TRAIN=([driving]=$D/kitti_06_first51 [indoor]=$D/7scenes_redkitchen_1000)  # FAST thresholds: training only
 # the declared candidates (all over-detect by 1.5 and return the bare count: the same candidates)
 CANDS=(--candidate "S-ssc=spread:keep=1,pool=1.5,layout=ssc"
