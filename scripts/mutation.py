@@ -90,7 +90,8 @@ EQUIVALENCE_RULES: Dict[str, Tuple[Callable[[str, str], bool], str]] = {
         "numpy reads any negative size in reshape as the one unknown dimension: -2 is -1"),
     "float64-dtype-dropped": (
         lambda r, a: _same_but(r, a, [(",np.float64)", ",None)"), (",np.float64)", ",)"),
-                                      (".astype(np.float64)", ".astype(None)")]),
+                                      (".astype(np.float64)", ".astype(None)"),
+                                      ("dtype=np.float64)", "dtype=None)"), (",dtype=np.float64)", ",)")]),
         "np.asarray(x, None) keeps x's dtype: the package passes float64 arrays here (pose errors, "
         "poses, counts computed in float64), and integer input gives the same values through the "
         "float arithmetic that follows; only float32 input would round differently"),
