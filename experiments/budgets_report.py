@@ -122,6 +122,26 @@ def report(results: Dict[str, Dict[str, Any]]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def readme(results: Dict[str, Dict[str, Any]]) -> str:
+    """The README's lines: the default (`pixer`) and the rule's choice against the best
+    no-learning control, per budget, with the interval and the power line."""
+    lines = ["| keypoints | estimator | best no-learning control | default `wrap()` vs it: Δ log error [95 % CI] | fail Δ 10° (points) | resolves | rule's choice |",
+             "|---|---|---|---|---|---|---|"]
+    for key, res in results.items():
+        if "missing" in res:
+            continue
+        budget, est = key.split("/")
+        c = res["candidates"]["pixer"]
+        rel = c["power"]["relative"]
+        lines.append(f"| {budget} | {est} | {res['best_control']} | {fmt(c['pooled'])} | {fail_fmt(c['fail']['10'])} | "
+                     f"{'—' if rel != rel or rel == float('inf') else f'≥ {100 * rel:.0f} %'} | {res['rule_choice']} |")
+    done = sum(1 for r in results.values() if "missing" not in r)
+    lines += ["", f"Pooled over 3 training and 2 dev sequences, all detectors, 3 seeds; {done} of "
+              f"{len(results)} budget × estimator cells run. Negative = the default's poses are better. "
+              "`python experiments/budgets_report.py` (results/pose_quality_budgets/report.md)."]
+    return "\n".join(lines) + "\n"
+
+
 def main(argv: Optional[List[str]] = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--root", default=str(ROOT / "results" / "pose_quality_budgets"))
@@ -131,6 +151,7 @@ def main(argv: Optional[List[str]] = None) -> int:
     results = {f"{b}/{e}": compare(root, b, e, args.n_boot) for b in BUDGETS for e in ESTIMATORS}
     (root / "choice.json").write_text(json.dumps(results, indent=1) + "\n")
     (root / "report.md").write_text(report(results))
+    (root / "readme.md").write_text(readme(results))
     print(report(results), end="")
     return 0
 
