@@ -266,3 +266,24 @@ def test_step_labels_cached_names_its_file_and_reads_it_back(tmp_path, monkeypat
     plain = sl.step_labels_cached(src, "ORB", tmp_path / "cache", 1, pool=1.0, stride=2)
     assert (tmp_path / "cache" / "tiny_seq__ORB__step1_stride2_pool1.npz").is_file()
     assert [f.frame for f in plain] == [0] and len(plain[0].points) <= 2000
+
+
+def test_the_defaults_are_lowes_ratio_and_one_pixel(labelled):
+    from pixer_cv.cli.pose_quality import cut
+    from pixer_cv.data.sequences import load_sequence
+
+    explicit = label_steps(cut(load_sequence("sample"), (0, 3)), cv2.ORB_create(500), 1, ratio=0.8, threshold_px=1.0)
+    assert all(np.array_equal(a.labels, b.labels) for a, b in zip(explicit, labelled))
+    loose = label_steps(cut(load_sequence("sample"), (0, 3)), cv2.ORB_create(500), 1, ratio=1.8, threshold_px=2.0)
+    assert sum(int(f.labels.sum()) for f in loose) > sum(int(f.labels.sum()) for f in labelled)
+
+
+def test_targets_read_the_recorded_parallax():
+    """Three correct matches of parallax 2, 4, 6: targets ½, 1, 1 — not 1, 1, 1 as without it."""
+    from pixer_cv.data.utility_labels import FrameLabels
+
+    f = FrameLabels(frame=0, points=np.zeros((3, 2), np.float32), responses=np.zeros(3, np.float32),
+                    sizes=np.ones(3, np.float32), octaves=np.zeros(3, np.int32),
+                    labels=np.ones((3, 1), np.int8), partners=np.array([1], np.int32), shape=(10, 10),
+                    extra={"parallax": np.array([2.0, 4.0, 6.0], np.float32)})
+    assert frames_with_targets([f])[0].extra["target"].tolist() == [0.5, 1.0, 1.0]
