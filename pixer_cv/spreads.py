@@ -111,8 +111,8 @@ def _survivors(xs: np.ndarray, ys: np.ndarray, half: float, limit: int) -> List[
     Survivors are bucketed in ``half``-px cells: two survivors are ≥ ``half`` apart, so a cell
     holds at most one, a point in a survivor's cell is covered, and only the 8 neighbouring
     cells need a distance check."""
-    if half <= 0:
-        return list(range(min(len(xs), limit + 1)))
+    if not half > 0:  # ssc_select's sides are >= 1 (the side 0 is its "all points" start)
+        raise ValueError(f"the square's half side must be > 0, got {half}")
     cx, cy = np.floor(xs / half).astype(np.int64), np.floor(ys / half).astype(np.int64)
     rows = int(cy.max() - cy.min()) + 3
     keys = ((cx - cx.min() + 1) * rows + (cy - cy.min() + 1)).tolist()

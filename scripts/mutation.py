@@ -95,6 +95,13 @@ EQUIVALENCE_RULES: Dict[str, Tuple[Callable[[str, str], bool], str]] = {
         "np.asarray(x, None) keeps x's dtype: the package passes float64 arrays here (pose errors, "
         "poses, counts computed in float64), and integer input gives the same values through the "
         "float arithmetic that follows; only float32 input would round differently"),
+    "sort-kind-case": (
+        lambda r, a: _same_but(r, a, [('kind="stable"', 'kind="STABLE"')]),
+        "numpy matches the sort kind case-insensitively: 'STABLE' is 'stable'"),
+    "arange-default-int": (
+        lambda r, a: _same_but(r, a, [("np.arange(m,dtype=np.int64)", "np.arange(m,dtype=None)"),
+                                      ("np.arange(m,dtype=np.int64)", "np.arange(m,)")]),
+        "np.arange's default integer is int64 on the 64-bit Linux and macOS builds the package supports"),
 }
 """Classes of mutants that cannot change a result, each with its reason (applied to survivors
 only, by the exact form of the change: anything else must be killed or explained one by one)."""

@@ -150,6 +150,8 @@ def _cases(count, seed):
             pts = np.r_[rng.normal(20, 2, (m // 2, 2)), rng.uniform(0, 100, (m - m // 2, 2))]
         else:  # half-integers on cell and cut boundaries
             pts = rng.integers(0, 8, (m, 2)) * 4.0 + 0.5 * rng.integers(0, 2, (m, 2))
+        if c % 5 == 1:  # negative coordinates and far from the origin: the cell keys' offsets
+            pts = pts - 50.0 if c % 2 else pts + 1000.0
         key = rng.integers(0, 5, m).astype(float) if c % 3 == 0 else rng.normal(size=m)
         tb = rng.normal(size=m) if c % 2 else None
         for n in sorted({1, int(rng.integers(1, m)), m - 1, m, 0}):
@@ -174,6 +176,13 @@ def test_the_quadtree_matches_its_reference():
         assert got.tolist() == ref_quadtree(pts, key, n, tb) and got.dtype == np.int64
 
 
+def test_survivors_refuse_a_side_of_zero():
+    for half in (0.0, -1.0, float("nan")):
+        with pytest.raises(ValueError, match="^the square's half side must be > 0, got"):
+            spreads._survivors(np.zeros(2), np.zeros(2), half, 1)
+    assert spreads._survivors(np.array([0.0, 0.4, 2.0]), np.zeros(3), 0.5, 5) == [0, 2]
+
+
 def test_rank_order_and_the_trivial_budgets():
     assert spreads.rank_order(np.array([1.0, 3.0, 3.0, 2.0])).tolist() == [1, 2, 3, 0]
     assert spreads.rank_order(np.array([1.0, 3.0, 3.0, 2.0]), np.array([0.0, 1.0, 5.0, 0.0])).tolist() == [2, 1, 3, 0]
@@ -196,3 +205,8 @@ def test_auto_cell_refuses_empty_shapes_and_counts():
     for shape, n in (((0, 10), 5), ((10, 0), 5), ((10, 10), 0)):
         with pytest.raises(ValueError, match="^auto_cell needs a positive image shape and count, got"):
             spreads.auto_cell(shape, n)
+
+
+def test_auto_cell_of_thin_and_colour_shapes():
+    assert spreads.auto_cell((1, 400), 4) == 10 and spreads.auto_cell((400, 1), 4) == 10
+    assert spreads.auto_cell((376, 1241, 3), 150) == 55  # an image's full shape: H, W read
