@@ -142,7 +142,7 @@ def run_module(module: str, tests: List[str], jobs: int, equivalents: Dict[str, 
         copy_checkout(work)
         (work / "setup.cfg").write_text(
             "[mutmut]\nsource_paths=pixer_cv/\n"
-            f"only_mutate={module}\nalso_copy=adapters/\n"
+            f"only_mutate={module}\nalso_copy=adapters/\n    README.md\n    docs/\n    scripts/\n"
             "pytest_add_cli_args_test_selection=" + "\n    ".join(tests) + "\n"
             "pytest_add_cli_args=-p no:cacheprovider -q -x\n")
         env = {**os.environ, "PIXER_TEST_THREADS": "1"}
@@ -258,14 +258,15 @@ def main(argv: Optional[List[str]] = None) -> int:
         raise KeyboardInterrupt
 
     signal.signal(signal.SIGTERM, _term)
-    done = 0
+    done = failed = 0
     try:
         for module in modules:
             rep = run_module(module, config[module]["tests"], args.jobs, equivalents.get(module, {}), mutmut, log)
             if rep.total and not rep.counts.get("killed"):
-                print(f"mutation.py: {module}: no mutant killed — the tests did not run (see mutmut's output)",
-                      file=sys.stderr)
-                return 1
+                print(f"mutation.py: {module}: no mutant killed — the tests did not run (see mutmut's output); "
+                      "no report written", file=sys.stderr)
+                failed += 1
+                continue
             path = write_report(rep, out)
             done += 1
             print(f"{module}: {rep.total} mutants, {100 * rep.score:.1f} % killed "
@@ -276,7 +277,7 @@ def main(argv: Optional[List[str]] = None) -> int:
         write_summary(out)
         return 130
     write_summary(out)
-    return 0
+    return 1 if failed else 0
 
 
 if __name__ == "__main__":
