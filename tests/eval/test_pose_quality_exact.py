@@ -64,3 +64,74 @@ def test_summary_reads_each_column_of_its_own():
     assert s["median_deg"] == 3.0 and s["median_rot_deg"] == 1.5 and s["median_dir_deg"] == 5.0
     assert s["median_inliers"] == 25.0 and s["median_coverage"] == 4.0 and s["keypoints_mean"] == 200.0
     assert s["failure_rate"] == 0.25 and s["cases"] == 4
+
+
+def test_config_boundaries_and_messages():
+    import pytest
+
+    ok = [dict(max_gap=1), dict(coverage_cell=1), dict(failure_deg=0.5), dict(min_inliers=5),
+          dict(threshold_px=1e-3), dict(matcher="crosscheck", best_n=1), dict(min_baseline=0.0, step=3)]
+    for kw in ok:
+        PoseQualityConfig(**kw)
+    bad = [(dict(max_gap=0), r"^min_baseline must be >= 0 and max_gap >= 1, got 0.0, 0$"),
+           (dict(min_baseline=-0.1), r"^min_baseline must be >= 0 and max_gap >= 1, got -0.1, 30$"),
+           (dict(min_baseline=0.1, step=2), "^pairs come from a step or from a baseline: give step or min_baseline, not both$"),
+           (dict(matcher="ratio", best_n=1), "^best_n must be >= 0, and is only used by the crosscheck matcher$"),
+           (dict(matcher="crosscheck", best_n=-1), "^best_n must be >= 0, and is only used by the crosscheck matcher$"),
+           (dict(seeds=0), r"^step, seeds and stride must be >= 1, got 1, 0, 1$"),
+           (dict(matcher="flann"), r"^unknown matcher 'flann'; choose from"),
+           (dict(estimator="lmeds"), r"^unknown estimator 'lmeds'; choose from"),
+           (dict(threshold_px=0.0), "^min_inliers must be >= 5, threshold_px > 0, coverage_cell >= 1$"),
+           (dict(coverage_cell=0), "^min_inliers must be >= 5, threshold_px > 0, coverage_cell >= 1$"),
+           (dict(min_inliers=4), "^min_inliers must be >= 5, threshold_px > 0, coverage_cell >= 1$"),
+           (dict(failure_deg=0.0), r"^failure_deg must be in \(0, 180\), got 0.0$"),
+           (dict(failure_deg=180.0), r"^failure_deg must be in \(0, 180\), got 180.0$"),
+           (dict(controls=("random",)), r"^controls must be distinct names from .* including 'spread', got \['random'\]$")]
+    for kw, msg in bad:
+        with pytest.raises(ValueError, match=msg):
+            PoseQualityConfig(**kw)
+
+
+def test_match_points_with_the_fewest_descriptors():
+    """Two reference descriptors and one current one are enough for the ratio test; fewer gives
+    (0, 2) arrays; the ratio is the config's (0 rejects every match)."""
+    from pixer_cv.eval.pose_quality import match_points
+
+    d_ref = np.array([[0] * 32, [255] * 32], np.uint8)
+    d_cur = np.array([[0] * 31 + [1]], np.uint8)
+    ref = (np.array([[10.0, 20.0], [30.0, 40.0]]), d_ref)
+    cur = (np.array([[11.0, 21.0]]), d_cur)
+    for matcher in ("ratio", "crosscheck"):
+        p_ref, p_cur = match_points(ref, cur, cv2.NORM_HAMMING, PoseQualityConfig(matcher=matcher))
+        assert p_ref.tolist() == [[10.0, 20.0]] and p_cur.tolist() == [[11.0, 21.0]]
+    p_ref, p_cur = match_points(ref, cur, cv2.NORM_HAMMING, PoseQualityConfig(matcher="ratio", ratio=0.0))
+    assert p_ref.shape == (0, 2) and p_cur.shape == (0, 2)
+    for r, c in (((ref[0][:1], d_ref[:1]), cur), (ref, (cur[0][:0], d_cur[:0])), ((ref[0], None), cur)):
+        p_ref, p_cur = match_points(r, c, cv2.NORM_HAMMING, PoseQualityConfig(matcher="ratio"))
+        assert p_ref.shape == (0, 2) and p_cur.shape == (0, 2)
+
+
+def test_pair_pose_passes_its_settings_and_counts_the_inlier_floor(monkeypatch):
+    """The config's prob, threshold and estimator reach the pose core; a seed without a pose
+    does not stop the others; exactly min_inliers inliers is a pose."""
+    from types import SimpleNamespace
+
+    from pixer_cv.eval.pose_quality import pair_pose
+
+    calls = []
+
+    def fake(p_ref, p_cur, K_, seed=None, prob=None, threshold_px=None, estimator=None):
+        calls.append((seed is None, prob, threshold_px, estimator))
+        if seed is None:
+            return None  # seed 0: no pose
+        return SimpleNamespace(R=np.eye(3), t=np.array([0.0, 0.0, 1.0]), n_inliers=5,
+                               inliers=np.ones(len(p_cur), bool))
+
+    monkeypatch.setattr(pq, "estimate_relative_pose", fake)
+    pts = np.array([[10.0, 10.0], [100.0, 10.0], [10.0, 100.0], [100.0, 100.0], [70.0, 70.0]])
+    cfg = PoseQualityConfig(seeds=3, prob=0.99, threshold_px=2.0, estimator="usac", min_inliers=5)
+    r = pair_pose(pts, pts, K, np.eye(3), np.array([0.0, 0.0, 1.0]), 4, cfg)
+    assert calls == [(True, 0.99, 2.0, "usac"), (False, 0.99, 2.0, "usac"), (False, 0.99, 2.0, "usac")]
+    assert r.error.tolist() == [pq.NO_POSE_DEG, 0.0, 0.0] and r.inliers.tolist() == [0, 5, 5]
+    assert r.inliers.dtype == np.int64 and r.coverage.dtype == np.int64
+    assert r.coverage.tolist() == [0, 4, 4]  # 64-px cells (0,0), (1,0), (0,1), (1,1); (70,70) shares (1,1)
