@@ -135,3 +135,68 @@ def test_pair_pose_passes_its_settings_and_counts_the_inlier_floor(monkeypatch):
     assert r.error.tolist() == [pq.NO_POSE_DEG, 0.0, 0.0] and r.inliers.tolist() == [0, 5, 5]
     assert r.inliers.dtype == np.int64 and r.coverage.dtype == np.int64
     assert r.coverage.tolist() == [0, 4, 4]  # 64-px cells (0,0), (1,0), (0,1), (1,1); (70,70) shares (1,1)
+
+
+def test_evaluate_passes_one_over_detector_its_prior_seed_and_threshold(monkeypatch):
+    """Every frame gets the same over-detector and the caller's prior; the generator is seeded
+    with ``seed`` (default 0); progress ticks once per pair; summaries and the paired comparison
+    use the config's failure threshold."""
+    import pytest
+
+    seen = []
+
+    def fake_frames(det, image, choices, rng, prior=None, cell=32, over=None, **kw):
+        seen.append((over, prior, int(rng.integers(1 << 30))))
+        return _fake_selections(det, image, choices, rng)
+
+    def fake_pair_pose(p_ref, p_cur, K_, R_gt, t_gt, frame, config):
+        e = np.array([7.0, 7.0])  # above 5°, below 10°
+        return PairResult(e, e, e, np.array([9, 9]), np.array([1, 1]), 3)
+
+    monkeypatch.setattr(pq, "frame_selections", fake_frames)
+    monkeypatch.setattr(pq, "match_points", lambda ref, cur, norm, cfg: (ref[0], cur[0]))
+    monkeypatch.setattr(pq, "pair_pose", fake_pair_pose)
+    prior, ticks = object(), []
+    choice = [Choice("pixer", parse_policy("spread:keep=1,pool=1.5"), None)]
+    res = evaluate_pose_quality(_Seq(3), cv2.ORB_create(10), choice, PoseQualityConfig(failure_deg=5.0, seeds=2),
+                                prior=prior, progress=ticks.append)
+    overs = {id(o) for o, _, _ in seen}
+    assert len(seen) == 3 and len(overs) == 1 and seen[0][0] is not None and all(p is prior for _, p, _ in seen)
+    first = np.random.default_rng(0)
+    assert [d for _, _, d in seen] == [int(first.integers(1 << 30)) for _ in range(3)]
+    assert ticks == [1, 1]
+    assert res["summary"]["pixer"]["failure_rate"] == 1.0  # 7° fails at 5°
+    assert res["vs_spread"]["pixer"]["failure_rate"] == 1.0
+    seen.clear()
+    evaluate_pose_quality(_Seq(3), cv2.ORB_create(10), choice, PoseQualityConfig(seeds=2), seed=4)
+    other = np.random.default_rng(4)
+    assert [d for _, _, d in seen] == [int(other.integers(1 << 30)) for _ in range(3)]
+    with pytest.raises(ValueError, match=r"^pose quality needs at least one PIXER choice \(the policy\)$"):
+        evaluate_pose_quality(_Seq(3), cv2.ORB_create(10), [], PoseQualityConfig())
+    for name in ("bare", "position-prior", "spread"):
+        with pytest.raises(ValueError, match=r"^choice names must be unique and not a control's"):
+            evaluate_pose_quality(_Seq(3), cv2.ORB_create(10), [Choice(name, choice[0].policy, None)], PoseQualityConfig())
+    with pytest.raises(ValueError, match=r"^fake: 1 frames give no pair at step 1$"):
+        evaluate_pose_quality(_Seq(1), cv2.ORB_create(10), choice, PoseQualityConfig())
+
+
+def test_paired_vs_resamples_as_told_and_refuses_empty_input():
+    import pytest
+
+    from pixer_cv.eval.pose_quality import paired_vs
+    from pixer_cv.eval.pose_stats import cluster_bootstrap, log_error
+
+    rows = [{"sequence": "s", "pairs": [[0, 1], [1, 2], [2, 3]],
+             "per_pair": {"spread": {"error": [[1.0, 2.0], [3.0, 30.0], [5.0, 1.0]]},
+                          "pixer": {"error": [[2.0, 1.0], [1.0, 40.0], [20.0, 1.0]]}}}]
+    got = paired_vs(rows, n_boot=7)["pixer"]
+    a, b = np.array(rows[0]["per_pair"]["pixer"]["error"]), np.array(rows[0]["per_pair"]["spread"]["error"])
+    logs = (log_error(a) - log_error(b)).sum(axis=1)
+    mean, lo, hi = cluster_bootstrap(logs, [2, 2, 2], n_boot=7)
+    assert got["log_error_diff"] == {"mean": mean, "interval": [lo, hi]}
+    d10 = ((a > 10).sum(axis=1) - (b > 10).sum(axis=1)).astype(float)
+    assert got["interval"] == list(cluster_bootstrap(d10, [2, 2, 2], n_boot=7)[1:])
+    with pytest.raises(ValueError, match="^paired_vs needs at least one row$"):
+        paired_vs([])
+    with pytest.raises(ValueError, match=r"^row 's': needs its frame pairs, one per error row$"):
+        paired_vs([{**rows[0], "pairs": [[0, 1]]}])
