@@ -9,10 +9,12 @@ temporary folder, a ``setup.cfg`` ``[mutmut]`` section names the module and its 
 (``scripts/mutation.toml``), and ``mutmut run`` mutates it (mutmut generates the mutants: no
 hand-written list) and runs, for each mutant, the selected tests that cover the mutated
 function. ``results/mutation/<module>.md`` gets the counts (killed / survived / no tests /
-timeout), the diff of every survivor, and for each survivor explained in
+timeout), the diff of every survivor (timeouts — mutants that make the tests hang — count as caught, and
+are listed by number), and for each survivor explained in
 ``results/mutation/equivalent.toml`` (matched by module, mutant name *and* the mutated line, so
 an explanation goes stale when the code changes) why it cannot be killed. ``summary.md`` has one
-line a module. The score is killed / (mutants − explained equivalents); the target is ≥ 90 %.
+line a module. The score is (killed + timeout) / (mutants − explained equivalents); the target
+is ≥ 90 %.
 
 Ctrl-C or SIGTERM stops the running mutmut (its whole process group) within seconds; the
 modules already finished keep their reports. Not part of CI: minutes a module on 2 cores.
@@ -53,8 +55,12 @@ class Report:
 
     @property
     def score(self) -> float:
-        denom = self.total - len(self.explained)
-        return self.counts.get("killed", 0) / denom if denom else 1.0
+        """(killed + timeout) / (mutants − explained equivalents): a mutant that makes the tests
+        hang is caught too (CI's time limit ends it); timeouts are counted apart in the report."""
+        explained_timeouts = 0  # explanations are for survivors and no-tests only
+        denom = self.total - len(self.explained) + explained_timeouts
+        caught = self.counts.get("killed", 0) + self.counts.get("timeout", 0)
+        return caught / denom if denom else 1.0
 
 
 def mutated_line(diff: str) -> str:
@@ -157,7 +163,7 @@ def run_module(module: str, tests: List[str], jobs: int, equivalents: Dict[str, 
                 continue
             kind = SCORED.get(status, status)
             rep.counts[kind] = rep.counts.get(kind, 0) + 1
-            if kind in ("survived", "no tests", "timeout"):
+            if kind in ("survived", "no tests"):
                 diff = subprocess.run(mutmut + ["show", name], cwd=work, env=env, capture_output=True,
                                       text=True).stdout
                 rep.survivors[name] = diff
@@ -196,7 +202,7 @@ def write_report(rep: Report, out: Path) -> Path:
              f"Command: `python scripts/mutation.py {rep.module}` ({rep.seconds:.0f} s).", "",
              f"- mutants: {rep.total} ({counts})",
              f"- survivors explained as equivalent: {len(rep.explained)}",
-             f"- score killed / (mutants − equivalent): **{100 * rep.score:.1f} %**", ""]
+             f"- score (killed + timeout) / (mutants − equivalent): **{100 * rep.score:.1f} %**", ""]
     unexplained = [n for n in rep.survivors if n not in rep.explained]
     if rep.explained:
         lines += ["## Equivalent survivors", ""]

@@ -210,3 +210,9 @@ def test_auto_cell_refuses_empty_shapes_and_counts():
 def test_auto_cell_of_thin_and_colour_shapes():
     assert spreads.auto_cell((1, 400), 4) == 10 and spreads.auto_cell((400, 1), 4) == 10
     assert spreads.auto_cell((376, 1241, 3), 150) == 55  # an image's full shape: H, W read
+
+
+def test_empty_and_column_inputs_keep_their_types():
+    assert spreads.spread_select(np.zeros((3, 2)), np.ones(3), 0).dtype == np.int64
+    key, tb = np.array([1.0, 1.0, 2.0]), np.array([0.0, 5.0, 0.0])
+    assert spreads.rank_order(key, tb.reshape(3, 1)).tolist() == spreads.rank_order(key, tb).tolist() == [2, 1, 0]
