@@ -23,7 +23,7 @@ from typing import Callable, Dict, List, Optional, Tuple
 ROOT = Path(__file__).resolve().parents[1]
 POSE = "results/pose_quality/summary.md"
 COUNT = "results/count_default/summary.md"
-BENCH = "benchmarks/results/x86_64-avx512_vnni-avx512bw-avx2.md"  # the CPU the README cites (one file per ISA)
+BENCH = "benchmarks/results/x86_64-avx2.md"  # the CPU the README cites (one file per ISA)
 POSE_ROW = "**training + dev**"
 DESK = "desk (held out)"
 _CELL = re.compile(r"^(?P<fail>[\d.]+) \((?P<d>[+-]?[\d.]+) \[(?P<lo>[+-]?[\d.]+), (?P<hi>[+-]?[\d.]+)\]\)$")
