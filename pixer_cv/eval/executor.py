@@ -103,18 +103,31 @@ def process_pool(jobs: int) -> "ProcessPoolExecutor":
 
 def stop_pool(pool: "ProcessPoolExecutor", timeout_s: float = 3.0) -> None:
     """Cancel what has not started and end ``pool``'s workers now (terminate, then kill what
-    is still alive after ``timeout_s``); returns when every worker is gone."""
-    processes = list((getattr(pool, "_processes", None) or {}).values())
+    is still alive after ``timeout_s``); returns when every worker is gone — also one the pool
+    started while it was being shut down (its process table is read again until no new one)."""
+    seen: Dict[int, Any] = {}
+
+    def new_workers() -> List[Any]:
+        fresh = [p for p in list((getattr(pool, "_processes", None) or {}).values()) if p.pid not in seen]
+        seen.update({p.pid: p for p in fresh})
+        return fresh
+
+    workers = new_workers()
     pool.shutdown(wait=False, cancel_futures=True)
-    for p in processes:
-        if p.is_alive():
-            p.terminate()
-    deadline = time.monotonic() + timeout_s
-    for p in processes:
-        p.join(max(0.0, deadline - time.monotonic()))
-        if p.is_alive():
-            p.kill()
-            p.join()  # SIGKILL cannot be ignored: this returns
+    while True:
+        workers += new_workers()
+        if not workers:
+            return
+        for p in workers:
+            if p.is_alive():
+                p.terminate()
+        deadline = time.monotonic() + timeout_s
+        for p in workers:
+            p.join(max(0.0, deadline - time.monotonic()))
+            if p.is_alive():
+                p.kill()
+                p.join()  # SIGKILL cannot be ignored: this returns
+        workers = []
 
 
 class _LocalPool:

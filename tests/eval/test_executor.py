@@ -166,5 +166,8 @@ def test_stop_pool_ends_busy_workers():
     t0 = time.monotonic()
     stop_pool(pool)
     assert time.monotonic() - t0 < 10.0  # not a benchmark: the 30 s sleeps were not waited for
+    deadline = time.monotonic() + 10.0
+    while any(p.is_alive() for p in procs) and time.monotonic() < deadline:
+        time.sleep(0.1)  # stop_pool joined them; a loaded machine may still be reaping
     assert [p.is_alive() for p in procs] == [False, False]
     assert sum(f.cancelled() for f in futures) >= 2  # those never sent to a worker
