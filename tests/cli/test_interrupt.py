@@ -29,24 +29,23 @@ def _stat(pid: int):
     return int(fields[1]), int(fields[3])
 
 
-def _session(sid: int):
-    pids = []
-    for entry in os.listdir("/proc"):
-        if entry.isdigit():
-            st = _stat(int(entry))
-            if st is not None and st[1] == sid:
-                pids.append(int(entry))
-    return pids
-
-
-def _children(pid: int):
+def _live(field: int, value: int):
+    """Live processes whose (ppid, session id)[field] equals ``value``."""
     out = []
     for entry in os.listdir("/proc"):
         if entry.isdigit():
             st = _stat(int(entry))
-            if st is not None and st[0] == pid:
+            if st is not None and st[field] == value:
                 out.append(int(entry))
     return out
+
+
+def _session(sid: int):
+    return _live(1, sid)
+
+
+def _children(pid: int):
+    return _live(0, pid)
 
 
 def _start(tmp_path: Path, command: str):
