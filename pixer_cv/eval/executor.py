@@ -69,14 +69,10 @@ def write_partial(path: Union[str, Path], results: Any) -> str:
     """Write an interrupted run's finished ``results`` (JSON-able) to ``path`` atomically;
     returns the path as text (for :attr:`Interrupted.partial`)."""
     import json
-    import os
 
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(results) + "\n", encoding="utf-8")
-    os.replace(tmp, path)
-    return str(path)
+    from .report import write_text_atomic
+
+    return str(write_text_atomic(Path(path), json.dumps(results) + "\n"))
 
 
 def worker_init() -> None:

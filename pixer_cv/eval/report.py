@@ -3,7 +3,8 @@ Markdown tables."""
 from __future__ import annotations
 
 import statistics
-from typing import Any, Iterable, List, Mapping, Sequence
+from pathlib import Path
+from typing import Any, Iterable, List, Mapping, Sequence, Union
 
 
 def median(values: Iterable[float]) -> float:
@@ -29,3 +30,16 @@ def md_table(header: Sequence[str], rows: Iterable[Sequence[Any]]) -> List[str]:
     lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
     lines += ["| " + " | ".join(fmt(c) for c in row) + " |" for row in rows]
     return lines
+
+
+def write_text_atomic(path: Union[str, Path], text: str) -> Path:
+    """Write ``text`` to ``path`` through a temporary file in the same folder and a rename, so
+    a reader (or a parallel writer of the same file) never sees it half written."""
+    import os
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    tmp.write_text(text, encoding="utf-8")
+    os.replace(tmp, path)
+    return path

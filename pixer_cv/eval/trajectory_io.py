@@ -13,12 +13,13 @@ rotation (``docs/evaluation.md``).
 """
 from __future__ import annotations
 
-import os
 import re
 from pathlib import Path
 from typing import Dict, Union
 
 import numpy as np
+
+from .report import write_text_atomic
 
 PathLike = Union[str, Path]
 
@@ -54,16 +55,6 @@ def _poses(poses: np.ndarray) -> np.ndarray:
     return p
 
 
-def _write_atomic(path: Path, text: str) -> Path:
-    """Write ``text`` to ``path`` through a temporary file in the same folder and a rename, so
-    a reader (or a parallel writer of the same file) never sees it half written."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
-    return path
-
-
 def kitti_text(poses: np.ndarray) -> str:
     """(N, 4, 4) or (N, 3, 4) camera-to-world poses as KITTI lines (17 significant digits:
     parsing them gives the same float64 values back)."""
@@ -74,7 +65,7 @@ def kitti_text(poses: np.ndarray) -> str:
 
 def write_kitti(path: PathLike, poses: np.ndarray) -> Path:
     """Write (N, 4, 4) camera-to-world poses in the KITTI format (:func:`kitti_text`)."""
-    return _write_atomic(Path(path), kitti_text(poses))
+    return write_text_atomic(Path(path), kitti_text(poses))
 
 
 def tum_text(timestamps: np.ndarray, poses: np.ndarray) -> str:
@@ -95,7 +86,7 @@ def tum_text(timestamps: np.ndarray, poses: np.ndarray) -> str:
 
 def write_tum(path: PathLike, timestamps: np.ndarray, poses: np.ndarray) -> Path:
     """Write poses with their (N,) timestamps (seconds) in the TUM format (:func:`tum_text`)."""
-    return _write_atomic(Path(path), tum_text(timestamps, poses))
+    return write_text_atomic(Path(path), tum_text(timestamps, poses))
 
 
 def run_name(detector: str, variant: str, seed: int) -> str:
@@ -116,6 +107,6 @@ def save_run(directory: PathLike, sequence: str, timestamps: np.ndarray, gt: np.
         ts = np.arange(len(gt), dtype=np.float64)
     for path, text in ((root / "gt.kitti", kitti_text(gt)), (root / "gt.tum", tum_text(ts, gt))):
         if not path.is_file() or path.read_text() != text:
-            _write_atomic(path, text)
+            write_text_atomic(path, text)
     return {"kitti": write_kitti(root / f"{name}.kitti", poses),
             "tum": write_tum(root / f"{name}.tum", ts, poses)}
