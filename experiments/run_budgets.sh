@@ -29,12 +29,18 @@ declare -A PAIRS=([kitti06]="--step 1 --stride 1" [kitti01]="--step 1 --stride 1
 # (spread failed 58.0 % of cases with ransac at full count, > 50 %), so B doubled once for both
 # (results/pose_quality_budgets/GUARD.md; the B = 0.10 runs are kept in guard_B0.10/).
 declare -A TRAIN=([driving]=$D/kitti_06_first51 [indoor]=$D/7scenes_redkitchen_1000)  # FAST thresholds: training only
+# issue #46's added no-learning candidate (DECLARED_46.md): cells of max(32, ⌊√(H·W/n)⌋) px
+AUTOGRID32="autogrid32=spread:keep=1,pool=1.5,rank=response,cell=auto,min_cell=32"
 # the declared candidates (all over-detect by 1.5 and return the bare count: the same candidates)
 CANDS=(--candidate "S-ssc=spread:keep=1,pool=1.5,layout=ssc"
        --candidate "S-quadtree=spread:keep=1,pool=1.5,layout=quadtree"
        --candidate "S-autogrid=spread:keep=1,pool=1.5,cell=auto"
-       --candidate "autogrid=spread:keep=1,pool=1.5,rank=response,cell=auto")
+       --candidate "autogrid=spread:keep=1,pool=1.5,rank=response,cell=auto"
+       --candidate "$AUTOGRID32")
 CONTROLS=spread,random,ssc,quadtree
+# SUPPLEMENT=1 (issue #46, DECLARED_46.md): only the added candidate beside the policy row and
+# spread, in <cell>_autogrid32/, for the cells run before it was declared
+if [ "${SUPPLEMENT:-0}" = "1" ]; then CANDS=(--candidate "$AUTOGRID32"); CONTROLS=spread; fi
 mkdir -p "$OUT"
 
 fast_threshold() {  # kind N -> threshold (cached in $OUT/fast_thresholds.txt)
@@ -59,7 +65,8 @@ for name in ${@:-kitti06 kitti01 7scenes kitti desk}; do
   for budget in $BUDGETS; do
     dets=$(detectors "$kind" "$budget")
     for est in $ESTIMATORS; do
-      out=$OUT/${name}_${budget}_${est}
+      out=$OUT/${name}_${budget}_${est}${SUPPLEMENT:+_autogrid32}
+      [ "${SUPPLEMENT:-0}" = "1" ] || out=$OUT/${name}_${budget}_${est}
       [ -f "$out/pose_quality.json" ] && continue
       t0=$SECONDS
       # shellcheck disable=SC2086  # PAIRS holds several flags

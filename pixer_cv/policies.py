@@ -211,6 +211,10 @@ class Spread(Policy):
             weights with a utility head) — what the veto removes the lowest of.
         cell: grid cell size in pixels; 0 (text ``cell=auto``) = the cell that adapts to the
             count, ⌊√(H·W / target)⌋ (:func:`pixer_cv.spreads.auto_cell`), also for ``veto_in=cell``.
+        min_cell: with ``cell=auto``, the smallest cell the count may adapt to: the cell is
+            max(``min_cell``, ⌊√(H·W / target)⌋) (issue #46: ``min_cell=32`` is the 32-px grid
+            at full count and the count-adaptive grid at low budgets); 0 = no bound. Must be 0
+            with a fixed ``cell``.
         layout: how the ranked candidates are spread (:data:`pixer_cv.spreads.LAYOUTS`):
             ``"grid"`` (the cells), ``"ssc"`` (square covering) or ``"quadtree"`` (ORB-SLAM's);
             with ``rank="response"`` and no veto, ``ssc`` / ``quadtree`` are the controls of
@@ -234,6 +238,7 @@ class Spread(Policy):
     veto_by: str = "score"
     veto_in: str = "image"
     layout: str = "grid"
+    min_cell: int = 0
     name = "spread"
     aliases = {"cell": {"auto": 0}}
     """Words the text form accepts for a field's number (``cell=auto`` is ``cell=0``)."""
@@ -244,6 +249,9 @@ class Spread(Policy):
         if int(self.n) < 0 or int(self.cell) < 0 or int(self.floor) < 0:
             raise ValueError(f"n, floor and cell must be ≥ 0 (cell 0 = auto), got n={self.n}, "
                              f"floor={self.floor}, cell={self.cell}")
+        if int(self.min_cell) < 0 or (int(self.min_cell) > 0 and int(self.cell) > 0):
+            raise ValueError(f"min_cell bounds cell=auto from below: it must be ≥ 0 and needs "
+                             f"cell=auto, got min_cell={self.min_cell}, cell={self.cell}")
         if not 1.0 <= float(self.pool) <= 10.0:
             raise ValueError(f"pool (over-detection factor) must be in [1, 10], got {self.pool}")
         if self.rank not in RANK_KEYS:
@@ -269,6 +277,13 @@ class Spread(Policy):
     def needs_maps(self) -> bool:
         return self.rank in ("score", "utility") or float(self.veto) > 0
 
+    def cell_for(self, shape: tuple, k: int) -> int:
+        """The grid cell (px) for a target of ``k`` on an image of ``shape`` (H, W): ``cell``,
+        or with ``cell=auto`` max(``min_cell``, :func:`~pixer_cv.spreads.auto_cell`)."""
+        if int(self.cell) > 0:
+            return int(self.cell)
+        return max(int(self.min_cell), auto_cell(shape, max(int(k), 1)))
+
     def keeps_bare_count(self) -> bool:
         return int(self.n) == 0 and float(self.keep) == 1.0
 
@@ -286,7 +301,7 @@ class Spread(Policy):
             return None
         pts = np.asarray(points, np.float64).reshape(-1, 2)
         resp = np.asarray(responses, np.float64).reshape(-1)
-        cell = int(self.cell) if int(self.cell) > 0 else auto_cell(shape, k)
+        cell = self.cell_for(shape, k)
         allowed = np.arange(m)
         s = None
         if self.needs_maps():

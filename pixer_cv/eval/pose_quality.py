@@ -189,14 +189,16 @@ def frame_selections(detector: Describer, image: np.ndarray, choices: Sequence[C
         out["bare"] = (pts, des)
     maps: Dict[int, Any] = {}
     for c in choices:
-        if id(c.pixer) not in maps:
-            maps[id(c.pixer)] = c.pixer.featureness(image)
-        feat = maps[id(c.pixer)]
         if m == 0:
             idx = np.arange(0)
         else:
-            prob, unc, _ = feat.at(pts)
-            util = feat.utility_at(pts) if feat.has_utility else None
+            prob = unc = util = None
+            if c.policy.needs_maps() or c.policy.needs_utility():  # a no-learning choice runs no network
+                if id(c.pixer) not in maps:
+                    maps[id(c.pixer)] = c.pixer.featureness(image)
+                feat = maps[id(c.pixer)]
+                prob, unc, _ = feat.at(pts)
+                util = feat.utility_at(pts) if feat.has_utility else None
             chosen = c.policy.select(pts, prob, unc, resp, shape, n_bare=n_bare, utility_at=util)
             idx = np.arange(m) if chosen is None else np.sort(np.asarray(chosen, np.int64))
         out[c.name] = _take(pts, des, idx)
