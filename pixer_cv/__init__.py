@@ -28,6 +28,8 @@ _EXPORTS = {
     "AreaKeep": "pixer_cv.policies",
     "Spread": "pixer_cv.policies",
     "parse_policy": "pixer_cv.policies",
+    "spread": "pixer_cv.redistribute",
+    "spread_indices": "pixer_cv.redistribute",
 }
 
 __all__ = sorted(_EXPORTS) + ["__version__"]

@@ -94,3 +94,42 @@ def test_wrapped_layouts_keep_the_configured_count(text):
     bare = cv2.ORB_create(500).detect(image, None)
     kps = pixer_cv.wrap(cv2.ORB_create(500), policy=text).detect(image, None)
     assert len(kps) == len(bare) == 500
+
+
+def test_min_cell_bounds_the_adaptive_cell_by_hand():
+    p = parse_policy("spread:keep=1,pool=1.5,rank=response,cell=auto,min_cell=32")
+    assert (p.cell, p.min_cell) == (0, 32)
+    kitti = (376, 1241)  # H·W = 466616
+    assert p.cell_for(kitti, 2000) == 32  # ⌊√233.3⌋ = 15 → 32
+    assert p.cell_for(kitti, 455) == 32   # ⌊√1025.5⌋ = 32
+    assert p.cell_for(kitti, 456) == 32   # ⌊√1023.3⌋ = 31 → 32
+    assert p.cell_for(kitti, 454) == 32   # ⌊√1027.8⌋ = 32
+    assert p.cell_for(kitti, 300) == 39   # ⌊√1555.4⌋ = 39
+    assert p.cell_for(kitti, 150) == 55   # ⌊√3110.8⌋ = 55
+    assert p.cell_for((480, 640), 300) == 32 and p.cell_for((480, 640), 150) == 45
+    assert p.cell_for(kitti, 0) == 683    # a zero target reads as one: ⌊√466616⌋
+    assert Spread(cell=0).cell_for(kitti, 2000) == 15   # no bound
+    assert Spread(cell=24).cell_for(kitti, 150) == 24   # a fixed cell ignores the count
+
+
+def test_min_cell_refusals():
+    with pytest.raises(ValueError, match="min_cell bounds cell=auto from below"):
+        Spread(cell=32, min_cell=32)
+    with pytest.raises(ValueError, match="got min_cell=-1, cell=0"):
+        Spread(cell=0, min_cell=-1)
+    with pytest.raises(TypeError, match="min_cell must be an integer"):
+        Spread(cell=0, min_cell=32.5)
+    assert Spread(cell=32, min_cell=0).cell_for((10, 10), 1) == 32
+
+
+def test_min_cell_equals_the_grid_above_and_autogrid_below():
+    rng = np.random.default_rng(3)
+    shape = (376, 1241)
+    pts = np.c_[rng.uniform(0, 1241, 1500), rng.uniform(0, 376, 1500)]
+    resp = rng.uniform(0, 1, 1500)
+    bounded = Spread(rank="response", cell=0, min_cell=32)
+    for n_bare, same_as in ((1000, Spread(rank="response", cell=32)), (600, Spread(rank="response", cell=32)),
+                            (300, Spread(rank="response", cell=0)), (100, Spread(rank="response", cell=0))):
+        got = bounded.select(pts, None, None, resp, shape, n_bare=n_bare)
+        assert np.array_equal(got, same_as.select(pts, None, None, resp, shape, n_bare=n_bare))
+        assert len(got) == n_bare

@@ -1,0 +1,154 @@
+"""The declared choice rule of the budget comparison (issues #40, #46;
+``results/pose_quality_budgets/DECLARED.md`` and ``DECLARED_46.md``), as code over plain tables.
+
+Per budget × estimator:
+
+1. :func:`best_control` — the best no-learning control C: of :data:`CONTROLS` the lowest primary
+   statistic (mean Δ log(error + 0.5°) vs ``spread``) on the **training rows only** (ties: the
+   order of :data:`CONTROLS`); ``spread``'s own statistic is 0.
+2. :func:`choose` — the candidate X with the lowest pooled statistic vs C (ties: the order
+   given). X is the choice only if its statistic is below 0, no dev row of X is worse than C
+   beyond its interval (a lower bound > 0) and its count rows are within the no-harm bar
+   (``None``: not measured, which does not pass). Otherwise the choice is C — **no
+   fall-through** to the next-ranked candidate. When X passes but its interval includes 0, the
+   cheaper of X and C by measured ms a frame is the choice (a cost not measured: C, which
+   needs nothing more).
+3. :func:`one_default` — whether the cells' choices name one policy, or one policy equal to
+   every cell's choice on every case of that cell.
+
+A statistic is ``{"mean": float, "interval": [lo, hi]}`` (what
+:func:`~pixer_cv.eval.pose_quality.paired_vs` gives as ``log_error_diff``).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Dict, Mapping, Optional, Sequence, Tuple
+
+CONTROLS: Tuple[str, ...] = ("spread", "ssc", "quadtree", "autogrid")
+"""The no-learning controls the best one is chosen from (DECLARED.md), in tie order."""
+
+Stat = Mapping[str, object]
+"""``{"mean": float, "interval": [lo, hi]}``."""
+
+
+def _mean(stat: Stat) -> float:
+    return float(stat["mean"])  # type: ignore[arg-type]
+
+
+def _interval(stat: Stat) -> Tuple[float, float]:
+    lo, hi = stat["interval"]  # type: ignore[misc]
+    lo, hi = float(lo), float(hi)
+    if not lo <= hi:
+        raise ValueError(f"an interval needs lo ≤ hi, got [{lo}, {hi}]")
+    return lo, hi
+
+
+def best_control(training: Mapping[str, float], controls: Sequence[str] = CONTROLS) -> str:
+    """The control with the lowest training statistic vs ``spread`` (ties: ``controls``' order).
+
+    Args:
+        training: control name → its pooled training statistic vs ``spread`` (``spread``
+            itself may be left out: it is 0). Every other control must be present.
+    """
+    if not controls:
+        raise ValueError("best_control needs at least one control")
+    scores = {}
+    for c in controls:
+        if c == "spread":
+            scores[c] = float(training.get(c, 0.0))
+        elif c not in training:
+            raise ValueError(f"control {c!r} has no training statistic")
+        else:
+            scores[c] = float(training[c])
+    return min(controls, key=lambda c: (scores[c], list(controls).index(c)))
+
+
+@dataclass(frozen=True)
+class Evidence:
+    """One candidate against the best control C.
+
+    Attributes:
+        pooled: the statistic vs C pooled over training + dev rows.
+        dev: dev sequence → the statistic vs C on that sequence's rows.
+        count_rows_ok: whether its count rows are within the no-harm bar; None = not measured.
+    """
+
+    pooled: Stat
+    dev: Mapping[str, Stat] = field(default_factory=dict)
+    count_rows_ok: Optional[bool] = None
+
+
+@dataclass(frozen=True)
+class Decision:
+    """The rule's answer: ``choice`` (C or a candidate), ``top`` (the lowest candidate, or
+    None without candidates) and ``reason`` (one sentence)."""
+
+    choice: str
+    top: Optional[str]
+    reason: str
+
+
+def choose(control: str, candidates: Mapping[str, Evidence],
+           cost_ms: Optional[Mapping[str, float]] = None) -> Decision:
+    """The rule's choice between the best control ``control`` and ``candidates`` (module
+    docstring, step 2). ``cost_ms``: name → measured ms a frame (may lack names)."""
+    if control in candidates:
+        raise ValueError(f"the control {control!r} cannot also be a candidate")
+    if not candidates:
+        return Decision(control, None, f"no candidate: {control}")
+    names = list(candidates)
+    top = min(names, key=lambda n: (_mean(candidates[n].pooled), names.index(n)))
+    ev = candidates[top]
+    mean = _mean(ev.pooled)
+    lo, hi = _interval(ev.pooled)
+    if not mean < 0:
+        return Decision(control, top, f"the lowest candidate, {top}, is not below {control} "
+                                      f"({mean:+.3f}): {control}")
+    harmed = sorted(s for s, st in ev.dev.items() if _interval(st)[0] > 0)
+    if harmed:
+        return Decision(control, top, f"{top} is worse than {control} beyond its interval on "
+                                      f"{', '.join(harmed)}: {control} (no fall-through)")
+    if ev.count_rows_ok is None:
+        return Decision(control, top, f"{top}'s count rows were not run, so it cannot pass the "
+                                      f"no-harm bar: {control} (no fall-through)")
+    if not ev.count_rows_ok:
+        return Decision(control, top, f"{top}'s count rows are outside the no-harm bar: "
+                                      f"{control} (no fall-through)")
+    if hi < 0:
+        return Decision(top, top, f"{top} is below {control} ({mean:+.3f} [{lo:+.3f}, {hi:+.3f}]) "
+                                  "and passes the provisos")
+    costs = dict(cost_ms or {})
+    if top not in costs or control not in costs:
+        return Decision(control, top, f"{top}'s interval includes 0 and the costs are not both "
+                                      f"measured: {control}")
+    cheaper = top if float(costs[top]) < float(costs[control]) else control
+    return Decision(cheaper, top, f"{top}'s interval includes 0 ([{lo:+.3f}, {hi:+.3f}]): the "
+                                  f"cheaper, {cheaper} ({float(costs[top]):.1f} vs "
+                                  f"{float(costs[control]):.1f} ms a frame)")
+
+
+def one_default(choices: Mapping[str, str],
+                equal_on_cases: Optional[Mapping[str, Mapping[str, bool]]] = None) -> Tuple[Optional[str], str]:
+    """Whether one policy serves every cell.
+
+    Args:
+        choices: cell (e.g. ``"300/usac"``) → the rule's choice there.
+        equal_on_cases: policy → cell → whether that policy's errors equal the cell's choice's
+            on every case of the cell.
+
+    Returns:
+        (the one policy or None, the sentence for the report).
+    """
+    if not choices:
+        return None, "No cell was run: no default can be named."
+    names = sorted(set(choices.values()))
+    equal_on_cases = equal_on_cases or {}
+    if len(names) == 1:
+        return names[0], f"One default serves every cell run: {names[0]} is the choice in all {len(choices)}."
+    for policy in sorted(equal_on_cases):
+        cells = equal_on_cases[policy]
+        if all(choices[c] == policy or bool(cells.get(c, False)) for c in choices):
+            return policy, (f"The choices differ ({', '.join(names)}), but {policy} equals the choice "
+                            f"on every case of every one of the {len(choices)} cells run: it serves them all.")
+    return None, (f"The choices differ ({', '.join(names)}) and no declared policy equals them all: "
+                  "no single default serves every budget.")

@@ -1,0 +1,146 @@
+"""The budget rule (pixer_cv.eval.budget_rule), one test per clause, on hand-made tables."""
+import pytest
+
+from pixer_cv.eval.budget_rule import CONTROLS, Decision, Evidence, best_control, choose, one_default
+
+
+def st(mean, lo, hi):
+    return {"mean": mean, "interval": [lo, hi]}
+
+
+# --- clause 1: the best control, on training rows only -------------------------------------
+
+def test_best_control_lowest_training_statistic():
+    assert best_control({"ssc": 0.05, "quadtree": -0.01, "autogrid": 0.02}) == "quadtree"
+
+
+def test_best_control_spread_is_zero_and_wins_when_others_are_positive():
+    assert best_control({"ssc": 0.07, "quadtree": 0.05, "autogrid": 0.03}) == "spread"
+
+
+def test_best_control_ties_go_by_the_declared_order():
+    # autogrid and ssc tie at -0.02: ssc comes first in CONTROLS
+    assert CONTROLS == ("spread", "ssc", "quadtree", "autogrid")
+    assert best_control({"ssc": -0.02, "quadtree": 0.0, "autogrid": -0.02}) == "ssc"
+    # spread (0) ties with quadtree (0.0): spread first
+    assert best_control({"ssc": 0.1, "quadtree": 0.0, "autogrid": 0.1}) == "spread"
+
+
+def test_best_control_refuses_a_missing_control_and_no_controls():
+    with pytest.raises(ValueError, match="'autogrid' has no training statistic"):
+        best_control({"ssc": 0.1, "quadtree": 0.0})
+    with pytest.raises(ValueError, match="at least one control"):
+        best_control({}, controls=())
+
+
+def test_best_control_ignores_what_is_not_a_control():
+    # a candidate with a better training statistic is not a control: it cannot be C
+    assert best_control({"ssc": 0.1, "quadtree": 0.1, "autogrid": 0.1, "pixer": -0.5}) == "spread"
+
+
+# --- clause 2: the lowest candidate, or none (no fall-through) -----------------------------
+
+def test_choose_a_resolved_winner():
+    d = choose("spread", {"a": Evidence(st(-0.05, -0.08, -0.02), {"kitti": st(-0.04, -0.09, 0.01)}, True),
+                          "b": Evidence(st(-0.01, -0.03, 0.01), {}, True)})
+    assert d == Decision("a", "a", d.reason)
+    assert d.reason == "a is below spread (-0.050 [-0.080, -0.020]) and passes the provisos"
+
+
+def test_choose_not_below_the_control_keeps_the_control():
+    d = choose("autogrid", {"a": Evidence(st(0.0, -0.02, 0.02), {}, True),
+                            "b": Evidence(st(0.03, 0.01, 0.05), {}, True)})
+    assert (d.choice, d.top) == ("autogrid", "a")
+    assert d.reason == "the lowest candidate, a, is not below autogrid (+0.000): autogrid"
+
+
+def test_choose_dev_harm_is_no_fall_through():
+    # a is lowest but its desk row is worse beyond its interval; b would pass — still C
+    cands = {"a": Evidence(st(-0.06, -0.09, -0.03), {"kitti": st(-0.1, -0.2, -0.05),
+                                                      "desk": st(0.1, 0.001, 0.2)}, True),
+             "b": Evidence(st(-0.05, -0.08, -0.02), {"desk": st(0.0, -0.1, 0.1)}, True)}
+    d = choose("spread", cands)
+    assert (d.choice, d.top) == ("spread", "a")
+    assert d.reason == "a is worse than spread beyond its interval on desk: spread (no fall-through)"
+
+
+def test_choose_dev_lower_bound_exactly_zero_is_not_harm():
+    d = choose("spread", {"a": Evidence(st(-0.06, -0.09, -0.03), {"desk": st(0.1, 0.0, 0.2)}, True)})
+    assert d.choice == "a"
+
+
+def test_choose_count_rows_unmeasured_or_failing():
+    d = choose("spread", {"a": Evidence(st(-0.06, -0.09, -0.03), {}, None)})
+    assert d.choice == "spread"
+    assert d.reason == "a's count rows were not run, so it cannot pass the no-harm bar: spread (no fall-through)"
+    d = choose("spread", {"a": Evidence(st(-0.06, -0.09, -0.03), {}, False)})
+    assert d.choice == "spread"
+    assert d.reason == "a's count rows are outside the no-harm bar: spread (no fall-through)"
+
+
+def test_choose_ties_between_candidates_go_by_the_given_order():
+    cands = {"b": Evidence(st(-0.05, -0.08, -0.02), {}, True), "a": Evidence(st(-0.05, -0.07, -0.01), {}, True)}
+    assert choose("spread", cands).top == "b"
+
+
+def test_choose_control_as_candidate_is_refused_and_no_candidates_keep_it():
+    with pytest.raises(ValueError, match="cannot also be a candidate"):
+        choose("spread", {"spread": Evidence(st(0, 0, 0))})
+    assert choose("ssc", {}) == Decision("ssc", None, "no candidate: ssc")
+
+
+def test_choose_refuses_a_reversed_interval():
+    with pytest.raises(ValueError, match="lo ≤ hi"):
+        choose("spread", {"a": Evidence(st(-0.05, 0.01, -0.02), {}, True)})
+
+
+# --- clause 3: overlapping intervals -> the cheaper by measured ms ------------------------
+
+def test_choose_overlap_the_cheaper_wins():
+    ev = {"a": Evidence(st(-0.02, -0.05, 0.01), {}, True)}
+    d = choose("spread", ev, {"a": 9.0, "spread": 3.5})
+    assert d.choice == "spread"
+    assert d.reason == "a's interval includes 0 ([-0.050, +0.010]): the cheaper, spread (9.0 vs 3.5 ms a frame)"
+    assert choose("spread", ev, {"a": 3.0, "spread": 3.5}).choice == "a"
+
+
+def test_choose_overlap_equal_cost_keeps_the_control():
+    ev = {"a": Evidence(st(-0.02, -0.05, 0.0), {}, True)}  # hi == 0: includes 0
+    assert choose("spread", ev, {"a": 3.5, "spread": 3.5}).choice == "spread"
+
+
+def test_choose_overlap_unmeasured_cost_keeps_the_control():
+    ev = {"a": Evidence(st(-0.02, -0.05, 0.01), {}, True)}
+    d = choose("spread", ev, {"a": 1.0})
+    assert d.choice == "spread"
+    assert d.reason == "a's interval includes 0 and the costs are not both measured: spread"
+
+
+# --- clause 4: the one-default sentence -----------------------------------------------------
+
+def test_one_default_same_choice_everywhere():
+    assert one_default({"full/ransac": "spread", "300/ransac": "spread"}) == (
+        "spread", "One default serves every cell run: spread is the choice in all 2.")
+
+
+def test_one_default_by_equality_on_cases():
+    choices = {"full/ransac": "spread", "300/ransac": "autogrid", "150/usac": "autogrid"}
+    eq = {"autogrid32": {"full/ransac": True, "300/ransac": True, "150/usac": True}}
+    policy, sentence = one_default(choices, eq)
+    assert policy == "autogrid32"
+    assert sentence == ("The choices differ (autogrid, spread), but autogrid32 equals the choice on "
+                        "every case of every one of the 3 cells run: it serves them all.")
+
+
+def test_one_default_a_policy_that_is_itself_the_choice_in_some_cells():
+    choices = {"full/ransac": "spread", "300/ransac": "autogrid"}
+    assert one_default(choices, {"spread": {"300/ransac": True}})[0] == "spread"
+    # not equal in one cell: no single default
+    policy, sentence = one_default(choices, {"autogrid32": {"full/ransac": True, "300/ransac": False}})
+    assert policy is None
+    assert sentence == ("The choices differ (autogrid, spread) and no declared policy equals them all: "
+                        "no single default serves every budget.")
+
+
+def test_one_default_no_cells():
+    assert one_default({}) == (None, "No cell was run: no default can be named.")
