@@ -54,9 +54,11 @@ def replaced_share(seq_dir: str, step: int = 10) -> Dict[str, float]:
 
 
 def main() -> int:
-    from pixer_cv.policies import AUTO
+    from pixer_cv.eval.budget_rule import count_row_ok
+    from pixer_cv.policies import PIXER
 
-    lines = [f"## The count-preserving default `auto` = `{AUTO}` — drop-in safety", "",
+    lines = [f"## The count-preserving learned selection `pixer` = `{PIXER}` (the default until issue #46; the "
+             "table's `pixer` rows) — drop-in safety", "",
              "Commands: `bash experiments/run_count_tables.sh` (5 seeds, USAC, every control; the "
              "controls choose from the same over-detected candidates and return the same count), "
              "then `python experiments/count_report.py`. Indoor sequences: every 5th frame (the "
@@ -82,7 +84,7 @@ def main() -> int:
                 broke = sum(p["rmse_m"] > 3 * q["rmse_m"] for p, q in zip(pix, base))
                 sb = sum(q.get("short_frames", 0) for q in base)
                 sp = sum(p.get("short_frames", 0) for p in pix)
-                ok = ate_r <= 1.10 and rot_r <= 1.05 and not broke and sp <= sb
+                ok = count_row_ok(base, pix)  # the bar: pixer_cv.eval.budget_rule
                 n_rows += 1
                 n_pass += ok
                 if s == "kitti" and fe == "matching" and rot_r < 1.0:

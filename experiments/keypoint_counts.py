@@ -45,7 +45,7 @@ def main() -> int:
         except ValueError as exc:  # e.g. BRISK on OpenCV 5
             print(f"<!-- {name}: {exc} -->")
             continue
-        wrapped = pixer_cv.wrap(features.create(name), model=model)
+        wrapped = pixer_cv.wrap(features.create(name))  # the default: no network
         half = pixer_cv.wrap(features.create(name), model=model, policy="spread:0.5,pool=1")
         nb, nw, nh, ratios, new, cands = [], [], [], [], [], []
         for img in frames:

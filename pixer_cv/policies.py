@@ -394,19 +394,28 @@ PolicyLike = Union[Policy, str, None]
 None for the default (:data:`AUTO`)."""
 
 
-AUTO = "spread:keep=1,pool=1.5"
-"""The ``auto`` policy (the default of :func:`pixer_cv.wrap`): **the count the client
-configured, chosen better**. The detector is asked for about 1.5 × its count for the call
-(:mod:`pixer_cv.overdetect`: a raised cap or a lowered threshold, restored after), and the bare
-detector's count on that image is taken from those candidates by S = P·(1−U), round-robin
-over 32-px cells (:class:`Spread`); the returned keypoints keep the detector's order.
+AUTO = "spread:keep=1,pool=1.5,rank=response,cell=auto,min_cell=32"
+"""The ``auto`` policy (the default of :func:`pixer_cv.wrap`, issue #46): **the count the client
+configured, spread over the image, no network**. The detector is asked for about 1.5 × its count
+for the call (:mod:`pixer_cv.overdetect`: a raised cap or a lowered threshold on a private twin),
+and the bare detector's count on that image is taken from those candidates by the detector's own
+response, round-robin over cells of max(32, ⌊√(H·W / n)⌋) px (:class:`Spread`): the 32-px grid
+at a full count, a coarser grid that still covers the image at low budgets. The returned
+keypoints keep the detector's order.
+
+Chosen by the declared rule of the budget comparison (``results/pose_quality_budgets/``,
+``DECLARED.md``, ``DECLARED_46.md``, ``pixer_cv.eval.budget_rule``): no learned ranking of the
+same spread candidates beat the best no-learning control there, so the cheaper no-learning
+spread is the default. PIXER's learned choice is :data:`PIXER` (``policy="pixer"``)."""
+
+PIXER = "spread:keep=1,pool=1.5"
+"""PIXER's learned choice (``policy="pixer"``; the default before issue #46): the same 1.5 ×
+candidates and the bare count, ranked by S = P·(1−U) round-robin over 32-px cells.
 
 Chosen by ``experiments/sweep_count_default.py`` on KITTI 00 frames 0–199 and 7-Scenes
 RedKitchen (every 5th frame) — tuned there — under a rule declared before the run
-(``results/sweep_count_default/sweep.md``): the only eligible candidate of five (pool 2 lost
-ATE on 7-Scenes FAST, the halving candidates broke the count contract and the cross-check
-client); 9 of 10 matching rows with lower RPE rotation than bare. Reported on the held-out
-checkerboard-desk sequence in ``docs/results.md``. Fewer keypoints: ``spread:0.5,pool=1``."""
+(``results/sweep_count_default/sweep.md``); reported on the held-out checkerboard desk in
+``docs/results.md``. Fewer keypoints: ``spread:0.5,pool=1``."""
 
 
 AUTO_UTILITY = "spread:keep=1,pool=1.5,rank=response,veto=0.2,veto_by=utility"
@@ -418,13 +427,26 @@ the ``position-prior`` control's (issue #22), the pool :data:`AUTO`'s: fixed bef
 calibrated model was measured, not swept."""
 
 
-def auto(model: Optional["Pixer"] = None) -> Policy:
-    """The default policy: :data:`AUTO`; for a ``model`` with a utility head, the policy its
-    card names (``meta["utility_head"]["policy"]``) or :data:`AUTO_UTILITY`."""
+def pixer(model: Optional["Pixer"] = None) -> Policy:
+    """PIXER's learned choice: :data:`PIXER`; for a ``model`` with a utility head, the policy
+    its card names (``meta["utility_head"]["policy"]``) or :data:`AUTO_UTILITY`."""
     if model is not None and getattr(model, "has_utility", False):
         card = (getattr(model, "meta", None) or {}).get("utility_head") or {}
         return parse_policy(str(card.get("policy") or AUTO_UTILITY))
+    return parse_policy(PIXER)
+
+
+def auto(model: Optional["Pixer"] = None) -> Policy:
+    """The default policy: :data:`AUTO` (no network) when no model is given; for a model the
+    caller chose (``wrap(weights=...)``, ``model=``), :func:`pixer` of it — giving weights
+    turns PIXER on."""
+    if model is not None:
+        return pixer(model)
     return parse_policy(AUTO)
+
+
+WORDS = ("auto", "pixer")
+"""The policy words: ``auto`` (:func:`auto`) and ``pixer`` (:func:`pixer`)."""
 
 
 def resolve_policy(p_t: Optional[float] = None, sigma_t: Optional[float] = None,
@@ -437,14 +459,16 @@ def resolve_policy(p_t: Optional[float] = None, sigma_t: Optional[float] = None,
             takes its default, 0 / 0.10).
         policy: a :class:`Policy` or its text (:func:`parse_policy`).
         default: used when neither is given (:class:`Fixed` ``()`` when None).
-        model: the :class:`~pixer_cv.Pixer` the policy runs with: the text ``"auto"`` means
-            :func:`auto` of it (a calibrated model vetoes by its utility).
+        model: the :class:`~pixer_cv.Pixer` the caller chose (None: none chosen): the text
+            ``"auto"`` means :func:`auto` of it, ``"pixer"`` :func:`pixer` of it (a calibrated
+            model vetoes by its utility).
 
     Raises:
         ValueError: both thresholds and a policy, or bad values; TypeError: wrong types.
     """
     if isinstance(policy, str):
-        policy = auto(model) if policy.strip().lower() == "auto" else parse_policy(policy)
+        word = policy.strip().lower()
+        policy = auto(model) if word == "auto" else pixer(model) if word == "pixer" else parse_policy(policy)
     if policy is not None and not isinstance(policy, Policy):
         raise TypeError(f"policy must be a pixer_cv.policies.Policy or its text, got {type(policy).__name__}")
     thresholds = p_t is not None or sigma_t is not None
@@ -486,7 +510,7 @@ def policy_forms() -> str:
         args = ",".join(f.name for f in fields(cls))
         args = getattr(cls, "positional_form", args)
         forms.append(f"{cls.name}:{args}")
-    return "auto, " + ", ".join(forms) + " (positional in that order, or name=value)"
+    return "auto, pixer, " + ", ".join(forms) + " (positional in that order, or name=value)"
 
 
 def apply_policy(policy: PolicyLike, featureness: "Featureness") -> "Featureness":
@@ -518,6 +542,8 @@ def parse_policy(text: str) -> Policy:
         raise TypeError(f"policy text must be a str, got {type(text).__name__}")
     if text.strip().lower() == "auto":
         return parse_policy(AUTO)
+    if text.strip().lower() == "pixer":
+        return parse_policy(PIXER)
     name, _, args = text.strip().partition(":")
     try:
         cls = POLICIES.get(name.strip())

@@ -1,10 +1,12 @@
 """``wrap()``: a cv2-compatible Feature2D whose keypoints PIXER chooses.
 
-What the default (policy ``auto`` = :data:`pixer_cv.policies.AUTO`, ``spread:keep=1,pool=1.5``)
-does: the detector over-detects 1.5 × (its cap raised or its threshold lowered on a private twin,
+What the default (policy ``auto`` = :data:`pixer_cv.policies.AUTO`) does: the detector
+over-detects 1.5 × (its cap raised or its threshold lowered on a private twin,
 :mod:`pixer_cv.overdetect`; the caller's detector is never changed), and the wrapper returns the
-bare detector's count from those candidates, ranked by S = P·(1−U) and taken round-robin over
-32-px cells. Other policies (:mod:`pixer_cv.policies`): fewer keypoints (``spread:0.5,pool=1``),
+bare detector's count from those candidates, ranked by the detector's own response and taken
+round-robin over cells of max(32, ⌊√(H·W / n)⌋) px — no network is loaded or run. PIXER's
+learned choice (``policy="pixer"``, or ``weights=``) ranks the same candidates by S = P·(1−U)
+over 32-px cells (:data:`pixer_cv.policies.PIXER`). Other policies (:mod:`pixer_cv.policies`): fewer keypoints (``spread:0.5,pool=1``),
 an area quantile, or the paper's rule, which keeps only keypoints where F = (P ≥ p_t) ∧ (U ≤ σ_t).
 
 Contract (same as cv2's Feature2D unless stated):
@@ -77,7 +79,7 @@ MODES.register("score", Mode(lambda user, feat: user,
 MODES.register("soft-score", Mode(lambda user, feat: user,
                                   lambda f: f.prob * (1.0 - f.uncertainty), enforce_f=False))
 
-_OWN = frozenset({"_detector", "_pixer", "_mode", "_spec", "_normalize", "_local",
+_OWN = frozenset({"_detector", "_pixer", "_model_lock", "_mode", "_spec", "_normalize", "_local",
                   "_policy", "_concurrent", "_over"})
 
 _COUNT_GETTERS = frozenset({"getMaxFeatures", "getNFeatures", "getMaxPoints"})
@@ -177,11 +179,12 @@ class FeaturenessDetector:
                     f"wrap() needs a Feature2D-like object with a {method}() method, "
                     f"got {type(detector).__name__}"
                 )
-        if not isinstance(pixer, Pixer):
+        if pixer is not None and not isinstance(pixer, Pixer):
             raise TypeError(f"model must be a pixer_cv.Pixer, got {type(pixer).__name__}")
         set_ = object.__setattr__
         set_(self, "_detector", detector)
         set_(self, "_pixer", pixer)
+        set_(self, "_model_lock", threading.Lock())
         set_(self, "_mode", mode)
         spec = MODES.get(mode)
         if spec.score_weight is not None and not getattr(detector, "supports_score_weight", False):
@@ -196,6 +199,8 @@ class FeaturenessDetector:
 
         policy = resolve_policy(p_t, sigma_t, policy, default=auto(pixer), model=pixer)
         set_(self, "_policy", policy)
+        if pixer is None and (policy.needs_maps() or policy.needs_utility() or mode != "filter"):
+            self._model()  # the network is needed on every call: load it now (errors now)
         set_(self, "_local", threading.local())
         set_(self, "_concurrent", bool(concurrent) and spec.concurrent)
         over = OverDetector(detector, policy.over_detection(), policy.widens())
@@ -215,6 +220,16 @@ class FeaturenessDetector:
 
     @property
     def pixer(self) -> Pixer:
+        """The PIXER model (the shipped one is loaded on first use when none was given)."""
+        return self._model()
+
+    def _model(self) -> Pixer:
+        """The model, loading the shipped weights once (thread-safe) when none was given: a
+        policy that reads no map (the default) never loads it."""
+        if self._pixer is None:
+            with self._model_lock:
+                if self._pixer is None:
+                    object.__setattr__(self, "_pixer", Pixer.from_pretrained())
         return self._pixer
 
     @property
@@ -259,7 +274,7 @@ class FeaturenessDetector:
 
     def _compute_featureness(self, image: np.ndarray) -> Featureness:
         """The network's maps with this wrapper's policy applied (the one caller of a policy)."""
-        return apply_policy(self._policy, self._pixer.featureness(image, normalize=self._normalize))
+        return apply_policy(self._policy, self._model().featureness(image, normalize=self._normalize))
 
     def _detector_call(self, method: str, image: np.ndarray, det_mask: Optional[np.ndarray],
                        *args: Any, **extra: Any) -> Candidates:
@@ -482,7 +497,7 @@ class FeaturenessDetector:
 
     def __repr__(self) -> str:
         return (f"FeaturenessDetector({self._detector!r}, mode={self._mode!r}, "
-                f"policy={self._policy!r}, model={self._pixer!r})")
+                f"policy={self._policy!r}, model={self._pixer if self._pixer is not None else 'not loaded'!r})")
 
 
 def _deep_detector(detector: Any, memo: dict) -> Any:
@@ -519,25 +534,29 @@ def wrap(detector: Feature2DLike, *, mode: ModeName = "filter", p_t: Optional[fl
             paper's fixed rule F = (P ≥ p_t) ∧ (U ≤ σ_t) (the other defaults to 0 / 0.10).
         sigma_t: uncertainty threshold in [0, 1] (paper, KITTI: 0.10; with the shipped U
             scale it keeps only ~1 % of keypoints, see docs/policies.md).
-        model: a :class:`~pixer_cv.Pixer`; default: the shipped pretrained weights.
+        model: a :class:`~pixer_cv.Pixer`: turns PIXER on (the default policy becomes
+            :func:`pixer_cv.policies.pixer` of it). None: the shipped weights, loaded only when
+            the policy reads the maps (``policy="pixer"``, the paper's thresholds, …) or on the
+            first :meth:`FeaturenessDetector.featureness` call.
         weights: instead of ``model``, a weight file (``.pt``/``.onnx``), e.g. from
-            ``pixer-cv calibrate``: with a utility head, ``auto`` vetoes by its utility
-            (:data:`pixer_cv.policies.AUTO_UTILITY`).
+            ``pixer-cv calibrate`` — turns PIXER on as ``model`` does; with a utility head it
+            vetoes by its utility (:data:`pixer_cv.policies.AUTO_UTILITY`).
         normalize: per-image normalisation of P ("none" or "minmax").
-        policy: a :mod:`pixer_cv.policies` policy or its text — ``"fixed:0,0.1"`` (the
-            paper's area rule), ``"area-keep:0.5,score"``, ``"spread:..."`` (the grid
-            selection: ``"spread:0.5"`` keeps half, ``"spread:1000"`` a budget). Default (no
-            thresholds, no policy): ``auto`` = :data:`pixer_cv.policies.AUTO`, the
-            count-preserving selection chosen by ``experiments/sweep_count_default.py``: the
-            detector over-detects and wrap() returns the bare detector's count, chosen by
-            PIXER over the grid (docs/policies.md).
+        policy: a :mod:`pixer_cv.policies` policy or its text — ``"pixer"`` (PIXER's learned
+            choice, :data:`pixer_cv.policies.PIXER`), ``"fixed:0,0.1"`` (the paper's area
+            rule), ``"area-keep:0.5,score"``, ``"spread:..."`` (the grid selection:
+            ``"spread:0.5"`` keeps half, ``"spread:1000"`` a budget). Default (no thresholds,
+            no policy, no model): ``auto`` = :data:`pixer_cv.policies.AUTO`, the
+            count-preserving no-learning spread the budget comparison's rule chose: the
+            detector over-detects and wrap() returns the bare detector's count, ranked by its
+            response over cells of max(32, ⌊√(H·W / n)⌋) px (docs/policies.md).
         concurrent: in "filter" mode, run the network in a worker thread while the detector
             runs (same results; lower latency when a second core is free). False runs them
             one after the other in the calling thread.
     """
     if model is not None and weights is not None:
         raise ValueError("give model= or weights=, not both")
-    if model is None:
-        model = Pixer.from_pretrained() if weights is None else Pixer.load(weights)
+    if model is None and weights is not None:
+        model = Pixer.load(weights)
     return FeaturenessDetector(detector, model, mode=mode, p_t=p_t, sigma_t=sigma_t,
                                normalize=normalize, policy=policy, concurrent=concurrent)

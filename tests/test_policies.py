@@ -67,10 +67,17 @@ def test_wrap_default_is_the_auto_policy(kitti_frame, random_pixer):
     import cv2
 
     import pixer_cv
-    from pixer_cv.policies import AUTO, Fixed, auto, parse_policy
+    from pixer_cv.policies import AUTO, PIXER, Fixed, auto, parse_policy, pixer
 
-    w = pixer_cv.wrap(cv2.ORB_create(2000), model=random_pixer)
+    w = pixer_cv.wrap(cv2.ORB_create(2000))
     assert w.policy == auto() == parse_policy("auto") == parse_policy(AUTO)
+    assert AUTO == "spread:keep=1,pool=1.5,rank=response,cell=auto,min_cell=32"
+    assert not w.policy.needs_maps() and w._pixer is None  # the default loads no network
+    # a model (or weights=) turns PIXER on: its learned choice
+    wm = pixer_cv.wrap(cv2.ORB_create(2000), model=random_pixer)
+    assert wm.policy == pixer() == parse_policy("pixer") == parse_policy(PIXER) == auto(random_pixer)
+    assert PIXER == "spread:keep=1,pool=1.5" and wm.policy.needs_maps()
+    assert pixer_cv.wrap(cv2.ORB_create(2000), policy="pixer").policy == parse_policy(PIXER)
     assert not isinstance(w.policy, Fixed)
     n_bare = len(cv2.ORB_create(2000).detect(kitti_frame))
     kept = len(w.detect(kitti_frame))
@@ -136,7 +143,7 @@ def test_every_documented_policy_text_parses():
         assert isinstance(parse_policy(text), (Spread, Fixed, AreaKeep)), text
     for bad in ("spread:1000.7", "spread:n=1000.7", "spread:keep=1.5", "spread:rank=random",
                 "budget:1000", "spread:0.5,pool=1,rank=score,veto=0.2,cell=32,floor=0,extra"):
-        with pytest.raises(ValueError, match="accepted: auto, area-keep"):
+        with pytest.raises(ValueError, match="accepted: auto, pixer, area-keep"):
             parse_policy(bad)
 
 
@@ -170,22 +177,29 @@ def test_detector_input_error_names_the_detector_not_the_image(camera):
 
 
 def test_auto_follows_the_models_utility_head():
-    """``auto`` = AUTO without a utility head; with one, the card's policy (or AUTO_UTILITY);
-    the text "auto" given to resolve_policy means the same with the model."""
+    """``auto`` = AUTO without a model; with a model the caller chose, ``pixer`` of it: PIXER
+    without a utility head; with one, the card's policy (or AUTO_UTILITY). The texts "auto"
+    and "pixer" given to resolve_policy mean the same with the model."""
     from types import SimpleNamespace
 
-    from pixer_cv.policies import AUTO, AUTO_UTILITY, auto, parse_policy, resolve_policy
+    from pixer_cv.policies import AUTO, AUTO_UTILITY, PIXER, WORDS, auto, parse_policy, pixer, resolve_policy
 
     plain = SimpleNamespace(has_utility=False, meta={})
     headed = SimpleNamespace(has_utility=True, meta={})
     carded = SimpleNamespace(has_utility=True, meta={"utility_head": {"policy": "spread:keep=1,pool=2,rank=response,veto=0.3,veto_by=utility"}})
-    assert auto() == auto(plain) == parse_policy(AUTO)
-    assert auto(headed) == parse_policy(AUTO_UTILITY)
-    assert auto(headed).veto_by == "utility" and auto(headed).veto == 0.2 and auto(headed).rank == "response"
-    assert auto(carded).pool == 2.0 and auto(carded).veto == 0.3
-    assert resolve_policy(policy="auto", model=headed) == auto(headed)
-    assert resolve_policy(policy=" AUTO ", model=plain) == parse_policy(AUTO)
+    assert WORDS == ("auto", "pixer")
+    assert auto() == parse_policy(AUTO) and auto(None) == parse_policy("auto")
+    assert auto(plain) == pixer(plain) == pixer() == parse_policy(PIXER)
+    assert auto(headed) == pixer(headed) == parse_policy(AUTO_UTILITY)
+    assert pixer(headed).veto_by == "utility" and pixer(headed).veto == 0.2 and pixer(headed).rank == "response"
+    assert pixer(carded).pool == 2.0 and pixer(carded).veto == 0.3 and auto(carded) == pixer(carded)
+    assert resolve_policy(policy="auto", model=headed) == pixer(headed)
+    assert resolve_policy(policy=" AUTO ") == parse_policy(AUTO)
+    assert resolve_policy(policy=" AUTO ", model=plain) == parse_policy(PIXER)
+    assert resolve_policy(policy="Pixer") == parse_policy(PIXER)
+    assert resolve_policy(policy="pixer", model=carded) == pixer(carded)
     assert resolve_policy(policy="spread:0.5", model=headed) == parse_policy("spread:0.5")
+    assert resolve_policy() == parse_policy("fixed:0,0.1")  # no default given: the paper's rule
 
 
 def test_only_the_utility_veto_widens():

@@ -1,8 +1,9 @@
 """``pixer-cv demo``: the README's main job on the bundled defaults.
 
-Runs frame-to-frame VO on the bundled KITTI sample with a detector bare, +PIXER (shipped
-weights) and the equal-count random / response / spread controls, prints the table and writes a
-featureness overlay of the first frame.
+Runs frame-to-frame VO on the bundled KITTI sample with a detector bare, wrapped with wrap()'s
+default (``default``: the no-learning spread, or ``--policy``), with PIXER's learned choice
+(``pixer``, shipped weights) and the equal-count random / response / spread controls, prints the
+table and writes PIXER's featureness overlay of the first frame.
 """
 from __future__ import annotations
 
@@ -11,12 +12,13 @@ from pathlib import Path
 
 
 def register(sub) -> None:
-    p = sub.add_parser("demo", help="VO with and without PIXER on the bundled sample (shipped weights)")
+    p = sub.add_parser("demo", help="VO on the bundled sample: bare, wrap()'s default, PIXER and controls")
     p.add_argument("--detectors", default="ORB,FAST", help="comma-separated feature types")
     p.add_argument("--seeds", type=int, default=3)
     p.add_argument("--out", default="pixer_demo", help="output folder (table, overlays)")
     p.add_argument("--policy", default="auto",
-                   help="PIXER policy (default: auto, the sweep-chosen default of wrap())")
+                   help="the policy of the `default` row (default: auto, wrap()'s default); PIXER's "
+                        "learned choice runs beside it as `pixer`")
     p.add_argument("--quiet", action="store_true")
     p.add_argument("--save-trajectories", default=None, metavar="DIR",
                    help="also write every run's trajectory and the ground truth (KITTI, TUM) under DIR")
@@ -56,7 +58,7 @@ def run(args) -> int:
 
 
 def trajectory_plot(seq, detector: str, rows, path: Path):
-    """Top-down (x-z) trajectories of seed 0 — ground truth, bare, the default (+PIXER) and the
+    """Top-down (x-z) trajectories of seed 0 — ground truth, bare, wrap()'s default, PIXER and the
     ``spread`` control, from the table's own runs — with ATE in the legend; None when
     matplotlib is missing."""
     try:
@@ -68,12 +70,12 @@ def trajectory_plot(seq, detector: str, rows, path: Path):
         return None
     from ..eval.metrics import align_trajectory
 
-    names = {"baseline": "bare", "pixer": "default (+PIXER)", "spread": "spread (control)"}
+    names = {"baseline": "bare", "default": "default wrap()", "pixer": "PIXER", "spread": "spread (control)"}
     runs = {names[r.variant]: r.seeds[0] for r in rows if r.detector == detector and r.variant in names}
     fig, ax = plt.subplots(figsize=(6, 6))
     gt = seq.poses[:, :3, 3]
     ax.plot(gt[:, 0], gt[:, 2], "k-", lw=2.5, label="ground truth")
-    for (label, res), style in zip(runs.items(), ("r--", "b-", "g-.")):
+    for (label, res), style in zip(runs.items(), ("r--", "b-", "m:", "g-.")):
         est = align_trajectory(res.poses, res.gt_poses)[:, :3, 3]
         ax.plot(est[:, 0], est[:, 2], style, lw=1.5, label=f"{detector} {label}: ATE {res.ate_rmse_m:.3f} m")
     ax.set_xlabel("x [m]")

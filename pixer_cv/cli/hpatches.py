@@ -3,7 +3,7 @@
 
 For every pair 1 -> k of each sequence (ROOT/<seq>/1.ppm..6.ppm or .png, H_1_2..H_1_6) and each
 detector, every selection from the same over-detected candidates at the same count — the bare
-detector, the policy (`pixer`, `auto` by default) and the controls of
+detector, the policy (`default`: `auto`, wrap()'s default), PIXER's learned choice (`pixer`) and the controls of
 pixer_cv.eval.controls.CONTROLS (`random`, `response`, `spread`, ...) — is scored: MMA at 1..10
 px, homography accuracy at 1/3/5 px (RANSAC, mean corner error), matches, keypoints and
 repeatability; viewpoint (v_*) and illumination (i_*) sequences apart and together, per
@@ -27,8 +27,10 @@ def register(sub) -> None:
     p.add_argument("root", help="the HPatches sequences folder (hpatches-sequences-release)")
     p.add_argument("--out", required=True, help="output folder")
     p.add_argument("--detectors", default=",".join(DETECTORS))
-    p.add_argument("--policy", default="auto", help="the keypoint-level PIXER selection measured as `pixer`")
-    p.add_argument("--weights", default=None, help="its weight file (.pt or .onnx; default: shipped)")
+    p.add_argument("--policy", default="auto",
+                   help="the keypoint-level selection measured as `default` (auto: wrap()'s default); "
+                        "PIXER's learned choice is measured beside it as `pixer`")
+    p.add_argument("--weights", default=None, help="PIXER's weight file (.pt or .onnx; default: shipped)")
     p.add_argument("--sequences", default="v_,i_",
                    help="comma-separated name prefixes (v_, i_, or longer: v_boat)")
     p.add_argument("--max-pairs", type=int, default=0, help="the first N pairs 1->k of each sequence (0 = all)")
@@ -45,13 +47,10 @@ def register(sub) -> None:
 def _task(seq_dir: str, det: str, policy: str, weights: Optional[str], config: Dict[str, Any]) -> Dict[str, Any]:
     from .. import features
     from ..eval.hpatches import HPatchesConfig, evaluate_sequence, read_sequence
-    from ..eval.pose_quality import Choice
-    from ..policies import resolve_policy
-    from ..runtime.pixer import Pixer
+    from .selections import policy_choices
 
-    pixer = Pixer.load(weights)
-    choice = Choice("pixer", resolve_policy(policy=policy, model=pixer), pixer)
-    res = evaluate_sequence(read_sequence(seq_dir), features.create(det), [choice], HPatchesConfig(**config))
+    res = evaluate_sequence(read_sequence(seq_dir), features.create(det), policy_choices(policy, weights),
+                            HPatchesConfig(**config))
     return {"detector": det, "path": seq_dir, **res}
 
 
@@ -77,7 +76,7 @@ def _check(args: argparse.Namespace, dets: List[str]) -> List[Any]:
         raise FileNotFoundError(f"weight file not found: {args.weights}")
     if not resolve_policy(policy=args.policy).selects():
         raise ValueError(f"--policy {args.policy!r} works on image areas; give a keypoint-level policy "
-                         "(spread:..., auto)")
+                         "(spread:..., auto, pixer)")
     return read_root(args.root, parse_prefixes(args.sequences))
 
 
@@ -88,7 +87,7 @@ def run(args: argparse.Namespace) -> int:
     from ..eval.hpatches import check_matchers
     from ..eval.hpatches_report import markdown, mma_plots
     from ..eval.hpatches_stats import aggregate
-    from .pose_quality import _policy_text
+    from .selections import policy_text
 
     dets = [d for d in args.detectors.split(",") if d]
     seqs = _check(args, dets)
@@ -99,7 +98,7 @@ def run(args: argparse.Namespace) -> int:
         rows = run_tasks(_task, tasks, args.jobs, args.executor, progress=lambda k: bar.update(1))
     agg = aggregate(rows, matchers)
     meta = {"root": args.root, "sequences": args.sequences, "n_sequences": len(seqs), "detectors": dets,
-            "policy": _policy_text(args.policy, args.weights), "weights": args.weights,
+            "policy": policy_text(args.policy, args.weights), "weights": args.weights,
             "matchers": list(matchers), "max_pairs": args.max_pairs, "eps": args.eps}
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)

@@ -23,7 +23,9 @@ def register(sub) -> None:
     p.add_argument("--min-baseline", type=float, required=True,
                    help="GT camera-centre distance of a pair, in GT units (m): e.g. 0.5 on KITTI")
     p.add_argument("--detectors", default=",".join(DETECTORS))
-    p.add_argument("--policy", default="auto", help="keypoint-level policy measured as `pixer`")
+    p.add_argument("--policy", default="pixer",
+                   help="keypoint-level policy measured as `pixer` (default: pixer, PIXER's learned choice "
+                        "of --weights; this instrument scores PIXER's maps against match correctness)")
     p.add_argument("--weights", default=None, help="weight file (.pt or .onnx; default: shipped)")
     p.add_argument("--keep", type=float, default=0.7,
                    help="fraction kept on frames where the policy keeps everything")
@@ -129,11 +131,12 @@ def run(args: argparse.Namespace) -> int:
     res = dict(zip(dets, rows))
     meta = {k: getattr(args, k) for k in ("seq_dir", "policy", "weights", "keep", "min_baseline",
                                           "stride", "threshold", "position_prior")}
-    if args.policy.strip().lower() == "auto":  # what "auto" meant with these weights
+    if args.policy.strip().lower() in ("auto", "pixer"):  # what the word meant with these weights
         from ..policies import resolve_policy
         from ..runtime.pixer import Pixer
 
-        meta["policy"] = f"auto = {resolve_policy(policy='auto', model=Pixer.load(args.weights))!r}"
+        word = args.policy.strip().lower()
+        meta["policy"] = f"{word} = {resolve_policy(policy=word, model=Pixer.load(args.weights))!r}"
     (out / "match_quality.json").write_text(json.dumps({"meta": meta, "results": res}, indent=1) + "\n")
     text = markdown(res, meta)
     (out / "match_quality.md").write_text(text)

@@ -2,7 +2,8 @@
 selections, paired against the no-learning grid (issues #34, #40).
 
 For every pair (i, i + step, or by ``--min-baseline``) of each posed sequence and each detector,
-every selection — the bare detector, the policy (``auto``), each ``--candidate``, the
+every selection — the bare detector, the policy (``default``: ``auto``, what ``wrap`` does),
+PIXER's learned choice (``pixer``), each ``--candidate``, the
 ``--controls`` (spread, random, ssc, quadtree) and the ``position-prior`` when given — is
 matched as the VO does and its relative pose estimated by the VO's pose core with the VO's
 estimator default (plain RANSAC), over ``--seeds`` seeds. Per selection: median and p90 pose
@@ -36,11 +37,15 @@ def register(sub) -> None:
     p.add_argument("--detectors", default=",".join(DETECTORS),
                    help="comma-separated feature types, each NAME[:key=number]... to configure a budget, "
                         "e.g. ORB:nfeatures=300,FAST:threshold=40 (default: %(default)s)")
-    p.add_argument("--policy", default="auto", help="the PIXER selection measured as `pixer`")
-    p.add_argument("--weights", default=None, help="its weight file (.pt or .onnx; default: shipped)")
+    p.add_argument("--policy", default="auto",
+                   help="the selection measured as `default` (auto: what pixer_cv.wrap does by default; "
+                        "PIXER's learned choice is measured beside it as `pixer`)")
+    p.add_argument("--weights", default=None,
+                   help="PIXER's weight file (.pt or .onnx; default: shipped); with --policy auto, "
+                        "the default row is PIXER of these weights, as wrap(weights=...)")
     p.add_argument("--candidate", action="append", default=[], metavar="NAME=POLICY[@WEIGHTS][@scale=S]",
-                   help="another PIXER selection (repeatable), e.g. 'cal=auto@W.pt' or "
-                        "'half=auto@scale=0.5' (the network at inference_scale 0.5)")
+                   help="another selection (repeatable), e.g. 'cal=auto@W.pt' or "
+                        "'half=pixer@scale=0.5' (the network at inference_scale 0.5)")
     p.add_argument("--seeds", type=int, default=3)
     p.add_argument("--matcher", default="crosscheck", choices=("crosscheck", "ratio"))
     p.add_argument("--best-n", type=int, default=0,
@@ -115,9 +120,12 @@ def cut(seq: Any, frames: Optional[Tuple[int, int]]) -> Any:
 
 
 def _choices(policy: str, weights: Optional[str], candidates: Sequence[str]) -> List[Any]:
+    """The ``default`` and ``pixer`` rows (:func:`~pixer_cv.cli.selections.policy_choices`),
+    then each ``--candidate``."""
     from ..eval.pose_quality import Choice
     from ..policies import resolve_policy
     from ..runtime.pixer import Pixer
+    from .selections import policy_choices
 
     models: Dict[Tuple[Optional[str], float], Any] = {}
 
@@ -126,10 +134,11 @@ def _choices(policy: str, weights: Optional[str], candidates: Sequence[str]) -> 
             models[(path, scale)] = Pixer.load(path, **({} if scale == 1.0 else {"inference_scale": scale}))
         return models[(path, scale)]
 
-    out = [Choice("pixer", resolve_policy(policy=policy, model=model(weights)), model(weights))]
+    out = policy_choices(policy, weights)
     for text in candidates:
         name, pol, w, scale = parse_candidate(text)
-        out.append(Choice(name, resolve_policy(policy=pol, model=model(w, scale)), model(w, scale)))
+        out.append(Choice(name, resolve_policy(policy=pol, model=model(w, scale) if w is not None or scale != 1.0 else None),
+                          model(w, scale)))
     return out
 
 
@@ -204,9 +213,9 @@ def _check(args: argparse.Namespace, dets: List[str]) -> None:
     for path in [args.weights] + [parse_candidate(c)[2] for c in args.candidate]:
         if path is not None and not Path(path).is_file():
             raise FileNotFoundError(f"weight file not found: {path}")
-    names = ["pixer"] + [parse_candidate(c)[0] for c in args.candidate]
+    names = ["default", "pixer"] + [parse_candidate(c)[0] for c in args.candidate]
     if len(set(names)) != len(names):
-        raise ValueError(f"candidate names must be unique (and not 'pixer'): {names}")
+        raise ValueError(f"candidate names must be unique (and not 'default' or 'pixer'): {names}")
     _choices(args.policy, args.weights, args.candidate)  # policy errors now
     if args.position_prior is not None:
         from ..eval.position_prior import PositionPrior
@@ -224,6 +233,7 @@ def _config(args: argparse.Namespace) -> Dict[str, Any]:
 def run(args: argparse.Namespace) -> int:
     from ..eval.executor import Interrupted, write_partial
     from ..eval.pose_quality import paired_vs
+    from .selections import policy_text
 
     dets = [d for d in args.detectors.split(",") if d]
     _check(args, dets)
@@ -243,7 +253,7 @@ def run(args: argparse.Namespace) -> int:
         by_seq.setdefault(r["sequence"], []).append(r)
     pooled = {"by_sequence": {s: paired_vs(rs) for s, rs in by_seq.items()}, "all": paired_vs(rows)}
     meta = {"seq_dirs": args.seq_dirs, "steps": steps, "frames": args.frames, "detectors": dets,
-            "policy": _policy_text(args.policy, args.weights), "weights": args.weights,
+            "policy": policy_text(args.policy, args.weights), "weights": args.weights,
             "candidates": args.candidate, **config, "position_prior": args.position_prior}
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -256,15 +266,6 @@ def run(args: argparse.Namespace) -> int:
         print("pixer-cv pose-quality: matplotlib not installed, no pose_cdf.png", file=sys.stderr)
     print(text, end="")
     return 0
-
-
-def _policy_text(policy: str, weights: Optional[str]) -> str:
-    if policy.strip().lower() != "auto":
-        return policy
-    from ..policies import resolve_policy
-    from ..runtime.pixer import Pixer
-
-    return f"auto = {resolve_policy(policy='auto', model=Pixer.load(weights))!r}"
 
 
 def _run_tasks(tasks: List[tuple], jobs: int, quiet: bool, executor: Optional[str] = None) -> List[Dict[str, Any]]:

@@ -18,18 +18,15 @@ def register(subparsers: Any) -> None:
     )
     p.add_argument("seq_dir", help="sequence folder (pixer/KITTI/TUM/EuRoC layout) or 'sample'")
     p.add_argument("--detector", default="ORB", help="feature type (pixer_cv.features), default ORB")
-    p.add_argument(
-        "--pixer",
-        action=argparse.BooleanOptionalAction,
-        default=True,
-        help="wrap the detector with PIXER (default) or not (--no-pixer)",
-    )
+    p.add_argument("--bare", action="store_true",
+                   help="run the bare detector (default: wrapped with pixer_cv.wrap and --policy)")
+    p.add_argument("--pixer", "--no-pixer", nargs=0, action=_Removed, help=argparse.SUPPRESS)
     p.add_argument("--p-t", type=float, default=None, help="PIXER probability threshold")
     p.add_argument("--sigma-t", type=float, default=None, help="PIXER uncertainty threshold")
-    p.add_argument("--policy", default=None, help="policy, e.g. spread:0.5,pool=1 (half), spread:1000 (a budget), fixed:0,0.1, area-keep:0.5,score (default: auto)")
+    p.add_argument("--policy", default=None, help="policy of the wrapped detector: pixer (PIXER's learned choice), spread:0.5,pool=1 (half), spread:1000 (a budget), fixed:0,0.1, area-keep:0.5,score (default: auto, wrap()'s default)")
     p.add_argument(
         "--control", default=None,
-        help="run an equal-count control instead of PIXER: 'KIND:K' with KIND random, response, "
+        help="run an equal-count control instead of the wrapped detector: 'KIND:K' with KIND random, response, "
              "spread, ssc or quadtree (K in (0, 1] of the bare count), drawn from the candidates "
              "the wrapped detector would choose from (as `table` does)"
     )
@@ -75,7 +72,7 @@ def _common(p: argparse.ArgumentParser) -> None:
                         "PROSAC sampling over the --order")
     p.add_argument("--order", default="none", choices=ORDERS,
                    help="correspondence order given to the estimator (featureness: PIXER "
-                        "min(S_cur, S_ref) best first; needs --pixer)")
+                        "min(S_cur, S_ref) best first; needs a policy that reads the maps, e.g. --policy pixer)")
     from ..eval.frontends import FRONTENDS
 
     p.add_argument("--frontend", default="matching", choices=[n.lower() for n in FRONTENDS.names()],
@@ -142,6 +139,13 @@ def cmd_vo(args: argparse.Namespace) -> int:
 
     if args.seeds < 1:
         raise ValueError(f"--seeds must be >= 1, got {args.seeds}")
+    if args.bare:
+        ignored = [flag for flag, given in (("--policy", args.policy is not None), ("--p-t", args.p_t is not None),
+                                             ("--sigma-t", args.sigma_t is not None), ("--control", args.control is not None),
+                                             ("--weights", args.weights is not None)) if given]
+        if ignored:
+            raise ValueError(f"--bare runs the bare detector: {', '.join(ignored)} would be ignored; drop "
+                             f"{'it' if len(ignored) == 1 else 'them'} or --bare")
     control = parse_control(args.control)
     klt = _klt_options(args)
     seq = _load(args.seq_dir, args)
@@ -158,14 +162,14 @@ def cmd_vo(args: argparse.Namespace) -> int:
         make = control_detector(make, args.detector)
     results = []
     for seed in range(args.seeds):
-        detector = make(args.detector, args.pixer and control is None)
+        detector = make(args.detector, not args.bare and control is None)
         with _progress_bar(len(seq), f"{seq.name} {args.detector} seed {seed}", args.quiet) as bar:
             results.append(frontend.run(seq, detector, options, seed=seed, control=control,
                                         shared=None, progress=bar.update))
         if args.save_trajectories:
             from ..eval.table import save_result
 
-            variant = f"control-{args.control}" if args.control else ("pixer" if args.pixer else "baseline")
+            variant = f"control-{args.control}" if args.control else ("baseline" if args.bare else _row_name(args))
             save_result(args.save_trajectories, seq, results[-1], args.detector, variant)
 
     from ..eval.report import median_of
@@ -177,7 +181,7 @@ def cmd_vo(args: argparse.Namespace) -> int:
         "sequence": seq.name,
         "path": args.seq_dir,
         "detector": args.detector,
-        "pixer": bool(args.pixer) and control is None,
+        "wrapped": not args.bare and control is None,
         "variant": _variant(args),
         "p_t": args.p_t,
         "sigma_t": args.sigma_t,
@@ -218,11 +222,32 @@ def cmd_vo(args: argparse.Namespace) -> int:
 
 
 def _variant(args: argparse.Namespace) -> str:
-    """What ran, in words: ``control spread:1`` (a control replaces PIXER), ``+PIXER`` or
-    ``bare``."""
+    """What ran, in words: ``control spread:1`` (a control replaces the wrapped detector),
+    ``default`` (wrap()'s default), ``pixer`` (PIXER's learned choice), ``policy X`` or ``bare``."""
     if args.control:
         return f"control {args.control}"
-    return "+PIXER" if args.pixer else "bare"
+    return "bare" if args.bare else _row_name(args)
+
+
+def _row_name(args: argparse.Namespace) -> str:
+    """The wrapped detector's name: ``pixer`` for PIXER's learned choice (``--policy pixer``, or
+    weights with the default policy), ``default`` for wrap()'s default, else ``policy X``."""
+    text = (args.policy or "auto").strip().lower()
+    thresholds = args.p_t is not None or args.sigma_t is not None
+    if thresholds:
+        return "thresholds"
+    if text == "pixer" or (text == "auto" and args.weights is not None):
+        return "pixer"
+    return "default" if text == "auto" else f"policy {args.policy}"
+
+
+class _Removed(argparse.Action):
+    """``--pixer`` / ``--no-pixer`` (before issue #46): refused with what to write instead."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        parser.error(f"{option_string} was removed: the detector is wrapped with wrap()'s default "
+                     "unless you give --bare (the bare detector); --policy pixer runs PIXER's "
+                     "learned choice")
 
 
 def _plot(seq: Any, results: List[Any], path: str, title: str) -> bool:

@@ -152,3 +152,41 @@ def one_default(choices: Mapping[str, str],
                             f"on every case of every one of the {len(choices)} cells run: it serves them all.")
     return None, (f"The choices differ ({', '.join(names)}) and no declared policy equals them all: "
                   "no single default serves every budget.")
+
+
+ATE_BAR = 1.10
+"""The no-harm bar's ATE ratio to the bare detector (issue #21): at most 1.10 ×."""
+
+RPE_BAR = 1.05
+"""The no-harm bar's RPE-rotation ratio to the bare detector: at most 1.05 ×."""
+
+BROKEN = 3.0
+"""A seed is broken when its ATE exceeds 3 × that seed's bare ATE."""
+
+
+def _median(values: Sequence[float]) -> float:
+    v = sorted(float(x) for x in values)
+    if not v:
+        raise ValueError("a count row needs at least one seed")
+    mid = len(v) // 2
+    return v[mid] if len(v) % 2 else 0.5 * (v[mid - 1] + v[mid])
+
+
+def count_row_ok(bare: Sequence[Mapping[str, float]], runs: Sequence[Mapping[str, float]]) -> bool:
+    """Whether one count row (sequence × front-end × detector) is within the no-harm bar.
+
+    Args:
+        bare / runs: per seed ``{"rmse_m", "rpe_rot_deg", "short_frames"?}`` of the bare
+            detector and of the selection, seed k paired with seed k.
+
+    Within: median ATE ≤ :data:`ATE_BAR` × bare's, median RPE rotation ≤ :data:`RPE_BAR` ×
+    bare's, no broken seed (ATE > :data:`BROKEN` × that seed's bare ATE) and no more frames short
+    of matches than bare.
+    """
+    if len(bare) != len(runs) or not runs:
+        raise ValueError(f"a count row pairs seed by seed: {len(bare)} bare vs {len(runs)} runs")
+    ate = _median([r["rmse_m"] for r in runs]) / _median([r["rmse_m"] for r in bare])
+    rot = _median([r["rpe_rot_deg"] for r in runs]) / _median([r["rpe_rot_deg"] for r in bare])
+    broken = any(float(r["rmse_m"]) > BROKEN * float(b["rmse_m"]) for r, b in zip(runs, bare))
+    short = sum(int(r.get("short_frames", 0)) for r in runs) > sum(int(b.get("short_frames", 0)) for b in bare)
+    return ate <= ATE_BAR and rot <= RPE_BAR and not broken and not short

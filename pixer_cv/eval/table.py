@@ -1,10 +1,14 @@
-"""Table-I runner: baseline vs +PIXER vs equal-count controls, per sequence × detector.
+"""Table-I runner: the bare detector vs wrap()'s default vs PIXER vs equal-count controls, per
+sequence × detector.
 
-For each sequence and detector four variants are run, each for ``seeds`` seeds, and the
+For each sequence and detector the variants are run, each for ``seeds`` seeds, and the
 median of every metric over seeds is reported:
 
 ``baseline``  the plain detector;
-``pixer``     ``make_detector(name, pixer=True)``;
+``default``   ``make_detector(name, True)``: ``pixer_cv.wrap`` with the table's policy (wrap()'s
+              default, ``auto``, unless a policy, thresholds or weights were given);
+``pixer``     ``make_detector(name, "pixer")``: PIXER's learned choice
+              (:func:`pixer_cv.policies.pixer`; with weights, PIXER of those weights);
 ``random``    the plain detector keeping a random fraction ``r`` of each frame's keypoints;
 ``response``  the plain detector keeping the top fraction ``r`` by response;
 ``spread``    the plain detector keeping a fraction ``r`` ranked by response and spread over a
@@ -13,10 +17,11 @@ median of every metric over seeds is reported:
 ``ssc``, ``quadtree``  the same fraction by response, spread by square covering / ORB-SLAM's
               quadtree (:mod:`pixer_cv.eval.controls`; every name of its ``CONTROLS`` is a variant);
 
-where ``r = KP_mean(pixer) / KP_mean(baseline)`` (median over seeds, clipped to 1) so
-the controls match PIXER's keypoint count. When PIXER's policy over-detects (``pool`` > 1, the
-count-preserving default), the controls choose from the same over-detected candidates
-(:class:`pixer_cv.overdetect.OverDetector`) and ``r`` is a fraction of the bare count. Seeds drive RANSAC and the random control.
+where ``r = KP_mean(wrapped) / KP_mean(baseline)`` (median over seeds, clipped to 1; the
+wrapped variant is ``default`` when run, else ``pixer``) so the controls match its keypoint
+count. When its policy over-detects (``pool`` > 1, the count-preserving policies), the controls
+choose from the same over-detected candidates (:class:`pixer_cv.overdetect.OverDetector`) and
+``r`` is a fraction of the bare count. Seeds drive RANSAC and the random control.
 Detection is deterministic, so it runs once per detector and variant and is replayed for the
 other seeds and the controls (:mod:`pixer_cv.eval.replay`; frame times still include the
 recorded detection time).
@@ -47,8 +52,10 @@ if TYPE_CHECKING:  # annotations only
 Recording = Union[RecordingDetector, DetectionMemo]
 """A front-end's recorded detections of one row, replayed for the other seeds and controls."""
 
-MakeDetector = Callable[[str, bool], Feature2DLike]
-"""``make(name, pixer)``: the detector of a table row, wrapped with PIXER or not."""
+MakeDetector = Callable[[str, Union[bool, str]], Feature2DLike]
+"""``make(name, wrapped)``: the detector of a table row — bare (False), wrapped with the table's
+policy (True: ``wrap()``'s default unless one was given) or wrapped with the policy a text
+names (``"pixer"``: PIXER's learned choice)."""
 
 # (CSV key, Markdown header)
 COLUMNS = (
@@ -63,10 +70,15 @@ COLUMNS = (
     ("kp_reduction_pct", "KP reduction %"),
 )
 
-VARIANTS = ("baseline", "pixer") + CONTROLS
-"""Every variant ``table`` can run: the two rows of the paper and each equal-count control."""
+VARIANTS = ("baseline", "default", "pixer") + CONTROLS
+"""Every variant ``table`` can run: the bare detector (``baseline``), ``wrap()`` with the table's
+policy (``default``: wrap()'s default, ``auto``, unless a policy or weights were given), PIXER's
+learned choice (``pixer``, :func:`pixer_cv.policies.pixer`) and each equal-count control."""
 
-DEFAULT_VARIANTS = ("baseline", "pixer", "random", "response", "spread")
+WRAPPED = {"default": True, "pixer": "pixer"}
+"""What each wrapped variant asks ``make_detector`` for (:data:`MakeDetector`)."""
+
+DEFAULT_VARIANTS = ("baseline", "default", "pixer", "random", "response", "spread")
 """:func:`run_table`'s (and the demo's) default: the controls before issue #40 (add ``ssc``,
 ``quadtree`` by naming them)."""
 
@@ -77,7 +89,7 @@ TABLE_I = ("baseline", "pixer", "random", "response")
 
 def default_make_detector(
     name: str,
-    pixer: bool,
+    pixer: Union[bool, str],
     *,
     p_t: Optional[float] = None,
     sigma_t: Optional[float] = None,
@@ -86,13 +98,16 @@ def default_make_detector(
     backend: str = "auto",
     model: Optional["Pixer"] = None,
 ) -> Feature2DLike:
-    """``pixer_cv.features.create(name)``, wrapped with PIXER when ``pixer`` is True.
+    """``pixer_cv.features.create(name)``: bare when ``pixer`` is False, wrapped with
+    ``pixer_cv.wrap`` when True (with ``p_t`` / ``sigma_t`` / ``policy`` when given: wrap()'s
+    default otherwise), wrapped with the policy text ``pixer`` names when it is a str (e.g.
+    ``"pixer"``: PIXER's learned choice; it replaces ``policy`` and the thresholds).
 
-    The PIXER model is ``model`` (a :class:`pixer_cv.Pixer`) when given, else
-    ``Pixer.load(weights, backend=backend)`` (the shipped weights by default; loaded per call,
-    ~20 ms — no cache: a table's process-pool workers each load their own); ``p_t`` /
-    ``sigma_t`` are passed to ``pixer_cv.wrap`` when given; ``policy`` is a policy text
-    (:func:`pixer_cv.policies.parse_policy`, e.g. ``"spread:0.5"``).
+    The model is ``model`` (a :class:`pixer_cv.Pixer`) when given, else
+    ``Pixer.load(weights, backend=backend)`` when weights or a backend are given (loaded per
+    call, ~20 ms — no cache: a table's process-pool workers each load their own); otherwise
+    none is passed and ``wrap`` loads the shipped weights only if the policy reads the maps.
+    ``policy`` is a policy text (:func:`pixer_cv.policies.parse_policy`, e.g. ``"spread:0.5"``).
     """
     from .. import features
 
@@ -102,13 +117,16 @@ def default_make_detector(
     import pixer_cv
 
     kwargs: Dict[str, Any] = {}
-    if p_t is not None:
-        kwargs["p_t"] = p_t
-    if sigma_t is not None:
-        kwargs["sigma_t"] = sigma_t
-    if policy is not None:
-        kwargs["policy"] = policy  # text: wrap() reads "auto" with the model (a calibrated one vetoes by utility)
-    if model is None:
+    if isinstance(pixer, str):
+        kwargs["policy"] = pixer
+    else:
+        if p_t is not None:
+            kwargs["p_t"] = p_t
+        if sigma_t is not None:
+            kwargs["sigma_t"] = sigma_t
+        if policy is not None:
+            kwargs["policy"] = policy  # text: wrap() reads "auto"/"pixer" with the model (a calibrated one vetoes by utility)
+    if model is None and (weights is not None or backend != "auto"):
         model = pixer_cv.Pixer.load(weights, backend=backend)
     return pixer_cv.wrap(det, model=model, **kwargs)
 
@@ -160,7 +178,7 @@ def seed_runs(
     progress: Optional[Callable[[str], Any]],
     options: RunOptions,
     variant: str,
-    pixer: bool,
+    pixer: Union[bool, str],
     control: Optional[Control] = None,
     recording: Optional[Recording] = None,
 ) -> Tuple[List[VOResult], Optional[Recording]]:
@@ -168,7 +186,8 @@ def seed_runs(
     reused after. The returned recording can be passed back for the controls, which choose
     from the same plain detections (or over-detected candidates)."""
     frontend = FRONTENDS.get(options.frontend)
-    if not pixer and options.config.order == "featureness":  # only PIXER has per-keypoint featureness
+    if options.config.order == "featureness" and not _reads_maps(make_detector, name, pixer):
+        # only a row whose policy reads PIXER's maps has per-keypoint featureness to order by
         options = replace(options, config=options.config.with_options(order="none"))
     # the seeds see the same keypoints (except under the random control): match once
     shared: Optional[MatchCache] = None
@@ -183,6 +202,14 @@ def seed_runs(
         if options.trajectories is not None:
             save_result(options.trajectories, seq, res[-1], name, variant)
     return res, recording
+
+
+def _reads_maps(make_detector: MakeDetector, name: str, wrapped: Union[bool, str]) -> bool:
+    """Whether the row's detector computes PIXER's maps on every call (its policy reads them)."""
+    if wrapped is False:
+        return False
+    policy = getattr(make_detector(name, wrapped), "policy", None)
+    return policy is not None and policy.needs_maps()
 
 
 def save_result(directory: Union[str, Path], seq: "Sequence", result: VOResult, detector: str,
@@ -222,12 +249,13 @@ def run_table(
         detectors: feature-type names passed to ``make_detector`` (called afresh per run).
         out_dir: output folder (created). seeds: 0..seeds-1 per variant (medians reported).
         max_frames: truncate every sequence.
-        variants: subset of :data:`VARIANTS` (the controls need ``baseline`` and ``pixer``).
+        variants: subset of :data:`VARIANTS` (the controls need ``baseline`` and a wrapped
+            variant, ``default`` or ``pixer``: they keep its count from its candidates).
         progress: called with a short text before every run (``jobs`` > 1: after each block).
         jobs: worker processes (one sequence × detector block each, one inference thread
             each; frame times are measured under that load).
         estimator / order: passed to :func:`~pixer_cv.eval.vo.run_vo` (``order="featureness"``:
-            the ``pixer`` variant only).
+            the wrapped variants only).
         frontend: one of :data:`FRONTENDS` (``klt``: the KLT tracker, its seeds also vary the
             start frame; ``order`` must then be ``none``).
         klt: :class:`~pixer_cv.eval.klt.KLTOptions` (default settings when None).
@@ -248,9 +276,9 @@ def run_table(
         raise TypeError(f"klt must be KLTOptions, got {type(klt).__name__}")
     options = RunOptions(frontend, config, klt or KLTOptions(),  # validates the combination
                          None if trajectories is None else str(trajectories))
-    if "pixer" in variants:  # fail fast (e.g. no weights) before the baseline runs
+    for variant in (v for v in WRAPPED if v in variants):  # fail fast (e.g. no weights) before the baseline runs
         for name in detectors:
-            make_detector(name, True)
+            make_detector(name, WRAPPED[variant])
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     seqs = [(item if hasattr(item, "image") else load_sequence(item)).head(max_frames) for item in sequences]
@@ -276,8 +304,9 @@ def _check_variants(variants: Seq[str], seeds: int) -> None:
     unknown = set(variants) - set(VARIANTS)
     if unknown:
         raise ValueError(f"unknown variants {sorted(unknown)}; choose from {VARIANTS}")
-    if set(CONTROLS) & set(variants) and not {"baseline", "pixer"} <= set(variants):
-        raise ValueError(f"the controls need the baseline and pixer variants (controls: {', '.join(CONTROLS)})")
+    if set(CONTROLS) & set(variants) and not ("baseline" in variants and set(WRAPPED) & set(variants)):
+        raise ValueError("the controls need the baseline and a wrapped variant, default or pixer "
+                         f"(controls: {', '.join(CONTROLS)})")
     if seeds < 1:
         raise ValueError(f"seeds must be >= 1, got {seeds}")
 
@@ -315,13 +344,15 @@ def _run_blocks(seqs, detectors, make_detector, seeds, variants, progress,
             plain: Optional[Any] = None  # the bare detector's recorded pass
             if "baseline" in variants:
                 runs["baseline"], plain = _runs("baseline", False)
-            if "pixer" in variants:
-                runs["pixer"], _ = _runs("pixer", True)
+            for variant in (v for v in WRAPPED if v in variants):
+                runs[variant], _ = _runs(variant, WRAPPED[variant])
+            # the controls keep the count of, and draw from the candidates of, the first wrapped variant
+            lead = next((v for v in WRAPPED if v in runs), None)
             kp_base = median(r.kp_mean for r in runs["baseline"]) if "baseline" in runs else 0.0
             keep = 1.0
-            if "pixer" in runs and kp_base > 0:
-                keep = min(1.0, median(r.kp_mean for r in runs["pixer"]) / kp_base)
-            policy = _wrapped_policy(make_detector, name) if "pixer" in variants else None
+            if lead is not None and kp_base > 0:
+                keep = min(1.0, median(r.kp_mean for r in runs[lead]) / kp_base)
+            policy = _wrapped_policy(make_detector, name, WRAPPED[lead]) if lead is not None else None
             factor = 1.0 if policy is None else policy.over_detection()
             make_control = make_detector
             if factor > 1.0:  # the controls choose from the same over-detected candidates
@@ -353,9 +384,10 @@ def control_detector(make_detector: MakeDetector, name: str,
     return functools.partial(_candidates, make_detector, factor, policy.widens())
 
 
-def _wrapped_policy(make_detector: MakeDetector, name: str) -> Optional[Policy]:
-    """The policy of ``make_detector(name, True)`` (None when it has none)."""
-    return getattr(make_detector(name, True), "policy", None)
+def _wrapped_policy(make_detector: MakeDetector, name: str,
+                    wrapped: Union[bool, str] = True) -> Optional[Policy]:
+    """The policy of ``make_detector(name, wrapped)`` (None when it has none)."""
+    return getattr(make_detector(name, wrapped), "policy", None)
 
 
 def _candidates(make_detector: MakeDetector, factor: float, widen: bool, name: str,
@@ -396,8 +428,9 @@ def write_markdown(rows: Seq[TableRow], path: Union[str, Path]) -> None:
     n_seeds = max((len(r.seeds) for r in rows), default=0)
     lines.append("")
     lines.append(
-        f"Medians over {n_seeds} seed(s). Controls keep PIXER's keypoint fraction "
-        "(KP_mean pixer / baseline) per frame: `random` uniformly, `response` by detector response, "
+        f"Medians over {n_seeds} seed(s). `default`: wrap()'s default; `pixer`: PIXER's learned "
+        "choice. Controls keep the wrapped detector's keypoint fraction "
+        "(KP_mean default / baseline) per frame: `random` uniformly, `response` by detector response, "
         "`spread` by response over a 32-px grid, `ssc` / `quadtree` by response spread by square "
         "covering / ORB-SLAM's quadtree."
     )

@@ -13,7 +13,7 @@ def test_demo_writes_the_table_and_overlays(tmp_path, capsys):
     assert main(["demo", "--detectors", "ORB", "--seeds", "1", "--out", str(out), "--quiet"]) == 0
     text = (out / "table.md").read_text()
     variants = [line.split("|")[3].strip() for line in text.splitlines() if "kitti00_sample" in line]
-    assert variants == ["baseline", "pixer", "random", "response", "spread"]
+    assert variants == ["baseline", "default", "pixer", "random", "response", "spread"]
     for name in ("P", "U", "F"):
         img = cv2.imread(str(out / f"frame0_{name}.png"))
         assert img is not None and img.shape == (376, 1241, 3)

@@ -57,10 +57,13 @@ def test_hpatches_cli_on_the_fixture(hpatches_root, tmp_path, capsys):
     rows = data["rows"]
     assert [(r["sequence"], r["kind"], r["targets"]) for r in rows] == [
         ("i_camera", "illumination", [2, 3, 4]), ("v_camera", "viewpoint", [2, 3, 4])]
-    assert rows[0]["selections"] == ["bare", "pixer", *CONTROLS]
-    for r in rows:  # every selection but the bare detector keeps the policy's count, image by image
+    # the policy as `default`, PIXER's learned choice beside it as `pixer` (the bare count)
+    assert rows[0]["selections"] == ["bare", "default", "pixer", *CONTROLS]
+    for r in rows:  # every selection but the bare detector and PIXER's keeps the policy's count, image by image
         for s in r["selections"][1:]:
-            assert [p["keypoints"] for p in r["per_pair"][s]] == [[150, 150]] * 3
+            if s != "pixer":
+                assert [p["keypoints"] for p in r["per_pair"][s]] == [[150, 150]] * 3
+        assert [p["keypoints"] for p in r["per_pair"]["pixer"]] == [p["keypoints"] for p in r["per_pair"]["bare"]]
         assert min(p["keypoints"][0] for p in r["per_pair"]["bare"]) > 150
     mma = {s: data["summary"]["viewpoint"]["ORB"]["mnn"][s]["mma"]["3"] for s in rows[0]["selections"]}
     assert len(set(mma.values())) > 1  # different keypoints, different numbers
@@ -68,8 +71,8 @@ def test_hpatches_cli_on_the_fixture(hpatches_root, tmp_path, capsys):
     assert translation["correct"][2] / translation["matches"] > 0.5  # real photo, known shift
     assert set(data["summary"]) == {"viewpoint", "illumination", "all"}
     assert set(data["summary"]["all"]) == {"ORB", "all"}
-    assert set(data["vs_spread"]["all"]["ORB"]["ratio"]) == {"bare", "pixer", *CONTROLS} - {"spread"}
-    assert data["vs_spread"]["all"]["all"]["mnn"]["pixer"]["mma"]["clusters"] == 2
+    assert set(data["vs_spread"]["all"]["ORB"]["ratio"]) == {"bare", "default", "pixer", *CONTROLS} - {"spread"}
+    assert data["vs_spread"]["all"]["all"]["mnn"]["default"]["mma"]["clusters"] == 2
     md = (out / "hpatches.md").read_text()
     assert "| viewpoint | ORB | mnn | spread |" in md and "| v_camera | ORB | ratio |" in md
     assert (out / "mma_ORB.png").stat().st_size > 0 and (out / "mma_all.png").is_file()

@@ -10,15 +10,15 @@ from pixer_cv.cli import main
 def test_vo_sample_json(tmp_path, capsys):
     out = tmp_path / "o.json"
     rc = main(
-        ["vo", "sample", "--detector", "ORB", "--no-pixer", "--max-frames", "10", "--seeds", "2",
+        ["vo", "sample", "--detector", "ORB", "--bare", "--max-frames", "10", "--seeds", "2",
          "--json", str(out), "--quiet"]
     )
     assert rc == 0
     data = json.loads(out.read_text())
-    for key in ("sequence", "detector", "pixer", "frames", "rmse_m", "kp_mean",
+    for key in ("sequence", "detector", "wrapped", "frames", "rmse_m", "kp_mean",
                 "frame_ms_median", "seeds", "rpe_rot_deg", "rpe_trans_dir_deg", "per_seed"):
         assert key in data
-    assert data["pixer"] is False and data["frames"] == 10 and data["seeds"] == 2
+    assert data["wrapped"] is False and data["frames"] == 10 and data["seeds"] == 2
     assert len(data["per_seed"]) == 2
     # measured (OpenCV 4.14, 2026-12-15): 0.090 m over 9.6 m, RPE rot 0.287 deg; the tolerance
     # covers other OpenCV builds, not a broken pose chain (inverted composition: > 1 m)
@@ -31,7 +31,7 @@ def test_vo_sample_json(tmp_path, capsys):
 def test_vo_control_and_plot_message(tmp_path, capsys):
     pytest.importorskip("tqdm")
     rc = main(
-        ["vo", "sample", "--detector", "ORB", "--no-pixer", "--max-frames", "4", "--seeds", "1",
+        ["vo", "sample", "--detector", "ORB", "--max-frames", "4", "--seeds", "1",
          "--control", "response:0.5", "--plot", str(tmp_path / "p.png"), "--quiet",
          "--json", str(tmp_path / "c.json")]
     )
@@ -47,9 +47,9 @@ def test_vo_control_and_plot_message(tmp_path, capsys):
 
 
 def test_vo_errors(tmp_path, capsys):
-    assert main(["vo", str(tmp_path / "missing"), "--no-pixer", "--quiet"]) == 2
+    assert main(["vo", str(tmp_path / "missing"), "--bare", "--quiet"]) == 2
     assert "not found" in capsys.readouterr().err
-    assert main(["vo", "sample", "--no-pixer", "--control", "bogus", "--quiet"]) == 2
+    assert main(["vo", "sample", "--control", "bogus", "--quiet"]) == 2
 
 
 def test_table_cli(tmp_path, monkeypatch):
@@ -78,7 +78,7 @@ def test_table_cli(tmp_path, monkeypatch):
 
 def test_vo_klt_frontend(tmp_path):
     out = tmp_path / "k.json"
-    assert main(["vo", "sample", "--detector", "FAST", "--frontend", "klt", "--no-pixer",
+    assert main(["vo", "sample", "--detector", "FAST", "--frontend", "klt", "--bare",
                  "--max-frames", "12", "--seeds", "2", "--json", str(out), "--quiet"]) == 0
     data = json.loads(out.read_text())
     assert data["frontend"] == "klt"
@@ -105,9 +105,9 @@ def test_vo_control_names_the_control_not_pixer(tmp_path, capsys):
     line = capsys.readouterr().out
     assert "ORB control spread:1 |" in line and "PIXER" not in line
     summary = json.loads(out.read_text())
-    assert summary["pixer"] is False and summary["variant"] == "control spread:1"
+    assert summary["wrapped"] is False and summary["variant"] == "control spread:1"
     assert main(["vo", "sample", "--detector", "ORB", "--max-frames", "3", "--seeds", "1", "--quiet",
-                 "--no-pixer", "--json", str(out)]) == 0
+                 "--bare", "--json", str(out)]) == 0
     assert "ORB bare |" in capsys.readouterr().out and json.loads(out.read_text())["variant"] == "bare"
 
 
@@ -129,3 +129,32 @@ def test_vo_control_draws_from_the_candidates_not_the_wrapped_output(tmp_path):
 
     det = control_detector(default_make_detector, "ORB")("ORB", True)
     assert isinstance(det, OverDetector) and det.factor == 1.5  # auto's pool, the plain ORB
+
+
+def test_vo_old_pixer_flags_refused_and_ignored_flags_refused(capsys):
+    for flag in ("--pixer", "--no-pixer"):
+        with pytest.raises(SystemExit) as exc:
+            main(["vo", "sample", flag, "--quiet"])
+        assert exc.value.code == 2
+        err = capsys.readouterr().err
+        assert f"{flag} was removed" in err and "--bare" in err and "--policy pixer" in err
+    assert main(["vo", "sample", "--bare", "--policy", "spread:0.5", "--quiet"]) == 2
+    assert "--bare runs the bare detector: --policy would be ignored; drop it or --bare" in capsys.readouterr().err
+    assert main(["vo", "sample", "--bare", "--p-t", "0.1", "--control", "spread:1", "--quiet"]) == 2
+    assert "--p-t, --control would be ignored; drop them or --bare" in capsys.readouterr().err
+
+
+def test_vo_row_names():
+    from argparse import Namespace
+
+    from pixer_cv.cli.vo import _variant
+
+    base = dict(control=None, bare=False, policy=None, p_t=None, sigma_t=None, weights=None)
+    assert _variant(Namespace(**base)) == "default"
+    assert _variant(Namespace(**{**base, "policy": "auto"})) == "default"
+    assert _variant(Namespace(**{**base, "policy": "Pixer"})) == "pixer"
+    assert _variant(Namespace(**{**base, "weights": "w.pt"})) == "pixer"
+    assert _variant(Namespace(**{**base, "policy": "spread:0.5"})) == "policy spread:0.5"
+    assert _variant(Namespace(**{**base, "sigma_t": 0.1})) == "thresholds"
+    assert _variant(Namespace(**{**base, "bare": True})) == "bare"
+    assert _variant(Namespace(**{**base, "control": "spread:1"})) == "control spread:1"

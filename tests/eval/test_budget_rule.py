@@ -144,3 +144,38 @@ def test_one_default_a_policy_that_is_itself_the_choice_in_some_cells():
 
 def test_one_default_no_cells():
     assert one_default({}) == (None, "No cell was run: no default can be named.")
+
+
+# --- the count rows' no-harm bar ------------------------------------------------------------
+
+def seeds(*pairs, short=0):
+    return [{"rmse_m": a, "rpe_rot_deg": r, "short_frames": short} for a, r in pairs]
+
+
+def test_count_row_bar_boundaries():
+    from pixer_cv.eval.budget_rule import ATE_BAR, BROKEN, RPE_BAR, count_row_ok
+
+    assert (ATE_BAR, RPE_BAR, BROKEN) == (1.10, 1.05, 3.0)
+    bare = seeds((1.0, 1.0), (2.0, 2.0), (3.0, 4.0))  # medians: ATE 2.0, RPE 2.0
+    assert count_row_ok(bare, seeds((1.0, 1.0), (2.2, 2.1), (3.0, 4.0)))       # 1.10 ×, 1.05 ×: on the bar
+    assert not count_row_ok(bare, seeds((1.0, 1.0), (2.21, 2.0), (3.0, 4.0)))  # ATE 1.105 ×
+    assert not count_row_ok(bare, seeds((1.0, 1.0), (2.0, 2.11), (3.0, 4.0)))  # RPE 1.055 ×
+    # a broken seed: 3.01 > 3 × 1.0, though the medians are fine (ATE 2.0 vs 2.0)
+    bare2 = seeds((1.0, 1.0), (2.0, 2.0), (2.0, 2.0))
+    assert not count_row_ok(bare2, seeds((3.01, 1.0), (1.0, 2.0), (2.0, 2.0)))
+    assert count_row_ok(bare2, seeds((3.0, 1.0), (1.0, 2.0), (2.0, 2.0)))     # exactly 3 ×: not broken
+    # short frames: more than bare's is harm, as many is not
+    assert not count_row_ok(seeds((1, 1), (1, 1), short=1), seeds((1, 1), (1, 1), short=2))
+    assert count_row_ok(seeds((1, 1), (1, 1), short=2), seeds((1, 1), (1, 1), short=1))
+    # an even number of seeds: the median is the mean of the middle two
+    assert count_row_ok(seeds((1.0, 1.0), (3.0, 1.0)), seeds((1.0, 1.0), (3.4, 1.0)))      # 2.2 / 2.0
+    assert not count_row_ok(seeds((1.0, 1.0), (3.0, 1.0)), seeds((1.0, 1.0), (3.42, 1.0)))
+
+
+def test_count_row_refuses_unpaired_seeds():
+    from pixer_cv.eval.budget_rule import count_row_ok
+
+    with pytest.raises(ValueError, match="seed by seed: 2 bare vs 1 runs"):
+        count_row_ok(seeds((1, 1), (1, 1)), seeds((1, 1)))
+    with pytest.raises(ValueError, match="seed by seed"):
+        count_row_ok([], [])

@@ -85,7 +85,7 @@ def test_vo_on_the_sample_agrees_with_evo(tmp_path):
 
     out = tmp_path / "r.json"
     assert main(["vo", "sample", "--detector", "ORB", "--max-frames", "10", "--seeds", "1", "--quiet",
-                 "--no-pixer", "--json", str(out), "--save-trajectories", str(tmp_path / "traj")]) == 0
+                 "--bare", "--json", str(out), "--save-trajectories", str(tmp_path / "traj")]) == 0
     summary = json.loads(out.read_text())
     d = tmp_path / "traj" / "kitti00_sample"
     assert sorted(p.name for p in d.iterdir()) == ["ORB_baseline_seed0.kitti", "ORB_baseline_seed0.tum",
