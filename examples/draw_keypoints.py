@@ -30,7 +30,7 @@ def panels(image: np.ndarray, detector_factory=lambda: cv2.ORB_create(2000)) -> 
     dropped = [kp for kp in bare if key(kp) not in keep_pts]
     kept = [kp for kp in returned if key(kp) in bare_pts]
     added = [kp for kp in returned if key(kp) not in bare_pts]
-    feat = wrapped.last_featureness
+    feat = wrapped.featureness(image)  # PIXER's maps (the default ranks by response: it loads the network only now)
     rows = []
     for name, m in (("P", feat.prob), ("U", feat.uncertainty)):
         heat = cv2.applyColorMap((255 * np.clip(m, 0, 1)).astype(np.uint8), cv2.COLORMAP_VIRIDIS)

@@ -145,6 +145,9 @@ def compare(root: Path, budget: str, est: str, n_boot: int, counts: Dict[str, Op
         return {"missing": missing}
     train_rows = [r for rows in train.values() for r in rows]
     all_rows = train_rows + [r for rows in dev.values() for r in rows]
+    if not all(NEW in r["per_pair"] for r in all_rows):  # a candidate is measured on every row or on none
+        for r in all_rows:
+            r["per_pair"].pop(NEW, None)
     vs_spread = paired_vs(train_rows, reference="spread", n_boot=n_boot)
     score = {c: (0.0 if c == "spread" else vs_spread[c]["log_error_diff"]["mean"]) for c in CONTROLS}
     best = best_control(score)
@@ -169,6 +172,12 @@ def compare(root: Path, budget: str, est: str, n_boot: int, counts: Dict[str, Op
     decision = choose(best, evidence, cost)
     out["rule_choice"], out["rule_top"], out["rule_reason"] = decision.choice, decision.top, decision.reason
     out["new_equals_choice"] = equal_cases(all_rows, NEW, decision.choice) if NEW in present else False
+    # every candidate against this cell's choice, for the one-default step (DECLARED_46.md step 5)
+    ref = decision.choice
+    vc = pooled if ref == best else paired_vs(all_rows, reference=ref, n_boot=n_boot)
+    vd = per_dev if ref == best else {s: paired_vs(rows, reference=ref, n_boot=n_boot) for s, rows in dev.items()}
+    out["vs_choice"] = {c: {"pooled": vc[c]["log_error_diff"], "dev": {s: vd[s][c]["log_error_diff"] for s in DEV}}
+                        for c in present if c != ref}
     out["absent_candidates"] = [c for c in CANDIDATES if c not in present]
     return out
 
@@ -226,7 +235,12 @@ def report(results: Dict[str, Dict[str, Any]], sentence: str, notes: List[str], 
         if res["absent_candidates"]:
             lines += ["", f"Not measured in this cell: {', '.join(res['absent_candidates'])}."]
         lines += ["", f"Rule's choice: **{res['rule_choice']}** — {res['rule_reason']}. "
-                  f"`{NEW}` equals it on every case: {'yes' if res['new_equals_choice'] else 'no'}.", ""]
+                  f"`{NEW}` equals it on every case: {'yes' if res['new_equals_choice'] else 'no'}."]
+        if NEW in res["vs_choice"]:
+            v = res["vs_choice"][NEW]
+            lines += [f"`{NEW}` vs the choice (step 5): pooled {fmt(v['pooled'])}; KITTI 00 {fmt(v['dev']['kitti'])}; "
+                      f"desk {fmt(v['dev']['desk'])}."]
+        lines += [""]
     lines += ["## One default", "", sentence, ""]
     if notes:
         lines += ["## Notes on the rows", ""] + [f"- {n}" for n in dict.fromkeys(notes)] + [""]
@@ -263,8 +277,9 @@ def main(argv: Optional[List[str]] = None) -> int:
     counts, cost = count_rows(root), costs(root)
     results = {f"{b}/{e}": compare(root, b, e, args.n_boot, counts, cost, notes) for b in BUDGETS for e in ESTIMATORS}
     run = {k: r for k, r in results.items() if "missing" not in r}
-    policy, sentence = one_default({k: r["rule_choice"] for k, r in run.items()},
-                                   {NEW: {k: r["new_equals_choice"] for k, r in run.items()}})
+    versus = {c: {k: Evidence(r["vs_choice"][c]["pooled"], r["vs_choice"][c]["dev"])
+                  for k, r in run.items() if c in r["vs_choice"]} for c in CANDIDATES}
+    policy, sentence = one_default({k: r["rule_choice"] for k, r in run.items()}, versus, cost)
     summary = {"cells": results, "one_default": policy, "one_default_sentence": sentence, "notes": notes,
                "count_rows": {c: (None if v is None else {"within": v[0], "rows": v[1]}) for c, v in counts.items()},
                "cost_ms": cost}

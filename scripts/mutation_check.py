@@ -377,9 +377,9 @@ MUTATIONS: list[Mutation] = [
       code("attrs = plain_key(dict(vars(detector)))"),
       "attrs = tuple(sorted((k, v) for k, v in vars(detector).items() if isinstance(v, _SIMPLE)))",
       "test_state_that_cannot_be_keyed_gets_no_lever_and_the_warning"),
-    M("vo --control reports a PIXER run",
-      code('"pixer": bool(args.pixer) and control is None,'),
-      '"pixer": bool(args.pixer),',
+    M("vo --control reports a wrapped run",
+      code('"wrapped": not args.bare and control is None,'),
+      '"wrapped": not args.bare,',
       "test_vo_control_names_the_control_not_pixer"),
     # ------------------------------------------------------------------ issue #34: pose statistics
     M("rotation error halves the trace the wrong way",

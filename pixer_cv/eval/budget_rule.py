@@ -127,31 +127,60 @@ def choose(control: str, candidates: Mapping[str, Evidence],
                                   f"{float(costs[control]):.1f} ms a frame)")
 
 
+SERVE_MARGIN = 0.02
+"""A candidate serves a cell when its pooled statistic vs the cell's choice has an upper bound
+≤ this (DECLARED_46.md, amended step 5): not worse by more than a 2 % error difference."""
+
+FALLBACK_CELL = "full/ransac"
+"""When no candidate serves every budget, the default is this cell's choice: the client's count
+with plain RANSAC, as both third-party VOs run."""
+
+
+def serves(pooled: Stat, dev: Mapping[str, Stat], margin: float = SERVE_MARGIN) -> bool:
+    """Whether a candidate serves one cell: its pooled statistic vs the cell's choice has an upper
+    bound ≤ ``margin`` and no dev row is worse than the choice beyond its interval (lower > 0)."""
+    return _interval(pooled)[1] <= margin and all(_interval(st)[0] <= 0 for st in dev.values())
+
+
 def one_default(choices: Mapping[str, str],
-                equal_on_cases: Optional[Mapping[str, Mapping[str, bool]]] = None) -> Tuple[Optional[str], str]:
-    """Whether one policy serves every cell.
+                versus_choice: Optional[Mapping[str, Mapping[str, Evidence]]] = None,
+                cost_ms: Optional[Mapping[str, float]] = None) -> Tuple[Optional[str], str]:
+    """The one default (DECLARED_46.md, amended step 5).
 
     Args:
         choices: cell (e.g. ``"300/usac"``) → the rule's choice there.
-        equal_on_cases: policy → cell → whether that policy's errors equal the cell's choice's
-            on every case of the cell.
+        versus_choice: candidate → cell → its :class:`Evidence` against that cell's *choice*
+            (a candidate that is the choice of a cell serves it without evidence).
+        cost_ms: name → ms a frame (the cheaper of several serving candidates; unmeasured last,
+            then by name).
 
     Returns:
-        (the one policy or None, the sentence for the report).
+        (the default or None when no cell was run, the sentence for the report).
     """
     if not choices:
         return None, "No cell was run: no default can be named."
     names = sorted(set(choices.values()))
-    equal_on_cases = equal_on_cases or {}
     if len(names) == 1:
         return names[0], f"One default serves every cell run: {names[0]} is the choice in all {len(choices)}."
-    for policy in sorted(equal_on_cases):
-        cells = equal_on_cases[policy]
-        if all(choices[c] == policy or bool(cells.get(c, False)) for c in choices):
-            return policy, (f"The choices differ ({', '.join(names)}), but {policy} equals the choice "
-                            f"on every case of every one of the {len(choices)} cells run: it serves them all.")
-    return None, (f"The choices differ ({', '.join(names)}) and no declared policy equals them all: "
-                  "no single default serves every budget.")
+    versus_choice = versus_choice or {}
+    serving = []
+    for cand in sorted(versus_choice):
+        cells = versus_choice[cand]
+        if all(choices[c] == cand or (c in cells and serves(cells[c].pooled, cells[c].dev)) for c in choices):
+            serving.append(cand)
+    costs = dict(cost_ms or {})
+    if serving:
+        best = min(serving, key=lambda n: (n not in costs, float(costs.get(n, 0.0)), n))
+        return best, (f"The choices differ ({', '.join(names)}); {best} serves every one of the {len(choices)} "
+                      f"cells run (upper bound vs each cell's choice ≤ {SERVE_MARGIN:+.2f}, no dev row worse)"
+                      + (f", the cheapest of {', '.join(serving)}" if len(serving) > 1 else "") + ": it is the default.")
+    fallback = choices.get(FALLBACK_CELL)
+    if fallback is None:
+        return None, (f"The choices differ ({', '.join(names)}), no candidate serves every cell and the "
+                      f"{FALLBACK_CELL} cell was not run: no default can be named.")
+    unserved = sorted(c for c, ch in choices.items() if ch != fallback)
+    return fallback, (f"The choices differ ({', '.join(names)}) and no candidate serves every cell: the default "
+                      f"is the {FALLBACK_CELL} choice, {fallback}, which is not the choice at {', '.join(unserved)}.")
 
 
 ATE_BAR = 1.10

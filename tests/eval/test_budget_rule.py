@@ -116,30 +116,53 @@ def test_choose_overlap_unmeasured_cost_keeps_the_control():
     assert d.reason == "a's interval includes 0 and the costs are not both measured: spread"
 
 
-# --- clause 4: the one-default sentence -----------------------------------------------------
+# --- clause 4: the one default (amended step 5) -------------------------------------------
 
 def test_one_default_same_choice_everywhere():
     assert one_default({"full/ransac": "spread", "300/ransac": "spread"}) == (
         "spread", "One default serves every cell run: spread is the choice in all 2.")
 
 
-def test_one_default_by_equality_on_cases():
+def test_serves_boundaries():
+    from pixer_cv.eval.budget_rule import SERVE_MARGIN, serves
+
+    assert SERVE_MARGIN == 0.02
+    assert serves(st(0.0, -0.01, 0.02), {"desk": st(0.1, 0.0, 0.2)})       # on both bounds
+    assert not serves(st(0.0, -0.01, 0.0201), {})                          # upper bound past +0.02
+    assert not serves(st(-0.1, -0.2, 0.0), {"desk": st(0.1, 0.001, 0.2)})  # a dev row worse
+
+
+def test_one_default_a_candidate_serving_every_cell():
     choices = {"full/ransac": "spread", "300/ransac": "autogrid", "150/usac": "autogrid"}
-    eq = {"autogrid32": {"full/ransac": True, "300/ransac": True, "150/usac": True}}
-    policy, sentence = one_default(choices, eq)
-    assert policy == "autogrid32"
-    assert sentence == ("The choices differ (autogrid, spread), but autogrid32 equals the choice on "
-                        "every case of every one of the 3 cells run: it serves them all.")
+    ok = Evidence(st(0.0, -0.02, 0.01), {"kitti": st(0.0, -0.1, 0.1)})
+    vs = {"autogrid32": {"full/ransac": ok, "300/ransac": ok, "150/usac": ok}}
+    assert one_default(choices, vs) == ("autogrid32", (
+        "The choices differ (autogrid, spread); autogrid32 serves every one of the 3 cells run (upper "
+        "bound vs each cell's choice ≤ +0.02, no dev row worse): it is the default."))
 
 
-def test_one_default_a_policy_that_is_itself_the_choice_in_some_cells():
+def test_one_default_the_cheaper_of_two_serving_and_a_choice_serves_itself():
     choices = {"full/ransac": "spread", "300/ransac": "autogrid"}
-    assert one_default(choices, {"spread": {"300/ransac": True}})[0] == "spread"
-    # not equal in one cell: no single default
-    policy, sentence = one_default(choices, {"autogrid32": {"full/ransac": True, "300/ransac": False}})
-    assert policy is None
-    assert sentence == ("The choices differ (autogrid, spread) and no declared policy equals them all: "
-                        "no single default serves every budget.")
+    ok = Evidence(st(0.0, -0.02, 0.01))
+    vs = {"b": {"full/ransac": ok, "300/ransac": ok}, "spread": {"300/ransac": ok}}
+    policy, sentence = one_default(choices, vs, {"b": 5.0, "spread": 4.0})
+    assert policy == "spread" and sentence.endswith("cells run (upper bound vs each cell's choice ≤ +0.02, "
+                                                    "no dev row worse), the cheapest of b, spread: it is the default.")
+    assert one_default(choices, vs, {"b": 3.0, "spread": 4.0})[0] == "b"
+    assert one_default(choices, vs, {"b": 3.0})[0] == "b"      # an unmeasured cost comes last
+    assert one_default(choices, vs)[0] == "b"                  # none measured: by name
+
+
+def test_one_default_falls_back_to_the_full_ransac_choice():
+    choices = {"full/ransac": "spread", "300/ransac": "autogrid", "150/ransac": "autogrid"}
+    worse = Evidence(st(0.01, -0.01, 0.05))
+    missing_cell = {"autogrid32": {"full/ransac": Evidence(st(0, -0.01, 0.01)), "300/ransac": Evidence(st(0, -0.01, 0.01))}}
+    assert one_default(choices, {"autogrid32": {c: worse for c in choices}}) == ("spread", (
+        "The choices differ (autogrid, spread) and no candidate serves every cell: the default is the "
+        "full/ransac choice, spread, which is not the choice at 150/ransac, 300/ransac."))
+    assert one_default(choices, missing_cell)[0] == "spread"   # a cell without evidence is not served
+    policy, sentence = one_default({"300/ransac": "autogrid", "full/usac": "spread"})
+    assert policy is None and sentence.endswith("the full/ransac cell was not run: no default can be named.")
 
 
 def test_one_default_no_cells():

@@ -131,7 +131,7 @@ def test_every_vo_control_parses_and_table_runs_them():
     assert {"ssc", "quadtree"} <= set(CONTROLS) <= set(VARIANTS)
     assert parse_control("ssc:1") == ("ssc", 1.0) and parse_control("QUADTREE:0.5") == ("quadtree", 0.5)
     _check_variants(("baseline", "pixer", "ssc", "quadtree"), 1)
-    with pytest.raises(ValueError, match="baseline and pixer"):
+    with pytest.raises(ValueError, match="baseline and a wrapped variant, default or pixer"):
         _check_variants(("baseline", "ssc"), 1)
     with pytest.raises(ValueError, match="unknown control"):
         parse_control("octree:1")

@@ -328,7 +328,7 @@ def test_cli_writes_the_report_and_refuses_bad_flags(tmp_path, capsys):
                  "--jobs", "1", "--quiet", "--out", str(out),
                  "--candidate", "grid=spread:keep=1,pool=1.5,rank=response"]) == 0
     data = json.loads((out / "pose_quality.json").read_text())
-    assert data["rows"][0]["selections"] == ["bare", "pixer", "grid", "spread", "random", "ssc", "quadtree"]
+    assert data["rows"][0]["selections"] == ["bare", "default", "pixer", "grid", "spread", "random", "ssc", "quadtree"]
     assert data["meta"]["policy"].startswith("auto = Spread(")
     assert "| kitti00_sample | ORB | grid |" in (out / "pose_quality.md").read_text()
     assert (out / "pose_cdf.png").stat().st_size > 1000
@@ -353,7 +353,7 @@ def test_cli_budget_detectors_baseline_pairs_and_chosen_controls(tmp_path):
                  "--controls", "spread,quadtree,ssc"]) == 0
     data = json.loads((out / "pose_quality.json").read_text())
     row = data["rows"][0]
-    assert row["detector"] == "ORB:nfeatures=300" and row["selections"] == ["bare", "pixer", "spread", "quadtree", "ssc"]
+    assert row["detector"] == "ORB:nfeatures=300" and row["selections"] == ["bare", "default", "pixer", "spread", "quadtree", "ssc"]
     assert {s["keypoints_mean"] for s in row["summary"].values()} == {300.0}
     assert data["meta"]["min_baseline"] == 0.5 and data["meta"]["estimator"] == "ransac"
     assert row["pairs"] == [[0, 1], [1, 2], [2, 3]]  # KITTI moves ~0.8 m a frame

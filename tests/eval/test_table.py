@@ -43,8 +43,9 @@ def fake_make_detector(name: str, pixer: bool):
 def test_run_table_writes_files(tmp_path):
     seq = load_sequence("sample", max_frames=6)
     rows = run_table([seq], ["ORB"], tmp_path / "out", make_detector=fake_make_detector, seeds=2, variants=VARIANTS)
-    assert [r.variant for r in rows] == ["baseline", "pixer", "random", "response", "spread", "ssc", "quadtree"]
-    base, pix, rnd, rsp, spr, ssc, quad = rows
+    assert [r.variant for r in rows] == ["baseline", "default", "pixer", "random", "response", "spread", "ssc", "quadtree"]
+    base, dflt, pix, rnd, rsp, spr, ssc, quad = rows
+    assert dflt.kp_mean == pix.kp_mean  # the fake wraps both alike
     assert ssc.kp_mean == pytest.approx(pix.kp_mean, rel=0.02)  # issue #40: the count holds
     assert quad.kp_mean == pytest.approx(pix.kp_mean, rel=0.02)
     assert pix.kp_mean < base.kp_mean
@@ -62,7 +63,7 @@ def test_run_table_writes_files(tmp_path):
         reader = csv.DictReader(fh)
         got = list(reader)
         assert reader.fieldnames[: len(COLUMNS)] == [k for k, _ in COLUMNS]
-    assert len(got) == 7 and got[0]["sequence"] == seq.name and got[1]["variant"] == "pixer"
+    assert len(got) == 8 and got[0]["sequence"] == seq.name and got[1]["variant"] == "default" and got[2]["variant"] == "pixer"
     assert float(got[0]["rmse_m"]) == pytest.approx(base.rmse_m)
     md = (tmp_path / "out" / "table.md").read_text()
     header = md.splitlines()[0]
@@ -96,7 +97,8 @@ def test_keep_all_controls_reuse_the_baseline(tmp_path):
         return cv2.ORB_create(500)  # "pixer" variant identical to the baseline: keep ratio 1
 
     rows = run_table([seq], ["ORB"], tmp_path / "o", make_detector=make, seeds=2, variants=VARIANTS)
-    base, pix, rnd, rsp, spr, ssc, quad = rows
+    base, dflt, pix, rnd, rsp, spr, ssc, quad = rows
+    assert dflt.rmse_m == base.rmse_m
     assert rnd.keep_ratio == 1.0
     assert all(r.seeds is base.seeds for r in (rnd, rsp, spr, ssc, quad))
     assert rnd.rmse_m == base.rmse_m and pix.rmse_m == base.rmse_m

@@ -158,7 +158,7 @@ def test_calibrated_weights_in_match_quality_and_int8_export(calibrated, kitti_f
     assert main(["match-quality", "sample", "--min-baseline", "0.5", "--stride", "8", "--detectors", "ORB",
                  "--weights", str(root / "a.pt"), "--jobs", "1", "--out", str(out)]) == 0
     meta = json.loads((out / "match_quality.json").read_text())["meta"]
-    assert meta["policy"].startswith("auto = Spread(") and "veto_by='utility'" in meta["policy"]
+    assert meta["policy"].startswith("pixer = Spread(") and "veto_by='utility'" in meta["policy"]
     onnx = tmp_path / "cal.int8.onnx"
     assert main(["export", "--weights", str(root / "a.pt"), "--onnx", str(onnx), "--int8",
                  "--calib", str(SAMPLE / "images"), "--calib-count", "4"]) == 0
