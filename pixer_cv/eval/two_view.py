@@ -46,6 +46,8 @@ def recover_pose(E: np.ndarray, points1: np.ndarray, points2: np.ndarray, K: np.
     p2 = np.ascontiguousarray(points2, dtype=np.float64).reshape(-1, 2)
     if p1.shape != p2.shape:
         raise ValueError(f"points1 {p1.shape} and points2 {p2.shape} differ")
+    # recoverPose zeroes the entries that fail cheirality in the array it gets: always hand it
+    # a private copy (asarray/reshape alone return a view of a uint8 caller array).
     m = np.ones((len(p1), 1), np.uint8) if mask is None else np.asarray(mask, np.uint8).reshape(-1, 1).copy()
     if len(m) != len(p1):
         raise ValueError(f"mask has {len(m)} entries for {len(p1)} points")

@@ -91,3 +91,33 @@ def test_only_one_recover_pose_call_in_the_package():
                     and node.func.attr == "recoverPose":
                 calls.append(str(f.relative_to(root)))
     assert calls == ["eval/two_view.py"]
+
+
+def _skew(v: np.ndarray) -> np.ndarray:
+    return np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
+
+
+@pytest.mark.parametrize("shape", ["flat", "column"])
+def test_recover_pose_leaves_the_mask_when_inliers_fail_cheirality(shape):
+    """Issue #47 item 1: 40 points in front of both cameras and 10 behind both (z < 0, they
+    satisfy the epipolar constraint exactly but fail cheirality). OpenCV zeroes the mask
+    entries of the 10 behind; the caller's array must still read all ones, bit for bit."""
+    rng = np.random.default_rng(7)
+    R = _yaw(2.0)
+    t = np.array([0.3, 0.0, 0.0])
+    front = np.c_[rng.uniform(-2, 2, 40), rng.uniform(-1.5, 1.5, 40), rng.uniform(3, 6, 40)]
+    behind = np.c_[rng.uniform(-2, 2, 10), rng.uniform(-1.5, 1.5, 10), rng.uniform(-6, -3, 10)]
+    X = np.r_[front, behind]
+    X2 = X @ R.T + t
+    p = X[:, :2] / X[:, 2:] * F + [320, 240]
+    q = X2[:, :2] / X2[:, 2:] * F + [320, 240]
+    E = _skew(t / np.linalg.norm(t)) @ R
+    mask = np.ones(50, np.uint8) if shape == "flat" else np.ones((50, 1), np.uint8)
+    before = mask.copy()
+    R_est, t_est, good = recover_pose(E, p, q, K, mask)
+    assert good == 40  # the 10 behind failed cheirality: OpenCV wrote zeros into its mask
+    np.testing.assert_array_equal(mask, before)
+    assert mask.shape == before.shape and mask.dtype == np.uint8
+    assert mask.tobytes() == before.tobytes()
+    assert _angle(R_est, R) < 1e-6
+    np.testing.assert_allclose(t_est, [1.0, 0.0, 0.0], atol=1e-9)
