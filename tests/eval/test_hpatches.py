@@ -273,3 +273,56 @@ def test_evaluate_sequence_on_known_keypoints(tmp_path, random_pixer):
     assert res["targets"] == [2]
     res = evaluate_sequence(read_sequence(seq), DotDetector(), choices, HPatchesConfig(eps=4.0))
     assert res["per_pair"]["spread"][1]["repeatability"] == 1.0  # 4 px off: repeated at ε = 4 (a tie)
+
+
+# --- images 1 and k of different sizes (issue #47 item 2) ------------------------------------
+
+def test_repeatability_with_images_of_different_sizes_by_hand():
+    """Image 1 is 20 rows × 40 columns, image k 10 × 12; H = shift x by −2.
+
+    Image-1 keypoints warp to (1, 1) and (10, 4) — inside image k —, (18, 5) (x ≥ 11.5) and
+    (3, 15) (y ≥ 9.5) — inside a 20 × 40 image but not image k — and (−1, 3) (outside both).
+    Image-k keypoints warp back to (3.5, 1), (13, 9) (x ≥ 11.5: outside a 10 × 12 image, inside
+    image 1) and (11, 5.5), all three inside image 1. Overlap 2 + 3 = 5. Distances in image k:
+    (1, 1)–(1.5, 1) 0.5 both ways; (10, 4)–(9, 5.5) √3.25 ≈ 1.80 both ways; (11, 9) is 5.10
+    from (10, 4), its nearest: not repeated at ε = 3 → 4 of 5.
+
+    The wrong sizes give other numbers: both sets checked against image 1's size → 4 of 7;
+    the sizes swapped → 4 of 6; both against image k's → 4 of 4."""
+    H = _T(-2, 0)
+    p1 = np.array([[3.0, 1], [12, 4], [20, 5], [5, 15], [1, 3]])
+    pk = np.array([[1.5, 1], [11, 9], [9, 5.5]])
+    assert repeatability(p1, pk, H, (20, 40), (10, 12), 3.0) == (0.8, 4, 5)
+    # the same keypoints with the roles of the images exchanged (H⁻¹, sizes swapped): the
+    # symmetric score is the same 4 of 5
+    assert repeatability(pk, p1, np.linalg.inv(H), (10, 12), (20, 40), 3.0) == (0.8, 4, 5)
+    # at ε = 5.2 (11, 9) repeats too (5.10 from (10, 4)) → 5 of 5; (18, 5) and (3, 15) never count
+    assert repeatability(p1, pk, H, (20, 40), (10, 12), 5.2) == (1.0, 5, 5)
+
+
+def test_evaluate_sequence_with_a_smaller_image_k(tmp_path, random_pixer):
+    """Image 1: the six dots in 64 × 64. Image 2: its crop rows 2–33, columns 4–51 (32 × 48),
+    so H_1_2 = shift (−4, −2). Four dots stay in image 2: (6, 5) → (2, 3), (40, 9) → (36, 7),
+    (30, 28) → (26, 26), (50, 30) → (46, 28); (55, 50) → (51, 48) and (12, 44) → (8, 42) leave
+    it (rows ≥ 31.5) although they lie inside a 64 × 64 image. Overlap 4 + 4, all repeated at
+    distance 0 → 1.0 (an image-1-sized check of the warped image-1 dots would give 8 of 10).
+    Matches: mnn the 4 exact ones. ratio also matches dot 4 (value 148 = 0b10010100, gone
+    from image 2) to dot 6 (222 = 0b11011110): Hamming 3·32 = 96 < 0.8 × 128 (its second
+    nearest, 37 or 185, 4 bits a byte) — 5 matches, 4 correct at every threshold; dot 3 (111:
+    3 bits from both 37 and 74) fails the ratio. RANSAC drops the wrong one: corner error 0."""
+    from pixer_cv.eval.pose_quality import Choice
+    from pixer_cv.policies import resolve_policy
+
+    img1 = _dots()
+    img2 = np.ascontiguousarray(img1[2:34, 4:52])
+    assert img2.shape == (32, 48) and np.count_nonzero(img2) == 4
+    seq = write_sequence(tmp_path / "v_crop", {1: img1, 2: img2}, {2: _T(-4, -2)}, suffix=".png")
+    choices = [Choice("pixer", resolve_policy(policy="auto", model=random_pixer), random_pixer)]
+    res = evaluate_sequence(read_sequence(seq), DotDetector(), choices, HPatchesConfig())
+    for name in res["selections"]:
+        (p2,) = res["per_pair"][name]
+        assert p2["keypoints"] == [6, 4]
+        assert (p2["repeatability"], p2["overlap"]) == (1.0, 8)
+        for m, matches in (("mnn", 4), ("ratio", 5)):
+            assert p2["matchers"][m]["matches"] == matches and p2["matchers"][m]["correct"] == [4] * 10
+            assert p2["matchers"][m]["corner_error"] == pytest.approx(0.0, abs=1e-4)
