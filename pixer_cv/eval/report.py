@@ -33,13 +33,28 @@ def md_table(header: Sequence[str], rows: Iterable[Sequence[Any]]) -> List[str]:
 
 
 def write_text_atomic(path: Union[str, Path], text: str) -> Path:
-    """Write ``text`` to ``path`` through a temporary file in the same folder and a rename, so
-    a reader (or a parallel writer of the same file) never sees it half written."""
+    """Write ``text`` (UTF-8) to ``path`` through a temporary file in the same folder and a
+    rename (``os.replace``), so a reader never sees it half written and of parallel writers of
+    the same file one complete text wins. Missing parent folders are created.
+
+    The temporary file is ``.<name>.<pid>.<random hex>.tmp`` beside ``path``, created
+    exclusively: the process id keeps two processes apart, the random part two writers of one
+    process (threads, or a write started while another is in flight). It is removed when the
+    write fails; ``path`` is then left as it was."""
     import os
+    import uuid
 
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    tmp.write_text(text, encoding="utf-8")
-    os.replace(tmp, path)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.{uuid.uuid4().hex[:16]}.tmp")
+    try:
+        with open(tmp, "x", encoding="utf-8") as f:
+            f.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
+        raise
     return path
