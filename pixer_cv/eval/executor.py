@@ -99,12 +99,20 @@ def process_pool(jobs: int) -> "ProcessPoolExecutor":
 
 def stop_pool(pool: "ProcessPoolExecutor", timeout_s: float = 3.0) -> None:
     """Cancel what has not started and end ``pool``'s workers now (terminate, then kill what
-    is still alive after ``timeout_s``); returns when every worker is gone — also one the pool
-    started while it was being shut down (its process table is read again until no new one)."""
+    is still alive after ``timeout_s``); returns when every worker is gone (joined, so reaped).
+
+    The workers are those of the pool's process table (pid → process). ``shutdown`` drops the
+    pool's reference to it (CPython sets ``pool._processes = None``), so the table itself is
+    held from before the shutdown and read again after it: a worker that a submit from another
+    thread started between the first read and the shutdown is in it and is ended too; after
+    the shutdown no submit can start one.
+    """
+    table = getattr(pool, "_processes", None)
+    table = {} if table is None else table  # the dict object, not a copy: it outlives shutdown
     seen: Dict[int, Any] = {}
 
     def new_workers() -> List[Any]:
-        fresh = [p for p in list((getattr(pool, "_processes", None) or {}).values()) if p.pid not in seen]
+        fresh = [p for p in list(table.values()) if p.pid not in seen]
         seen.update({p.pid: p for p in fresh})
         return fresh
 

@@ -171,3 +171,72 @@ def test_stop_pool_ends_busy_workers():
         time.sleep(0.1)  # stop_pool joined them; a loaded machine may still be reaping
     assert [p.is_alive() for p in procs] == [False, False]
     assert sum(f.cancelled() for f in futures) >= 2  # those never sent to a worker
+
+
+def _pid_alive(pid):
+    """Whether ``pid`` exists and is not a zombie (/proc; a reaped child has no entry)."""
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            state = f.read().rsplit(")", 1)[1].split()[0]
+    except (FileNotFoundError, ProcessLookupError):
+        return False
+    return state not in ("Z", "X")
+
+
+def test_stop_pool_ends_a_worker_started_while_the_pool_was_shutting_down(monkeypatch):
+    """Issue #47 item 4. A submit from another thread lands between stop_pool's first read of
+    the workers and its shutdown — simulated deterministically: the pool's shutdown first
+    submits a task and waits until it is queued for a worker, which starts a second worker.
+    ``shutdown`` sets ``pool._processes = None``, so a second scan of ``pool._processes`` found
+    nothing: stop_pool ended the first worker only and returned with the second sleeping.
+
+    The pool's manager thread terminates the remaining workers once it notices a dead one,
+    some time later; the test holds that thread back until the check is done, so what is
+    checked is stop_pool's own promise: when it returns, both workers are joined — no pid
+    alive, checked at once (nothing timed in the check)."""
+    import os
+    import signal
+    import threading
+    import time
+
+    from pixer_cv.eval.executor import process_pool, stop_pool
+
+    pool = process_pool(2)
+    table = pool._processes  # the pool's pid → process dict
+    first = pool.submit(time.sleep, 300)
+    deadline = time.monotonic() + 120  # a loaded 2-core machine: generous
+    while not first.running() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert first.running() and len(table) == 1
+    manager = pool._executor_manager_thread
+    release = threading.Event()
+    real_terminate_broken = manager.terminate_broken
+
+    def held_back(cause):
+        release.wait(300)
+        real_terminate_broken(cause)
+
+    manager.terminate_broken = held_back  # the manager looks it up on the instance when needed
+    late = {}
+    real_shutdown = pool.shutdown
+
+    def shutdown_after_a_late_submit(*args, **kwargs):
+        late["future"] = f = pool.submit(time.sleep, 300)  # no idle worker: a second one starts
+        until = time.monotonic() + 120
+        while not f.running() and time.monotonic() < until:
+            time.sleep(0.05)  # running = in the call queue: shutdown cannot cancel it
+        late["pids"] = sorted(table)
+        real_shutdown(*args, **kwargs)
+
+    monkeypatch.setattr(pool, "shutdown", shutdown_after_a_late_submit)
+    try:
+        stop_pool(pool)
+        alive = [_pid_alive(p) for p in late["pids"]]
+        assert late["future"].running() and len(late["pids"]) == 2
+        assert alive == [False, False]
+    finally:
+        release.set()
+        for pid in late.get("pids", []):  # never leave a 300 s sleeper behind a failure
+            if _pid_alive(pid):
+                os.kill(pid, signal.SIGKILL)
+        manager.join(120)
