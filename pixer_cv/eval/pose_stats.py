@@ -148,15 +148,31 @@ def cluster_bootstrap(sums: Sequence[float], counts: Sequence[float], *, n_boot:
     Args:
         sums: (C,) the quantity summed over each cluster's cases (e.g. failures of A minus B).
         counts: (C,) each cluster's number of cases (> 0).
-        n_boot: bootstrap resamples; seed: their generator's seed (the interval is reproducible).
-        level: interval coverage.
+        n_boot: bootstrap resamples (>= 1); seed: their generator's seed (the interval is
+            reproducible).
+        level: interval coverage, strictly between 0 and 1.
+
+    Edge cases, each by an explicit check: no cluster at all is a ValueError (there is no
+    mean); one cluster gives ``(mean, mean, mean)`` — every resample of one cluster is that
+    cluster, so the interval is the point itself, zero width (nothing is drawn; the callers
+    report their ``clusters`` count beside it, and :func:`cluster_se` is NaN there).
+
+    Raises:
+        ValueError: unequal, non-1-D or empty ``sums`` / ``counts``; a count <= 0; ``n_boot``
+            < 1; ``level`` not in (0, 1).
     """
     s, c = np.asarray(sums, np.float64), np.asarray(counts, np.float64)
     if s.shape != c.shape or s.ndim != 1 or len(s) == 0:
         raise ValueError("sums and counts must be equal-length, non-empty 1-D sequences")
     if np.any(c <= 0):
         raise ValueError("every cluster needs at least one case")
+    if int(n_boot) < 1:
+        raise ValueError(f"n_boot must be >= 1, got {n_boot}")
+    if not 0.0 < float(level) < 1.0:
+        raise ValueError(f"level must be strictly between 0 and 1, got {level}")
     mean = float(s.sum() / c.sum())
+    if len(s) == 1:
+        return mean, mean, mean
     rng = np.random.default_rng(seed)
     draws = rng.integers(0, len(s), size=(int(n_boot), len(s)))
     stats = s[draws].sum(axis=1) / c[draws].sum(axis=1)

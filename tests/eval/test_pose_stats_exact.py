@@ -118,3 +118,28 @@ def test_summarise_uses_its_threshold_and_handles_no_cases():
         empty = ps.summarise(np.zeros((0, 3)), rot=np.zeros((0, 3)))
     assert empty["cases"] == 0
     assert all(math.isnan(empty[k]) for k in ("median_deg", "p90_deg", "failure_rate", "median_rot_deg"))
+
+
+def test_cluster_bootstrap_one_and_zero_clusters_by_explicit_checks(monkeypatch):
+    """Issue #47 item 5. One cluster: (mean, mean, mean) by an explicit check — nothing is
+    drawn (the generator is never made), whatever n_boot, seed or level. Zero clusters, a
+    resample count below 1 and a level outside (0, 1) are ValueErrors that say so (they were
+    an IndexError, numpy's "negative dimensions", a numpy quantile message, or a silent
+    min/max "interval" at level 1)."""
+    def no_generator(*args, **kwargs):
+        raise AssertionError("one cluster must not be resampled")
+
+    monkeypatch.setattr(ps.np.random, "default_rng", no_generator)
+    assert ps.cluster_bootstrap([1.0], [3.0]) == (1 / 3, 1 / 3, 1 / 3)
+    assert ps.cluster_bootstrap([-2.0], [4], n_boot=1, seed=99, level=0.5) == (-0.5, -0.5, -0.5)
+    assert all(type(v) is float for v in ps.cluster_bootstrap(np.array([0.0]), np.array([2])))
+    monkeypatch.undo()
+    with pytest.raises(ValueError, match="^sums and counts must be equal-length, non-empty 1-D sequences$"):
+        ps.cluster_bootstrap(np.zeros(0), np.zeros(0))
+    for n_boot in (0, -3):
+        with pytest.raises(ValueError, match=f"^n_boot must be >= 1, got {n_boot}$"):
+            ps.cluster_bootstrap([1.0, 2.0], [1, 1], n_boot=n_boot)
+    for level in (0.0, 1.0, 1.5, -0.1):
+        with pytest.raises(ValueError, match="^level must be strictly between 0 and 1"):
+            ps.cluster_bootstrap([1.0, 2.0], [1, 1], level=level)
+    assert ps.cluster_bootstrap([1.0, 2.0], [1, 1], n_boot=1)[0] == 1.5  # one resample is allowed
