@@ -29,7 +29,6 @@ instead, so sparse frames are measured too.
 """
 from __future__ import annotations
 
-from collections import OrderedDict
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, Callable, Dict, List, Optional, Sequence, Tuple
 
@@ -39,6 +38,7 @@ import numpy as np
 from ..overdetect import OverDetector
 from ..policies import Policy, featureness_score, keep_count, spread_select
 from ..protocols import Describer
+from .frame_cache import FrameCache
 from .matching import ratio_test_match
 from .position_prior import PositionPrior
 from .controls import select
@@ -222,9 +222,9 @@ def evaluate_selections(
     if int(bins) < 1:
         raise ValueError(f"bins must be >= 1, got {bins}")
     matcher = cv2.BFMatcher(int(detector.defaultNorm()), crossCheck=False)
-    # pairs come in frame order: keep the frames a later pair can still reference
-    frames = _ScoredFrames(sequence, detector, pixer, policy, keep, np.random.default_rng(seed), prior,
-                           2 * max((j - i for i, j in pairs), default=1) + 2)
+    # each frame computed once, at its first read, and kept until its last pair (any order)
+    frames = FrameCache(_ScoredFrames(sequence, detector, pixer, policy, keep, np.random.default_rng(seed),
+                                      prior), pairs)
     names = SELECTIONS + (("position-prior",) if prior is not None else ())
     stats = {name: SelectionStats() for name in names}
     rank_hits = {key: np.zeros((2, bins)) for key in RANKED_QUANTITIES}  # rows: matches, correct
@@ -248,20 +248,17 @@ def evaluate_selections(
 
 
 class _ScoredFrames:
-    """``frames(i)``: frame ``i`` detected, scored and selected once (an LRU of ``size``)."""
+    """``compute(i)``: frame ``i`` detected, scored and selected (the computation
+    :class:`~pixer_cv.eval.frame_cache.FrameCache` runs once per frame)."""
 
     def __init__(self, sequence: "ImageSequence", detector: Describer, pixer: "Pixer", policy: Policy,
-                 keep: float, rng: np.random.Generator, prior: Optional[PositionPrior], size: int) -> None:
+                 keep: float, rng: np.random.Generator, prior: Optional[PositionPrior]) -> None:
         self.sequence, self.detector, self.pixer, self.policy = sequence, detector, pixer, policy
-        self.keep, self.rng, self.prior, self.size = keep, rng, prior, size
+        self.keep, self.rng, self.prior = keep, rng, prior
         self.factor = policy.over_detection()
         self.over = OverDetector(detector, self.factor, policy.widens())  # one twin for the sequence
-        self.cache: "OrderedDict[int, ScoredFrame]" = OrderedDict()
 
     def __call__(self, i: int) -> ScoredFrame:
-        if i in self.cache:
-            self.cache.move_to_end(i)
-            return self.cache[i]
         image = self.sequence.image(i)
         maps = self.pixer.featureness(image)
         f = detect_scored(self.detector, self.pixer, image, self.factor, maps, over=self.over)
@@ -270,9 +267,6 @@ class _ScoredFrames:
             f.bare = detect_scored(self.detector, self.pixer, image, maps=maps)
             f.bare.selections = {"all": np.arange(len(f.bare.points))}
         f.ranks = _rank_keys(f.bare if f.bare is not None else f)
-        self.cache[i] = f
-        while len(self.cache) > self.size:
-            self.cache.popitem(last=False)
         return f
 
 

@@ -28,7 +28,6 @@ Seeds: seed 0 is OpenCV's plain run, seeds ≥ 1 shuffle the correspondences as 
 """
 from __future__ import annotations
 
-from collections import Counter
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Callable, Dict, List, Optional, Sequence, Tuple
 
@@ -40,6 +39,7 @@ from ..policies import Policy
 from ..protocols import Describer
 from .controls import SELECTORS, select
 from .core import DEFAULT_ESTIMATOR, ESTIMATORS, MATCHERS, estimate_relative_pose, frame_seed
+from .frame_cache import FrameCache
 from .match_quality import pairs_by_baseline
 from .matching import crosscheck_best_n, ratio_test_match
 from .pose_stats import (AUC_DEG, FAILURE_DEG, NO_POSE_DEG, cluster_bootstrap, direction_error_deg,
@@ -263,27 +263,8 @@ def pair_pose(p_ref: np.ndarray, p_cur: np.ndarray, K: np.ndarray, R_gt: np.ndar
     return PairResult(err, rot, dirs, inl, cov, len(p_ref))
 
 
-class _Frames:
-    """``frames(i)``: frame ``i``'s selections, computed once for any step and stride — kept
-    until the last of ``pairs`` that reads it has (``computed`` counts the computations)."""
-
-    def __init__(self, fn: Callable[[int], Dict[str, Selected]], pairs: Sequence[Tuple[int, int]]) -> None:
-        self.fn = fn
-        self.uses_left = Counter(int(f) for pair in pairs for f in pair)
-        self.cache: Dict[int, Dict[str, Selected]] = {}
-        self.computed = 0
-
-    def __call__(self, i: int) -> Dict[str, Selected]:
-        if self.uses_left[i] <= 0:
-            raise KeyError(f"frame {i} is read by no remaining pair")
-        if i not in self.cache:
-            self.cache[i] = self.fn(i)
-            self.computed += 1
-        out = self.cache[i]
-        self.uses_left[i] -= 1
-        if self.uses_left[i] == 0:
-            del self.cache[i]
-        return out
+_Frames = FrameCache
+"""The frame cache (:class:`pixer_cv.eval.frame_cache.FrameCache`; the name this module used)."""
 
 
 def evaluate_pose_quality(sequence: "ImageSequence", detector: Describer, choices: Sequence[Choice],

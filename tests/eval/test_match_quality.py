@@ -106,3 +106,63 @@ def test_evaluate_selections_on_real_frames(ramp_pixer):
         mq.evaluate_selections(seq, cv2.ORB_create(), ramp_pixer, Fixed(), pairs)
     with pytest.raises(ValueError, match="keep"):
         mq.evaluate_selections(seq, cv2.ORB_create(), ramp_pixer, Spread(n=10, pool=1), pairs, keep=0.0)
+
+
+class _CountingSequence:
+    """Frames 0 … n−1 of a fake posed sequence: ``image(i)`` records the read, the camera moves
+    1 m along x per frame (every pair has a baseline)."""
+
+    name = "counting"
+
+    def __init__(self, n):
+        self.reads = []
+        self.K = K
+        self.poses = [_pose(0.0, [float(i), 0.0, 0.0]) for i in range(n)]
+
+    def __len__(self):
+        return len(self.poses)
+
+    def image(self, i):
+        self.reads.append(int(i))
+        return np.zeros((48, 64), np.uint8)
+
+
+class _NoPixer:
+    def featureness(self, image):
+        return None
+
+
+def _empty_frame(*args, **kwargs):
+    z = np.zeros(0, np.float32)
+    return mq.ScoredFrame(np.zeros((0, 2)), z, None, z, z)
+
+
+@pytest.mark.parametrize("pairs", [
+    # step 1 at stride 2, then the same step at offset 1: the old LRU (2·gap + 2 = 4 frames)
+    # had evicted 1, 3, 5, 7 before their second pair — 18 computations for 10 frames
+    [(i, i + 1) for i in range(0, 9, 2)] + [(i, i + 1) for i in range(1, 8, 2)],
+    # step 3 at stride 3, then step 1 over the same frames: 11 computations for 10 before (LRU of 8)
+    [(i, i + 3) for i in range(0, 7, 3)] + [(i, i + 1) for i in range(9)],
+    # backward pairs (reference after current): the old size 2·(−2) + 2 < 0 emptied the
+    # cache and then raised KeyError popping an empty one
+    [(i + 2, i) for i in range(6)],
+    # pairs_by_baseline's own shape (stride 2): once each before as after
+    [(i, i + 2) for i in range(0, 8, 2)],
+])
+def test_each_frame_is_computed_once_whatever_the_steps_and_strides(monkeypatch, pairs):
+    """Issue #47 item 6: the frames are those of pose_quality's cache — computed at their first
+    read, kept until their last pair — so each frame is read and detected exactly once."""
+    monkeypatch.setattr(mq, "detect_scored", _empty_frame)
+    monkeypatch.setattr(mq, "select_all", lambda f, *a, **k: {n: np.zeros(0, np.int64) for n in mq.SELECTIONS})
+    seq = _CountingSequence(12)
+    res = mq.evaluate_selections(seq, cv2.ORB_create(), _NoPixer(), Spread(n=10, pool=1), pairs)
+    frames = sorted({f for p in pairs for f in p})
+    assert sorted(seq.reads) == frames  # each frame read (so detected, scored, selected) once
+    assert res["all"]["pairs"] == len(pairs)
+
+
+def test_the_two_evaluations_share_one_frame_cache():
+    from pixer_cv.eval import frame_cache, pose_quality
+
+    assert pose_quality._Frames is frame_cache.FrameCache
+    assert mq.FrameCache is frame_cache.FrameCache
