@@ -4,9 +4,9 @@
 
 A classic tracking front-end: FAST corners, pyramidal Lucas–Kanade (21×21, 3 levels),
 re-detect when fewer than 1500 tracks survive, essential matrix (RANSAC, 1 px) +
-recoverPose, scale from the ground truth. Run once with the bare detector and once with the
-line marked ``<-- the one line`` swapped for ``pixer_cv.wrap(...)``; prints ATE and keypoint
-counts of both.
+recoverPose with every inlier voting (:data:`FAR`), scale from the ground truth. Run once
+with the bare detector and once with the line marked ``<-- the one line`` swapped for
+``pixer_cv.wrap(...)``; prints ATE and keypoint counts of both.
 """
 from __future__ import annotations
 
@@ -21,6 +21,20 @@ from _sample import grey, sequence
 MIN_TRACKS = 1500
 LK = dict(winSize=(21, 21), maxLevel=3,
           criteria=(cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 30, 0.01))
+FAR = 1e9
+"""recoverPose's cheirality depth limit, in baselines. The overload without it uses 50: a point
+farther away does not vote, and when none does (a slow car, a short step) OpenCV returns the
+first of the four decompositions — often the rotation turned by 180°. 1e9: every inlier votes."""
+
+
+def relative_motion(p_cur: np.ndarray, p_ref: np.ndarray, K: np.ndarray) -> Optional[tuple]:
+    """(R, t, inlier mask) with ``X_ref = R · X_cur + t`` (t of unit length) from matched pixel
+    points of the current and the reference frame; None without an essential matrix."""
+    E, inl = cv2.findEssentialMat(p_cur, p_ref, K, cv2.RANSAC, 0.999, 1.0)
+    if E is None or E.shape != (3, 3):
+        return None
+    _, R, t, _, _ = cv2.recoverPose(E, p_cur, p_ref, K, distanceThresh=FAR, mask=inl.copy())
+    return R, t, inl
 
 
 def run(detector: Any, path: Optional[str] = None) -> Dict[str, float]:
@@ -36,9 +50,9 @@ def run(detector: Any, path: Optional[str] = None) -> Dict[str, float]:
         nxt, status, _ = cv2.calcOpticalFlowPyrLK(prev, cur, pts, None, **LK)
         ok = status.ravel() == 1
         p0, p1 = pts[ok].reshape(-1, 2), nxt[ok].reshape(-1, 2)
-        E, inl = cv2.findEssentialMat(p1, p0, K, cv2.RANSAC, 0.999, 1.0)
-        if E is not None and E.shape == (3, 3):
-            _, R, t, _ = cv2.recoverPose(E, p1, p0, K, mask=inl)
+        motion = relative_motion(p1, p0, K)
+        if motion is not None:
+            R, t, _ = motion
             scale = np.linalg.norm(gt[k, :3, 3] - gt[k - 1, :3, 3])
             step = np.eye(4)
             step[:3, :3], step[:3, 3] = R, scale * t.ravel()

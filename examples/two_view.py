@@ -3,8 +3,9 @@
     python examples/two_view.py [SEQ_DIR] [GAP]     # default: bundled sample, frames 0 and 5
 
 ORB, brute-force kNN with Lowe's ratio test (0.8), essential matrix (RANSAC, 1 px),
-recoverPose; prints the matches, RANSAC inliers, inlier ratio and the rotation error against
-the ground truth, with the bare detector and with it wrapped.
+recoverPose with every inlier voting (:data:`FAR`); prints the matches, RANSAC inliers,
+inlier ratio and the rotation error against the ground truth, with the bare detector and
+with it wrapped.
 """
 from __future__ import annotations
 
@@ -16,6 +17,22 @@ import numpy as np
 
 from _sample import grey, sequence
 
+FAR = 1e9
+"""recoverPose's cheirality depth limit, in baselines. The overload without it uses 50: a point
+farther away does not vote, and when none does (a short baseline) OpenCV returns the first of
+the four decompositions — often the rotation turned by 180°. 1e9: every inlier votes."""
+
+
+def relative_motion(p_cur: np.ndarray, p_ref: np.ndarray, K: np.ndarray) -> Optional[tuple]:
+    """(R, t, RANSAC inlier mask) with ``X_ref = R · X_cur + t`` (t of unit length) from matched
+    pixel points of the current and the reference frame; None without an essential matrix."""
+    E, inl = cv2.findEssentialMat(p_cur, p_ref, K, cv2.RANSAC, 0.999, 1.0)
+    if E is None or E.shape != (3, 3):
+        return None
+    # recoverPose zeroes the mask entries failing cheirality: give it a copy, keep RANSAC's
+    _, R, t, _, _ = cv2.recoverPose(E, p_cur, p_ref, K, distanceThresh=FAR, mask=inl.copy())
+    return R, t, inl
+
 
 def relative_pose(detector: Any, img0: np.ndarray, img1: np.ndarray, K: np.ndarray) -> Dict[str, Any]:
     kp0, des0 = detector.detectAndCompute(img0, None)
@@ -25,9 +42,8 @@ def relative_pose(detector: Any, img0: np.ndarray, img1: np.ndarray, K: np.ndarr
             if m.distance < 0.8 * n.distance]
     p1 = cv2.KeyPoint_convert([kp1[m.queryIdx] for m in good])
     p0 = cv2.KeyPoint_convert([kp0[m.trainIdx] for m in good])
-    E, mask = cv2.findEssentialMat(p1, p0, K, cv2.RANSAC, 0.999, 1.0)
-    _, R, t, _ = cv2.recoverPose(E, p1, p0, K, mask=mask)
-    inliers = int(mask.sum())
+    R, t, mask = relative_motion(p1, p0, K)
+    inliers = int((mask > 0).sum())
     return {"keypoints": len(kp1), "matches": len(good), "inliers": inliers,
             "inlier_ratio": inliers / max(len(good), 1), "R": R}
 
