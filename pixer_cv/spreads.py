@@ -7,9 +7,11 @@ first, then by input order) and returns **exactly** ``min(n, N)`` distinct indic
   and control): round r takes the r-th best point of every cell, best cells first;
 * ``ssc`` — suppression via square covering (Bailo et al. 2018, re-implemented from the paper's
   description): greedy covering by squares around the strongest points, the square's side found
-  by binary search so the survivors number about n (:func:`ssc_select`);
+  by binary search for a covering with at least n survivors, of which the n best are kept — all
+  from one covering, so they keep its spacing (:func:`ssc_select`);
 * ``quadtree`` — ORB-SLAM's keypoint distribution: nodes split in four until there are about
-  n of them, the best point of each node kept (:func:`quadtree_select`).
+  n of them, the best point of each node kept (:func:`quadtree_select`); all candidates in one
+  tree, whatever their pyramid level (ORB-SLAM distributes each level separately).
 
 SSC and the quadtree work on the candidates' bounding box (not every caller knows the image
 size; a detector's candidates span its detection region, as ORB-SLAM's border-cropped image).
@@ -138,18 +140,22 @@ def _survivors(xs: np.ndarray, ys: np.ndarray, half: float, limit: int) -> List[
 
 def ssc_select(points: np.ndarray, key: np.ndarray, n: int, cell: int = 0,
                tiebreak: Optional[np.ndarray] = None) -> np.ndarray:
-    """Suppression via square covering: exactly ``min(n, N)`` indices (sorted).
+    """Suppression via square covering: exactly ``min(n, N)`` indices (sorted), all survivors
+    of **one** covering.
 
     The candidates, in rank order (:func:`rank_order`), are covered greedily by open squares
     of side ``s`` around the survivors (a point within Chebyshev distance < s/2 of an earlier
-    survivor is suppressed). A binary search over integer sides s ∈ [0, ⌊2·extent⌋ + 1]
-    (extent = the larger side of the candidates' bounding box; s = 0 keeps all N > n, the top
-    keeps one) keeps the invariant survivors(lo) > n ≥ survivors(hi) and ends with
-    hi − lo = 1.
-    **Exact-n finish:** the survivors at side hi (at most n), then the survivors at side lo
-    (more than n) not yet taken, in rank order, until n — so a jump in the survivor count
-    (4 at one side, 1 at the next) fills with points spread at side lo, not with the
-    neighbours of the strongest.
+    survivor is suppressed), so the survivors of one covering are pairwise at least s/2 apart.
+    A binary search over integer sides s ∈ [0, ⌊2·extent⌋ + 1] (extent = the larger side of
+    the candidates' bounding box; s = 0 keeps all N > n, the top keeps one) keeps the
+    invariant survivors(lo) ≥ n > survivors(hi) and ends with hi − lo = 1.
+
+    **Exact n from one covering:** the n best (in rank order) of the survivors at side lo —
+    every pair of the returned points is at least lo/2 apart (Chebyshev), and the covering at
+    side lo + 1 keeps fewer than n. (n = 1: the top side's single survivor, the best point.)
+    Nothing is topped up from a second covering, where an added point could sit next to a kept
+    one. The greedy count need not fall monotonically with the side: lo is where this search
+    ends, not necessarily the largest side with n survivors.
     """
     done = _nothing_to_choose(len(points), n)
     if done is not None:
@@ -158,22 +164,28 @@ def ssc_select(points: np.ndarray, key: np.ndarray, n: int, cell: int = 0,
     n, xs, ys = int(n), pts[order, 0], pts[order, 1]
     extent = float(max(np.ptp(pts[:, 0]), np.ptp(pts[:, 1])))
     lo, hi = 0, int(math.floor(2.0 * extent)) + 1
-    below, above = _survivors(xs, ys, hi / 2.0, n), list(range(n + 1))  # at hi, at lo (s = 0: all)
-    while hi - lo > 1:
-        mid = (lo + hi) // 2
-        kept = _survivors(xs, ys, mid / 2.0, n)
-        if len(kept) > n:
-            lo, above = mid, kept
-        else:
-            hi, below = mid, kept
-    taken = set(below)
-    ranked = below + [k for k in above if k not in taken]  # positions in rank order
-    return _finish([int(order[k]) for k in ranked], order, n)
+    # _survivors(…, n − 1) stops at the n-th survivor: the covering's n best, or fewer than n
+    kept = _survivors(xs, ys, hi / 2.0, n - 1)  # the top side: one survivor, the best point
+    if len(kept) < n:
+        kept = list(range(n))  # side 0: every candidate survives; its n best in rank order
+        while hi - lo > 1:
+            mid = (lo + hi) // 2
+            at_mid = _survivors(xs, ys, mid / 2.0, n - 1)
+            if len(at_mid) >= n:
+                lo, kept = mid, at_mid
+            else:
+                hi = mid
+    return np.sort(order[np.asarray(kept[:n], np.int64)])
 
 
 def quadtree_select(points: np.ndarray, key: np.ndarray, n: int, cell: int = 0,
                     tiebreak: Optional[np.ndarray] = None) -> np.ndarray:
     """ORB-SLAM's quadtree distribution: exactly ``min(n, N)`` indices (sorted).
+
+    **All pyramid levels pooled:** the candidates are distributed together, in one tree over
+    their bounding box, whatever the octave each was detected at. ORB-SLAM distributes per
+    level — each pyramid level's keypoints in their own tree, with that level's share of the
+    budget — so this is its distribution rule, not its per-level allocation.
 
     * Initial nodes: the candidates' bounding box cut into ``max(1, min(n, ⌊W / max(H, 1) + ½⌋))``
       equal vertical strips (W, H its sides in px — by aspect ratio, as ORB-SLAM; never more

@@ -39,9 +39,11 @@ def test_response_ranked_layouts_are_the_controls(layout):
 
 @pytest.mark.parametrize("layout", ["ssc", "quadtree"])
 def test_score_ranks_inside_ssc_and_the_quadtree(layout):
-    """S = P (U = 0): A .1, B .9, C .2, D .3, E .4, F .5. SSC at n = 4: side 3 keeps B (which
-    covers A and C), D, E, F; side 2 keeps all 6 (> 4). The quadtree: the root's four children,
-    the clump's best by S is B. By response both keep A instead of B."""
+    """S = P (U = 0): A .1, B .9, C .2, D .3, E .4, F .5. SSC at n = 4: sides up to 198 keep
+    B (which covers A and C), F, E, D; at 199 D (100, 0), 99 px from B (1, 0), is covered (3
+    left): the search ends at side 198 and keeps its 4. The quadtree: the root's four
+    children, the clump's best by S is B. By response both keep A instead of B (SSC: side
+    200, D 100 px from A)."""
     s = np.array([0.1, 0.9, 0.2, 0.3, 0.4, 0.5], np.float32)
     pol = Spread(keep=1.0, pool=1.5, rank="score", layout=layout)
     got = pol.select(CORNER, s, np.zeros(6, np.float32), CORNER_RESP, (101, 101), n_bare=4)

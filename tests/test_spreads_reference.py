@@ -54,7 +54,26 @@ def ref_finish(first, order, n):
     return sorted(chosen)
 
 
+def ref_ssc_side(points, key, n, tiebreak=None):
+    """The side lo where SSC's search ends: survivors(lo) ≥ n > survivors(lo + 1) on its path
+    (the top side, one survivor, when n = 1)."""
+    ranked = [tuple(points[i]) for i in ref_order(key, tiebreak)]
+    xs, ys = [p[0] for p in points], [p[1] for p in points]
+    extent = max(max(xs) - min(xs), max(ys) - min(ys))
+    lo, hi = 0, math.floor(2 * extent) + 1
+    if len(ref_survivors(ranked, hi / 2, n)) >= n:
+        return hi
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        if len(ref_survivors(ranked, mid / 2, n)) >= n:
+            lo = mid
+        else:
+            hi = mid
+    return lo
+
+
 def ref_ssc(points, key, n, tiebreak=None):
+    """The n best survivors (rank order) of the one covering at the side the search ends at."""
     m = len(points)
     if n >= m:
         return list(range(m))
@@ -62,19 +81,8 @@ def ref_ssc(points, key, n, tiebreak=None):
         return []
     order = ref_order(key, tiebreak)
     ranked = [tuple(points[i]) for i in order]
-    xs, ys = [p[0] for p in points], [p[1] for p in points]
-    extent = max(max(xs) - min(xs), max(ys) - min(ys))
-    lo, hi = 0, math.floor(2 * extent) + 1
-    below, above = ref_survivors(ranked, hi / 2, n), list(range(n + 1))
-    while hi - lo > 1:
-        mid = (lo + hi) // 2
-        kept = ref_survivors(ranked, mid / 2, n)
-        if len(kept) > n:
-            lo, above = mid, kept
-        else:
-            hi, below = mid, kept
-    firsts = below + [k for k in above if k not in below]
-    return ref_finish([order[k] for k in firsts], order, n)
+    kept = ref_survivors(ranked, ref_ssc_side(points, key, n, tiebreak) / 2, n)
+    return sorted(order[k] for k in kept[:n])
 
 
 def ref_quadtree(points, key, n, tiebreak=None):
@@ -216,3 +224,47 @@ def test_empty_and_column_inputs_keep_their_types():
     assert spreads.spread_select(np.zeros((3, 2)), np.ones(3), 0).dtype == np.int64
     key, tb = np.array([1.0, 1.0, 2.0]), np.array([0.0, 5.0, 0.0])
     assert spreads.rank_order(key, tb.reshape(3, 1)).tolist() == spreads.rank_order(key, tb).tolist() == [2, 1, 0]
+
+
+def _chebyshev_min(pts):
+    pts = np.asarray(pts, float)
+    if len(pts) < 2:
+        return math.inf
+    d = np.max(np.abs(pts[:, None, :] - pts[None, :, :]), axis=2)
+    return float(d[~np.eye(len(pts), dtype=bool)].min())
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_ssc_takes_exactly_n_from_one_covering(seed):
+    """Issue #47 item 8, on seeded random sets (uniform, clustered, integer grids with
+    duplicates): exactly n indices, the same on a second call; every pair of the returned
+    points is at least side/2 apart (Chebyshev), side = where the search ends, and the covering
+    at side + 1 keeps fewer than n. Failed before: the top-up to n from a second covering (side
+    lo after side hi) added points within lo/2 of a kept one."""
+    rng = np.random.default_rng(100 + seed)
+    checked = 0
+    for c in range(40):
+        m = int(rng.integers(5, 90))
+        kind = c % 3
+        if kind == 0:
+            pts = rng.uniform(0, 640, (m, 2))
+        elif kind == 1:
+            centres = rng.uniform(0, 400, (3, 2))
+            pts = centres[rng.integers(0, 3, m)] + rng.normal(0, 6, (m, 2))
+        else:
+            pts = rng.integers(0, 30, (m, 2)).astype(float)
+        key = rng.normal(size=m) if c % 2 else rng.integers(0, 4, m).astype(float)
+        tb = rng.normal(size=m) if c % 4 == 1 else None
+        for n in sorted({1, 2, int(rng.integers(1, m)), m // 3 + 1, m - 1}):
+            got = spreads.ssc_select(pts, key, n, 0, tb)
+            assert len(got) == n == len(set(got.tolist())) and got.dtype == np.int64
+            assert np.array_equal(got, spreads.ssc_select(pts, key, n, 0, tb))
+            side = ref_ssc_side(pts, key, n, tb)
+            assert _chebyshev_min(pts[got]) >= side / 2, (c, n, side)
+            order = ref_order(key, tb)
+            ranked = [tuple(pts[i]) for i in order]
+            if n > 1:
+                assert len(ref_survivors(ranked, (side + 1) / 2, n)) < n
+            assert got.tolist() == sorted(order[k] for k in ref_survivors(ranked, side / 2, n)[:n])
+            checked += side > 0
+    assert checked > 100  # most cases end at a side > 0: the spacing says something

@@ -24,10 +24,13 @@ CORNER_RESP = np.array([10, 9, 8, 3, 2, 1.0])
 @pytest.mark.parametrize("n, expect", [(1, [0]), (3, [0, 4, 8]), (4, [0, 3, 6, 9]), (5, [0, 2, 4, 6, 8]),
                                        (9, [0, 1, 2, 3, 4, 5, 6, 7, 8])])
 def test_ssc_on_a_line(n, expect):
-    """Side s keeps every g-th point, g = max(1, ⌈s/2⌉). n = 5: search 0|19 → 9 (2 kept) → 4
-    (5) → 2 (10 > 5) → 3 (5): side 3 keeps 0, 2, 4, 6, 8. n = 3: → side 7, g = 4: 0, 4, 8.
-    n = 4: → side 5, g = 3: 0, 3, 6, 9. n = 1: side 19 keeps the strongest alone. n = 9: side
-    3 keeps 5, filled from side 2's survivors (all) in rank order: 1, 3, 5, 7."""
+    """Side s keeps every g-th point, g = max(1, ⌈s/2⌉); the search keeps survivors(lo) ≥ n >
+    survivors(hi) and takes the n best of side lo's survivors (issue #47: one covering).
+    n = 5: 0|19 → 9 (2 kept) → 4 (5) → 6 (4) → 5 (4): side 4 keeps 0, 2, 4, 6, 8. n = 3:
+    9 (2) → 4 (5) → 6 (4) → 7 (3) → 8 (3): side 8, g = 4: 0, 4, 8. n = 4: 9 → 4 → 6 (4) →
+    7 (3): side 6, g = 3: 0, 3, 6, 9. n = 1: side 19 keeps the strongest alone. n = 9: 9 → 4
+    (5) → 2 (10) → 3 (5): side 2 keeps all 10, its 9 best 0 … 8. (The results equal the old
+    top-up's on this line; the corner below is where they part.)"""
     assert ssc_select(LINE, LINE_RESP, n).tolist() == expect
     mirrored = ssc_select(LINE, -LINE_RESP, n)  # the rightmost strongest: the mirror image
     assert sorted((9 - mirrored).tolist()) == expect
@@ -43,14 +46,17 @@ def test_quadtree_on_a_line(n, expect):
 
 
 @pytest.mark.parametrize("n, ssc, quad", [(2, [0, 3], [0, 3]), (4, [0, 3, 4, 5], [0, 3, 4, 5]),
-                                          (5, [0, 1, 3, 4, 5], [0, 1, 2, 3, 4])])
+                                          (5, [0, 1, 2, 3, 4], [0, 1, 2, 3, 4])])
 def test_a_clustered_corner(n, ssc, quad):
     """Response top-4 is A, B, C, D (the clump). n = 4: both keep A and the three lone corners
-    (SSC: side 3 suppresses B, C; the quadtree's first split gives four one-winner nodes).
-    n = 2: SSC's count jumps from 4 (side 200) to 1 (side 201): A, then side 200's next
-    survivor D; the quadtree splits the root (4 nodes > 2) and keeps the 2 best winners A, D.
-    n = 5: SSC side 3 (4 kept) filled from side 2's survivors: B; the quadtree splits the
-    clump's node until A, B, C part (6 nodes) and keeps the 5 best winners."""
+    (SSC: sides 3 … 200 keep A, D, E, F — B and C lie within A's square —, side 201 only A:
+    the search ends at side 200; the quadtree's first split gives four one-winner nodes).
+    n = 2: SSC at side 200 again (4 ≥ 2 survivors, side 201 one): its 2 best, A and D; the
+    quadtree splits the root (4 nodes > 2) and keeps the 2 best winners A, D.
+    n = 5: SSC's sides 3 … 200 keep 4 < 5; side 2 (squares of half side 1: A, B, C are 1 px
+    apart, not < 1) keeps all 6: its 5 best, A, B, C, D, E. (Issue #47: the old top-up took
+    side 3's A, D, E, F and added side 2's B — 0, 1, 3, 4, 5 — points from two coverings.)
+    The quadtree splits the clump's node until A, B, C part (6 nodes) and keeps the 5 best."""
     assert select("response", CORNER, CORNER_RESP, 4).tolist() == [0, 1, 2, 3]
     assert ssc_select(CORNER, CORNER_RESP, n).tolist() == ssc
     assert quadtree_select(CORNER, CORNER_RESP, n).tolist() == quad
