@@ -72,9 +72,9 @@ def main(path: Optional[str] = None) -> Dict[str, Dict[str, float]]:
     import pixer_cv
 
     out = {}
-    for name in ("bare", "pixer"):
+    for name in ("bare", "wrapped"):
         detector = cv2.FastFeatureDetector_create(25)          # your code, as it was
-        if name == "pixer":
+        if name == "wrapped":
             detector = pixer_cv.wrap(detector)                 # <-- the one line
         out[name] = r = run(detector, path)
         print(f"{name:6s} ATE {r['ate_m']:.3f} m | {r['keypoints_per_detection']:.0f} keypoints "

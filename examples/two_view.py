@@ -55,9 +55,9 @@ def main(path: Optional[str] = None, gap: int = 5) -> Dict[str, Dict[str, Any]]:
     img0, img1 = grey(images[0]), grey(images[int(gap)])
     R_gt = (np.linalg.inv(gt[0]) @ gt[int(gap)])[:3, :3]   # pose of frame GAP in frame 0
     out = {}
-    for name in ("bare", "pixer"):
+    for name in ("bare", "wrapped"):
         orb = cv2.ORB_create(2000)                             # your code, as it was
-        if name == "pixer":
+        if name == "wrapped":
             orb = pixer_cv.wrap(orb)                           # <-- the one line
         r = relative_pose(orb, img0, img1, K)
         cos = (np.trace(r.pop("R").T @ R_gt) - 1) / 2

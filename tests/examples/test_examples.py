@@ -23,12 +23,12 @@ def examples():
 
 def test_klt_vo_example(examples, capsys):
     out = examples("klt_vo").main()
-    assert set(out) == {"bare", "pixer"}
+    assert set(out) == {"bare", "wrapped"}
     for r in out.values():
         assert 0 < r["ate_m"] < 1.5      # 30.5 m of trajectory
         assert r["detections"] >= 1
-    assert out["pixer"]["keypoints_per_detection"] < out["bare"]["keypoints_per_detection"]
-    assert "pixer  ATE" in capsys.readouterr().out
+    assert out["wrapped"]["keypoints_per_detection"] < out["bare"]["keypoints_per_detection"]
+    assert "wrapped ATE" in capsys.readouterr().out
 
 
 def test_two_view_example(examples):
@@ -36,7 +36,7 @@ def test_two_view_example(examples):
     for r in out.values():
         assert r["inliers"] > 30 and 0 < r["inlier_ratio"] <= 1
         assert r["rot_err_deg"] < 2.0
-    assert out["pixer"]["keypoints"] == out["bare"]["keypoints"]  # the count the client configured
+    assert out["wrapped"]["keypoints"] == out["bare"]["keypoints"]  # the count the client configured
 
 
 def test_draw_keypoints_example(examples, tmp_path):
