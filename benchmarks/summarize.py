@@ -45,19 +45,29 @@ def main(path: str) -> str:
                      f"{ratio(f'test_featureness[{b}-1241x376]', 'test_detect_and_compute[ORB-bare]')} | |")
     lines.append(f"| featureness(1241×376, default, ½ scale) / ORB-2000 | "
                  f"{ratio('test_featureness_half_scale[0.5]', 'test_detect_and_compute[ORB-bare]')} | ≤ 1.0 |")
+    targets = {"ORB": "≤ 1.25", "SIFT": "≤ 1.10", "FAST": "≤ 1.5", "GFTT": "≤ 1.5", "BRISK": "≤ 1.5"}
     for d in HANDCRAFTED:
-        for v in ("wrapped", "wrapped-half", "wrapped-fp32", "wrapped-sequential", "wrapped-torch",
-                  "wrapped-spread"):
+        for v in ("wrapped", "wrapped-spread", "pixer", "pixer-half", "pixer-fp32", "pixer-sequential",
+                  "pixer-torch"):
             lines.append(f"| {d} {v} / bare detectAndCompute | "
                          f"{ratio(f'test_detect_and_compute[{d}-{v}]', f'test_detect_and_compute[{d}-bare]')} | "
-                         f"{'≤ 2.0' if d == 'ORB' and v == 'wrapped' else ''} |")
-    lines.append(f"| VO frame with PIXER / without (ORB, bundled sample) | "
-                 f"{ratio('test_vo_frames[pixer]', 'test_vo_frames[bare]')} | ≤ 1.10 |")
-    lines.append(f"| VO frame, fewer-keypoints mode (`spread:0.5,pool=1`) / without (ORB) | "
+                         f"{targets.get(d, '') if v == 'wrapped' else ''} |")
+    lines.append(f"| VO frame, default wrap() / bare (ORB, bundled sample) | "
+                 f"{ratio('test_vo_frames[wrapped]', 'test_vo_frames[bare]')} | ≤ 1.0 |")
+    lines.append(f"| VO frame with PIXER (`policy=\"pixer\"`) / bare (ORB) | "
+                 f"{ratio('test_vo_frames[pixer]', 'test_vo_frames[bare]')} | reported |")
+    lines.append(f"| VO frame, fewer-keypoints mode (`spread:0.5,pool=1`) / bare (ORB) | "
                  f"{ratio('test_vo_frames[pixer-half]', 'test_vo_frames[bare]')} | reported |")
     for d in ("FAST", "GFTT"):
-        lines.append(f"| KLT VO frame with PIXER / without ({d}, bundled sample) | "
+        lines.append(f"| KLT VO frame, default wrap() / bare ({d}, bundled sample) | "
+                     f"{ratio(f'test_klt_vo_frames[wrapped-{d}]', f'test_klt_vo_frames[bare-{d}]')} | "
+                     f"{'≤ 1.15' if d == 'FAST' else 'reported'} |")
+        lines.append(f"| KLT VO frame with PIXER / bare ({d}) | "
                      f"{ratio(f'test_klt_vo_frames[pixer-{d}]', f'test_klt_vo_frames[bare-{d}]')} | reported |")
+    if "test_cold_start[wrapped]" in stats and "test_cold_start[bare]" in stats:
+        extra = stats["test_cold_start[wrapped]"]["median"] - stats["test_cold_start[bare]"]["median"]
+        lines.append(f"| fresh process: import pixer_cv + wrap + first ORB call, beyond bare (s, median) | "
+                     f"{extra:.3f} s | ≤ 0.3 s |")
     for a in ("SILK", "XFEAT", "SUPERPOINT", "ALIKED", "DISK"):
         lines.append(f"| {a} / ORB-2000 detectAndCompute at 640×480 | "
                      f"{ratio(f'test_adapter_640x480[{a}]', 'test_adapter_640x480[ORB]')} | |")

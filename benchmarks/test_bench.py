@@ -46,25 +46,48 @@ def test_featureness_half_scale(benchmark, frames, pixer, scale):
     _timed(benchmark, _model("default", pixer, inference_scale=scale).featureness, frames["1241x376"])
 
 
-@pytest.mark.parametrize("variant", ["bare", "wrapped", "wrapped-half", "wrapped-fp32",
-                                     "wrapped-sequential", "wrapped-torch", "wrapped-spread"])
+@pytest.mark.parametrize("variant", ["bare", "wrapped", "wrapped-spread", "pixer", "pixer-half",
+                                     "pixer-fp32", "pixer-sequential", "pixer-torch"])
 @pytest.mark.parametrize("name", DETECTORS)
 def test_detect_and_compute(benchmark, frames, pixer, name, variant):
-    """``wrapped`` = the defaults of ``pixer_cv.wrap`` (shipped int8 graph on onnxruntime, the
-    count-preserving auto policy — over-detection included —, network concurrent with the
-    detector); ``-half``: ``spread:0.5,pool=1`` (no over-detection, half the keypoints);
-    ``-fp32``: the float graph on onnxruntime; ``-sequential``: concurrent=False; ``-torch``:
-    torch backend; ``-spread``: the no-learning ``spread`` control (``rank=response``: the same
-    over-detection and grid, no network)."""
+    """``wrapped`` = ``pixer_cv.wrap(det)``'s defaults (issue #46: the count-preserving
+    no-learning spread over max(32, ⌊√(H·W/n)⌋)-px cells, over-detection included, no network);
+    ``wrapped-spread``: the 32-px ``spread`` control (``rank=response``); ``pixer``: PIXER's
+    learned choice (``policy="pixer"``: shipped int8 graph on onnxruntime, network concurrent
+    with the detector); ``-half``: ``spread:0.5,pool=1`` (no over-detection, half the
+    keypoints, S-ranked); ``-fp32``: the float graph on onnxruntime; ``-sequential``:
+    concurrent=False; ``-torch``: torch backend."""
     benchmark.group = f"detectAndCompute-{name}-1241x376"
     det = features.create(name)
-    if variant != "bare":
-        backend = {"wrapped-torch": "torch", "wrapped-fp32": "onnxruntime"}.get(variant, "default")
-        policy = {"wrapped-half": "spread:0.5,pool=1",
-                  "wrapped-spread": "spread:keep=1,pool=1.5,rank=response"}.get(variant)
+    if variant == "wrapped":
+        det = pixer_cv.wrap(det)
+    elif variant == "wrapped-spread":
+        det = pixer_cv.wrap(det, policy="spread:keep=1,pool=1.5,rank=response")
+    elif variant != "bare":
+        backend = {"pixer-torch": "torch", "pixer-fp32": "onnxruntime"}.get(variant, "default")
+        policy = "spread:0.5,pool=1" if variant == "pixer-half" else "pixer"
         det = pixer_cv.wrap(det, model=_model(backend, pixer), policy=policy,
-                            concurrent=variant != "wrapped-sequential")
+                            concurrent=variant != "pixer-sequential")
     _timed(benchmark, det.detectAndCompute, frames["1241x376"], None)
+
+
+@pytest.mark.parametrize("variant", ["bare", "wrapped"])
+def test_cold_start(benchmark, variant):
+    """A fresh process: ``import cv2`` (and ``pixer_cv``), build ORB-2000 (wrapped with the
+    default), one ``detectAndCompute`` on a KITTI frame; the process's wall time (per round)."""
+    import subprocess
+    import sys
+
+    from pixer_cv.data.sequences import sample_path
+
+    frame = str(sample_path() / "images" / "000000.png")
+    code = ("import cv2\n" + ("import pixer_cv\n" if variant == "wrapped" else "")
+            + f"img = cv2.imread({frame!r}, cv2.IMREAD_GRAYSCALE)\n"
+            + ("det = pixer_cv.wrap(cv2.ORB_create(2000))\n" if variant == "wrapped" else "det = cv2.ORB_create(2000)\n")
+            + "kps, des = det.detectAndCompute(img, None)\nassert len(kps) == 2000\n")
+    benchmark.group = "cold-start-ORB"
+    benchmark.pedantic(lambda: subprocess.run([sys.executable, "-c", code], check=True), rounds=10, iterations=1,
+                       warmup_rounds=2)
 
 
 def test_batch_throughput(benchmark, frames, pixer):
@@ -79,7 +102,7 @@ def test_single_throughput(benchmark, frames, pixer):
     benchmark(lambda: [pixer.featureness(b) for b in batch])
 
 
-@pytest.mark.parametrize("variant", ["bare", "pixer", "pixer-half"])
+@pytest.mark.parametrize("variant", ["bare", "wrapped", "pixer", "pixer-half"])
 def test_vo_frames(benchmark, pixer, variant):
     """Whole VO run over the first 30 frames of the bundled sample (per-frame = total / 30)."""
     from pixer_cv.data.sequences import load_sequence, sample_path
@@ -89,18 +112,20 @@ def test_vo_frames(benchmark, pixer, variant):
     seq = load_sequence(sample_path(), max_frames=30)
     model = _model("default", pixer)
 
-    def run():  # wrap()'s defaults: the auto policy, network concurrent with the detector
+    def run():  # wrapped: wrap()'s defaults; pixer: PIXER's learned choice, network concurrent
         det = features.create("ORB")
-        if variant != "bare":
+        if variant == "wrapped":
+            det = pixer_cv.wrap(det)
+        elif variant != "bare":
             det = pixer_cv.wrap(det, model=model,
-                                policy="spread:0.5,pool=1" if variant == "pixer-half" else None)
+                                policy="spread:0.5,pool=1" if variant == "pixer-half" else "pixer")
         return run_vo(seq, det)
 
     benchmark.pedantic(run, rounds=3, iterations=1)
 
 
 @pytest.mark.parametrize("name", ["FAST", "GFTT"])
-@pytest.mark.parametrize("variant", ["bare", "pixer"])
+@pytest.mark.parametrize("variant", ["bare", "wrapped", "pixer"])
 def test_klt_vo_frames(benchmark, pixer, variant, name):
     """KLT-tracking VO over the first 30 frames of the bundled sample (re-detect below 1500
     tracks; per-frame = total / 30): a detector that keeps fewer keypoints re-detects more."""
@@ -113,8 +138,10 @@ def test_klt_vo_frames(benchmark, pixer, variant, name):
 
     def run():
         det = features.create(name)
-        if variant == "pixer":
-            det = pixer_cv.wrap(det, model=model)
+        if variant == "wrapped":
+            det = pixer_cv.wrap(det)
+        elif variant == "pixer":
+            det = pixer_cv.wrap(det, model=model, policy="pixer")
         return run_klt_vo(seq, det)
 
     benchmark.pedantic(run, rounds=3, iterations=1)
