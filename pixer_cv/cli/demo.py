@@ -32,6 +32,7 @@ def run(args) -> int:
     import functools
 
     from ..eval.table import default_make_detector, run_table
+    from ..extras import install_command
     from ..runtime.pixer import Pixer
     from ..training.validate import heatmaps
 
@@ -53,7 +54,7 @@ def run(args) -> int:
     print((out / "table.md").read_text(encoding="utf-8"))
     plot = trajectory_plot(seq, detectors[0], rows, out / "trajectory.png")
     print(f"wrote {out / 'table.md'}, {out / 'table.csv'}, overlays {maps['P']}, {maps['U']}, {maps['F']}"
-          + (f" and {plot}" if plot else " (no trajectory plot: pip install 'pixer_cv[viz]')"))
+          + (f" and {plot}" if plot else " (no trajectory plot: " + install_command("viz") + ")"))
     return 0
 
 

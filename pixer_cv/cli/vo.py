@@ -257,8 +257,10 @@ def _plot(seq: Any, results: List[Any], path: str, title: str) -> bool:
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
     except ImportError:
+        from ..extras import install_command
+
         print(
-            "pixer-cv vo: --plot needs matplotlib (pip install 'pixer_cv[viz]'); no plot written",
+            f"pixer-cv vo: --plot needs matplotlib ({install_command('viz')}); no plot written",
             file=sys.stderr,
         )
         return False

@@ -47,6 +47,10 @@ def parse_executor(text: Optional[str]) -> Tuple[str, Optional[str]]:
         raise ValueError("the local executor takes no address")
     if sep and not address:
         raise ValueError(f"executor {text!r}: give an address after 'ray:' or none at all")
+    if name == "ray":
+        from ..extras import needs
+
+        needs("ray", "--executor ray")
     return name, (address or None)
 
 
@@ -167,7 +171,9 @@ class _RayPool:
             import ray
             from ray.util.multiprocessing import Pool
         except ImportError as exc:
-            raise ImportError("--executor ray needs Ray: pip install 'pixer_cv[cluster]'") from exc
+            from ..extras import install_command
+
+            raise ImportError(f"--executor ray needs Ray: {install_command('cluster')}") from exc
         self._started = False
         if address is not None and not _reachable(address):
             raise ValueError(f"could not reach a Ray cluster at {address}: nothing answers there "

@@ -15,7 +15,10 @@ def _square(x, y=0):
     return x * x + y
 
 
-def test_parse_executor():
+def test_parse_executor(monkeypatch):
+    from pixer_cv import extras
+
+    monkeypatch.setattr(extras, "missing", lambda m: False)  # the forms, with or without Ray here
     assert parse_executor(None) == ("local", None) and parse_executor("local") == ("local", None)
     assert parse_executor("ray") == ("ray", None) and parse_executor("RAY:auto") == ("ray", "auto")
     assert parse_executor("ray:ray://head:10001") == ("ray", "ray://head:10001")
@@ -57,7 +60,13 @@ def test_ray_missing_is_a_clear_error(monkeypatch):
         return real(name, *a, **k)
 
     monkeypatch.setattr(builtins, "__import__", no_ray)
-    with pytest.raises(ImportError, match=r"pixer_cv\[cluster\]"):
+    from pixer_cv import extras
+
+    monkeypatch.setattr(extras, "missing", lambda m: m == "ray")
+    with pytest.raises(ValueError, match=r"--executor ray needs ray, which is not installed: .*\[cluster\]'$"):
+        run_tasks(_square, [(1,)], 2, "ray")
+    monkeypatch.setattr(extras, "missing", lambda m: False)  # found, but its import fails: the pool says so
+    with pytest.raises(ImportError, match=r"--executor ray needs Ray: .*\[cluster\]'$"):
         run_tasks(_square, [(1,)], 2, "ray")
 
 
