@@ -45,7 +45,9 @@ def export_onnx(net: PixerNet, out: Union[str, Path, io.BytesIO, None] = None, *
     """
     module = _Predict(fold_batchnorm(net)).eval()
     m = max(net.config.pad_multiple, net.config.stride, 1)
-    dummy = torch.zeros(1, 1, height or 8 * m, width or 12 * m)
+    # the trace input must survive the network's valid convolutions (silk-vgg4 shrinks by 2 × border)
+    grow = -(-2 * int(getattr(net.config, "border", 0)) // m) * m
+    dummy = torch.zeros(1, 1, height or 8 * m + grow, width or 12 * m + grow)
     outputs = ["prob", "uncertainty"] + (["utility"] if getattr(net, "utility_head", None) is not None else [])
     dynamic = None if (height and width) else {"image": {0: "batch", 2: "height", 3: "width"},
                                                 **{o: {0: "batch", 2: "h", 3: "w"} for o in outputs}}
