@@ -209,3 +209,18 @@ def test_only_the_utility_veto_widens():
     assert parse_policy(AUTO_UTILITY).widens()
     assert not parse_policy("spread:keep=1,pool=1.5,rank=response,veto=0.2").widens()
     assert not parse_policy("fixed:0,0.1").widens()
+
+
+def test_a_half_given_threshold_pair():
+    """issue #47: p_t alone is refused (σ_t = 0.10 would silently keep ~0 keypoints); σ_t alone
+    takes the paper's p_t = 0."""
+    from pixer_cv.policies import Fixed, resolve_policy
+
+    with pytest.raises(ValueError, match=r"p_t=0.2 was given without sigma_t: give both .*sigma_t=1 keeps by P alone"):
+        resolve_policy(p_t=0.2)
+    with pytest.raises(ValueError, match="p_t must be in"):
+        resolve_policy(p_t=1.5)  # a bad value is named first
+    assert resolve_policy(sigma_t=0.3) == Fixed(0.0, 0.3)
+    assert resolve_policy(p_t=0.2, sigma_t=1.0) == Fixed(0.2, 1.0)
+    with pytest.raises(ValueError, match="without sigma_t"):
+        pixer_cv.wrap(cv2.ORB_create(), p_t=0.2)
