@@ -39,8 +39,9 @@ def register(subparsers: Any) -> None:
 
     t = subparsers.add_parser(
         "table",
-        help="Table-I comparison: baseline / +PIXER / equal-count controls (random, response, spread, ssc, quadtree)",
-        description="Run baseline, +PIXER and equal-count controls for every sequence x detector.",
+        help="Table-I comparison: baseline / wrap()'s default / PIXER / equal-count controls (random, response, spread, ssc, quadtree)",
+        description="Run the bare detector (baseline), wrap()'s default (default), PIXER's learned choice "
+                    "(pixer) and equal-count controls for every sequence x detector.",
     )
     t.add_argument("seq_dirs", nargs="+", help="sequence folders (or 'sample')")
     t.add_argument("--detectors", default="ORB", help="comma-separated feature types, default ORB")
