@@ -53,10 +53,13 @@ class Deferred:
 
     Attributes:
         keypoints: the surviving candidates, in order (a describe-all call's keypoints).
+        taken: (K,) int64 indices of ``keypoints`` among the candidates given to :func:`defer`
+            (None when not known).
     """
 
-    def __init__(self, describe: Describe, keypoints: Tuple[cv2.KeyPoint, ...]) -> None:
-        self._describe, self.keypoints = describe, keypoints
+    def __init__(self, describe: Describe, keypoints: Tuple[cv2.KeyPoint, ...],
+                 taken: Optional[np.ndarray] = None) -> None:
+        self._describe, self.keypoints, self.taken = describe, keypoints, taken
 
     def rows(self, indices: np.ndarray) -> Optional[np.ndarray]:
         """(K, D) descriptor rows of ``keypoints[indices]`` (int (K,), sorted), equal to those
@@ -100,4 +103,5 @@ def defer(extractor: Any, describe: Describe, shape: Tuple[int, int],
         return None
     h, w = shape
     alive = (pts[:, 0] >= b) & (pts[:, 0] < w - b) & (pts[:, 1] >= b) & (pts[:, 1] < h - b)
-    return Deferred(describe, pick(candidates, np.flatnonzero(alive)))
+    taken = np.flatnonzero(alive)
+    return Deferred(describe, pick(candidates, taken), taken)

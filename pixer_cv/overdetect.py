@@ -202,6 +202,8 @@ class Candidates:
         describe: asked for deferred descriptors and given them (:mod:`pixer_cv.describe`):
             ``describe(indices)`` → the (K, D) rows of ``keypoints[indices]`` a describe-all
             call gives (None for K = 0); ``descriptors`` is then None.
+        responses: (M,) float64 ``KeyPoint.response`` of ``keypoints`` when already read (the
+            selection reuses them instead of reading M keypoints again), else None.
     """
 
     keypoints: Tuple[cv2.KeyPoint, ...]
@@ -209,6 +211,7 @@ class Candidates:
     n_bare: int
     factor: float
     describe: Optional[Callable[[np.ndarray], Optional[np.ndarray]]] = None
+    responses: Optional[np.ndarray] = None
 
 
 def _strongest(keypoints: Sequence[cv2.KeyPoint], n: int, resp: Optional[np.ndarray] = None) -> np.ndarray:
@@ -401,9 +404,9 @@ class OverDetector:
         limit = int(math.ceil(self.factor * n_bare))
         if len(kps) > limit:
             keep = _strongest(kps, limit, resp)
-            kps = pick(kps, keep)
+            kps, resp = pick(kps, keep), resp[keep]
             des = None if des is None else np.ascontiguousarray(des[keep])
-        return Candidates(kps, des, n_bare, self.factor)
+        return Candidates(kps, des, n_bare, self.factor, responses=resp)
 
     def _paired(self, lever: Lever, image: np.ndarray, mask: Optional[np.ndarray],
                 invoke: Any, deferred: bool = False) -> Candidates:
@@ -426,7 +429,8 @@ class OverDetector:
         if lever.widened is not None and knob.kind == "cap" and len(raw) < limit:
             raw, resp = _bare_detect(lever.widened, image, mask, invoke), None  # the cap was not reached
         if len(raw) > limit:
-            raw = pick(raw, _strongest(raw, limit, resp))
+            top = _strongest(raw, limit, resp)
+            raw, resp = pick(raw, top), (None if resp is None else resp[top])
         later = (defer(self.detector.extractor, lambda k: invoke(self.detector, "compute", image, k),
                        image.shape[:2], raw, self._border_checked) if deferred else None)
         if later is None:
@@ -435,7 +439,10 @@ class OverDetector:
         else:
             kps, des = later.keypoints, None
         n_bare = int(np.count_nonzero(np.isin(_positions(kps), _positions(bare))))
-        return Candidates(kps, des, n_bare, self.factor, None if later is None else later.rows)
+        known = None  # the responses of kps, where raw's were read and kps is a known subset of raw
+        if resp is not None and later is not None and later.taken is not None:
+            known = resp[later.taken]
+        return Candidates(kps, des, n_bare, self.factor, None if later is None else later.rows, known)
 
 
 def _bare_detect(target: Any, image: np.ndarray, mask: Optional[np.ndarray], invoke: Any) -> tuple:

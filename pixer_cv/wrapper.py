@@ -348,7 +348,8 @@ class FeaturenessDetector:
                     utility = feat.utility_at(pts[idx])
             else:  # a policy that reads neither P nor U
                 prob = unc = np.zeros(len(idx), np.float32)
-            resp = responses(keypoints)[idx].astype(np.float32)
+            read = cands.responses if cands.responses is not None else responses(keypoints)
+            resp = read[idx].astype(np.float32)
             chosen = self._policy.select(pts[idx], prob, unc, resp, shape, n_bare=cands.n_bare,
                                          utility_at=utility)
             if chosen is not None:

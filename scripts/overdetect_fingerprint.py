@@ -3,8 +3,9 @@
     python scripts/overdetect_fingerprint.py OUT.json     # then diff two OUT.json files
 
 Per detector (the count tables' seven) and frame (the bundled sample, KITTI 00, the desk and
-7-Scenes, evenly spaced), a digest of: the wrapped detector's ``detectAndCompute`` (default
-policy, and a calibrated model's widening policy), the controls' candidates
+7-Scenes, evenly spaced), a digest of: the wrapped detector's ``detectAndCompute`` (PIXER's
+policy with the shipped model, wrap()'s no-network default, and a calibrated model's widening
+policy), the controls' candidates
 (``eval.table.control_detector``: keypoints, descriptors, bare count) and the wrapped ``detect``.
 """
 from __future__ import annotations
@@ -48,7 +49,8 @@ def main(out: str) -> int:
         for name in ("ORB", "SIFT", "BRISK", "FAST", "GFTT", "FAST25", "ORB_FT2"):
             if name not in features.available():
                 continue
-            wrapped = pixer_cv.wrap(features.create(name), model=model)
+            wrapped = pixer_cv.wrap(features.create(name), model=model)  # a model: PIXER's choice
+            default = pixer_cv.wrap(features.create(name))  # wrap()'s default (issue #46): no network
             widened = pixer_cv.wrap(features.create(name), weights=calibrated) if calibrated.is_file() else None
             cands = control_detector(default_make_detector, name)(name, True)
             describes = name != "FAST25"  # the KLT client's FAST has no descriptor
@@ -56,11 +58,14 @@ def main(out: str) -> int:
                 img = seq.image(i)
                 key = f"{seq.name}/{name}/{i}"
                 res[key + "/wrapped-detect"] = digest(wrapped.detect(img))
+                res[key + "/default-detect"] = digest(default.detect(img))
                 k = cands.detect(img)
                 res[key + "/candidates-detect"] = digest(k, None, cands.last_n_bare)
                 if describes:
                     k, d = wrapped.detectAndCompute(img, None)
                     res[key + "/wrapped"] = digest(k, d)
+                    k, d = default.detectAndCompute(img, None)
+                    res[key + "/default"] = digest(k, d)
                     k, d = cands.detectAndCompute(img, None)
                     res[key + "/candidates"] = digest(k, d, cands.last_n_bare)
                 if widened is not None:
