@@ -1,35 +1,31 @@
-"""The README's claim and results table, computed from the result files (run by build_docs.py).
+"""The README's generated lines, computed from the result files (run by build_docs.py).
 
-    python scripts/readme_summary.py      # print both; scripts/build_docs.py writes them
+    python scripts/readme_summary.py      # print them; scripts/build_docs.py writes them
 
 Sources (each written by the command its docs section names):
 
-* ``results/pose_quality/summary.md`` — two-view pose failures per pair, paired against
-  ``spread`` (cluster-bootstrap 95 % intervals), row ``**training + dev**``;
-* ``results/count_default/summary.md`` — VO ATE per row; the held-out desk rows;
-* ``BENCH`` (one CPU's file in benchmarks/results/) — wrapped / bare ORB ``detectAndCompute`` (median ratio).
+* ``results/pose_quality_budgets/choice.json`` — the declared budget comparison (issue #46):
+  the one default the rule named and its sentence;
+* ``results/client_patterns/report.md`` — the two client patterns with the default (its last line);
+* ``BENCH`` (one CPU's file in benchmarks/results/) — ORB ``detectAndCompute`` time ÷ bare (median)
+  for the default, the 32-px ``spread`` and ``policy="pixer"``.
 
-Outputs: ``results/readme_claim.md`` (what the learning adds, with its interval) and
-``results/readme_table.md`` (bare / default / ``spread``), included by README.md.
+Outputs: ``results/readme_claim.md`` (what the default is and why, from the rule) and
+``results/readme_table.md`` (what wrapping costs), included by README.md.
 """
 from __future__ import annotations
 
-import math
-import re
+import json
 import sys
 from pathlib import Path
-from typing import Callable, Dict, List, Optional, Tuple
+from typing import Callable, Dict, List
 
 ROOT = Path(__file__).resolve().parents[1]
-POSE = "results/pose_quality/summary.md"
-COUNT = "results/count_default/summary.md"
+CHOICE = "results/pose_quality_budgets/choice.json"
+CLIENTS = "results/client_patterns/report.md"
 BENCH = "benchmarks/results/x86_64-avx2.md"  # the CPU the README cites (one file per ISA)
-POSE_ROW = "**training + dev**"
-DESK = "desk (held out)"
-_CELL = re.compile(r"^(?P<fail>[\d.]+) \((?P<d>[+-]?[\d.]+) \[(?P<lo>[+-]?[\d.]+), (?P<hi>[+-]?[\d.]+)\]\)$")
-
-Failure = Tuple[float, Optional[Tuple[float, float, float]]]
-"""(fail %, (Δ vs ``spread``, low, high) in points, or None for ``spread`` itself)."""
+VARIANTS = (("default", "wrapped"), ("spread", "wrapped-spread"), ("pixer", "pixer"))
+"""README column → the benchmark variant of ``test_detect_and_compute``."""
 
 
 def table_rows(text: str) -> List[List[str]]:
@@ -42,90 +38,51 @@ def table_rows(text: str) -> List[List[str]]:
     return rows
 
 
-def pose_failures(text: str, row: str = POSE_ROW) -> Dict[str, Failure]:
-    """``bare``, ``pixer`` (the default) and ``spread`` of the pose-quality summary's ``row``,
-    and ``cases`` (its pair × detector × seed count, as (n, None))."""
-    rows = table_rows(text)
-    header = rows[0]
-    found = [r for r in rows if r[0] == row]
-    if not found:
-        raise ValueError(f"{POSE}: no row {row!r}")
-    out: Dict[str, Failure] = {"cases": (float(found[0][1]), None)}
-    for name in ("bare", "pixer", "spread"):
-        col = next(i for i, h in enumerate(header) if h.startswith(f"`{name}`"))
-        cell = found[0][col]
-        m = _CELL.match(cell)
-        out[name] = ((float(m["fail"]), (float(m["d"]), float(m["lo"]), float(m["hi"]))) if m
-                     else (float(cell), None))
-    return out
-
-
-def desk_ate(text: str) -> Tuple[int, float, float, int]:
-    """Over the held-out desk rows of the count summary: (rows, geometric-mean ATE default /
-    bare, the same for ``spread``, rows where the default's ATE is below ``spread``'s)."""
-    rows = [r for r in table_rows(text) if r[0] == DESK]
-    if not rows:
-        raise ValueError(f"{COUNT}: no {DESK!r} rows")
-    ates = [[float(v) for v in r[3].split("/")] for r in rows]
-    geo = [math.exp(sum(math.log(a[k] / a[0]) for a in ates) / len(ates)) for k in (1, 2)]
-    return len(rows), geo[0], geo[1], sum(a[1] < a[2] for a in ates)
-
-
 def orb_cost(text: str) -> Dict[str, str]:
-    """Median wrapped / bare ORB ``detectAndCompute`` ratios: ``default`` (``wrapped``) and,
-    when benchmarked, ``spread`` (``wrapped-spread``); plus ``machine``."""
-    out = {"machine": next((l.split(":", 1)[1].split(";")[0].strip() for l in text.splitlines()
-                            if l.startswith("Machine:")), "?")}
-    for key, variant in (("default", "wrapped"), ("spread", "wrapped-spread")):
+    """Median ORB ``detectAndCompute`` ratios to bare per README column (:data:`VARIANTS`, those
+    benchmarked), plus ``machine``."""
+    out = {"machine": next((line.split(":", 1)[1].split(";")[0].strip() for line in text.splitlines()
+                            if line.startswith("Machine:")), "?")}
+    for key, variant in VARIANTS:
         for r in table_rows(text):
             if r[0] == f"ORB {variant} / bare detectAndCompute" and "median" in r[1]:
                 out[key] = r[1].split("/")[-1].replace("(median)", "").strip()
     return out
 
 
-def _points(d: Tuple[float, float, float]) -> str:
-    return f"{d[0]:+.1f} [{d[1]:+.1f}, {d[2]:+.1f}]"
+def claim(choice: Dict, clients_last_line: str) -> str:
+    """What the default is, from the rule's answer, and the client-pattern line."""
+    policy = choice.get("one_default")
+    cells = choice.get("cells", {})
+    run = [k for k, v in cells.items() if "missing" not in v]
+    picks = sorted({v["rule_choice"] for k, v in cells.items() if "missing" not in v})
+    learned = sorted({v["rule_choice"] for k, v in cells.items() if "missing" not in v
+                      and v["candidates"].get(v["rule_choice"], {}).get("learned")})
+    head = (f"The declared rule chose a no-learning spread in every one of the {len(run)} budget × estimator "
+            f"cells run ({', '.join(picks)})" if not learned else
+            f"The declared rule chose a learned ranking in {len(learned)} of the {len(run)} cells run")
+    return (f"{head}; {choice.get('one_default_sentence', '')} "
+            f"Default: `{policy}`. Client code: {clients_last_line.strip('* ')}").strip()
 
 
-def claim(pose: Dict[str, Failure]) -> str:
-    """Two sentences: what the grid does, what the learned ranking adds (with its interval)."""
-    bare, pixer = pose["bare"][1], pose["pixer"][1]
-    grid = ("Most of the gain comes from spreading the same count over a 32-px grid, which needs no "
-            "learning" if bare[1] > 0 else "Spreading the same count over a 32-px grid (no learning) "
-            "shows no clear gain")
-    learned = ("its interval includes zero: no measured gain from the learning yet" if pixer[1] <= 0 <= pixer[2]
-               else "fewer failures, the interval excludes zero" if pixer[2] < 0
-               else "more failures, the interval excludes zero")
-    return (f"{grid}: the bare detector's two-view poses fail {_points(bare)} points more often "
-            f"than the no-learning `spread` control's. The learned ranking (the default) changes "
-            f"failures by {_points(pixer)} points against `spread` — {learned}.")
-
-
-def table(pose: Dict[str, Failure], desk: Tuple[int, float, float, int], cost: Dict[str, str]) -> str:
-    n, geo_default, geo_spread, below = desk
-
-    def fail(name: str) -> str:
-        f, d = pose[name]
-        return f"{f:.1f} %" + ("" if d is None else f" ({_points(d)})")
-
-    rows = ["| | bare detector | default `wrap()` | `spread` (no learning) |", "|---|---|---|---|",
-            f"| two-view pose failures, {pose['cases'][0]:.0f} pair × detector × seed cases "
-            f"(Δ points vs `spread`, 95 % CI) | {fail('bare')} | "
-            f"{fail('pixer')} | {fail('spread')} |",
-            f"| VO ATE ÷ bare, held-out desk ({n} rows, geometric mean) | 1 | {geo_default:.2f} | "
-            f"{geo_spread:.2f} |",
-            f"| ORB `detectAndCompute` time ÷ bare (median; {cost['machine']}) | 1 | "
-            f"{cost.get('default', 'n/a')} | {cost.get('spread', 'not benchmarked yet')} |"]
-    return "\n".join(rows) + (f"\n\nDefault ATE below `spread`'s on {below} of the {n} desk rows. "
-                              f"Sources: `{POSE}`, `{COUNT}`, `{BENCH}`.")
+def table(cost: Dict[str, str]) -> str:
+    rows = ["| ORB-2000 `detectAndCompute`, 1241×376 | bare | default `wrap(det)` | 32-px `spread` | `policy=\"pixer\"` |",
+            "|---|---|---|---|---|",
+            f"| time ÷ bare (median; {cost['machine']}) | 1 | {cost.get('default', 'n/a')} | "
+            f"{cost.get('spread', 'n/a')} | {cost.get('pixer', 'n/a')} |"]
+    return "\n".join(rows) + f"\n\nSource: `{BENCH}` (`bash benchmarks/run.sh`)."
 
 
 def generated(root: Path = ROOT) -> Dict[str, Callable[[], str]]:
     """Output path (relative to ``root``) → its text, from the result files."""
     read = lambda rel: (root / rel).read_text(encoding="utf-8")  # noqa: E731
-    return {"results/readme_claim.md": lambda: claim(pose_failures(read(POSE))),
-            "results/readme_table.md": lambda: table(pose_failures(read(POSE)), desk_ate(read(COUNT)),
-                                                     orb_cost(read(BENCH)))}
+
+    def last_line(rel: str) -> str:
+        lines = [ln for ln in read(rel).splitlines() if ln.strip()]
+        return lines[-1] if lines else ""
+
+    return {"results/readme_claim.md": lambda: claim(json.loads(read(CHOICE)), last_line(CLIENTS)),
+            "results/readme_table.md": lambda: table(orb_cost(read(BENCH)))}
 
 
 if __name__ == "__main__":
