@@ -44,7 +44,7 @@ from .protocols import PROBES, Feature2DLike, ImageOrList, KeyPoints, Mask
 from .runtime.pixer import NORMALIZERS, Featureness, Pixer
 from .keypoints import pick, responses
 from .overdetect import Candidates, OverDetector
-from .runtime.preprocess import check_image, check_mask, pixel_index
+from .runtime.preprocess import check_image, check_mask, check_range, pixel_index
 
 @dataclass(frozen=True)
 class Mode:
@@ -161,10 +161,24 @@ def _call(detector: Any, method: str, *args: Any, **kwargs: Any) -> Any:
     except cv2.error as exc:
         image = args[0] if args else None
         desc = (f"input image of shape {getattr(image, 'shape', '?')} and dtype {getattr(image, 'dtype', '?')}")
-        first = str(exc).strip().splitlines()[-1] if str(exc).strip() else "cv2.error"
+        said = " ".join(line.strip() for line in str(exc).strip().splitlines() if line.strip()) or "cv2.error"
         raise DetectorInputError(
-            f"the wrapped detector's {type(detector).__name__}.{method} raised cv2.error ({desc}): {first}"
+            f"the wrapped detector's {type(detector).__name__}.{method} raised cv2.error ({desc})"
+            f"{_input_hint(image)}. OpenCV said: {said}"
         ) from exc
+
+
+def _input_hint(image: Any) -> str:
+    """The likely cause and its fix, for an image dtype OpenCV's detectors reject ('' otherwise)."""
+    dtype = getattr(image, "dtype", None)
+    if dtype is None:
+        return ""
+    if np.dtype(dtype).kind == "f":
+        return (": OpenCV's detectors want 8-bit images — for a float image in [0, 1] pass "
+                "(image * 255).round().astype(np.uint8)")
+    if np.dtype(dtype) == np.uint16:
+        return ": OpenCV's detectors want 8-bit images — for a 16-bit image pass (image // 257).astype(np.uint8)"
+    return ""
 
 
 class FeaturenessDetector:
@@ -368,7 +382,7 @@ class FeaturenessDetector:
         """Keypoints of ``image`` where F (and ``mask``) keep; lists in → lists out."""
         if isinstance(image, (list, tuple)):
             return [self.detect(img, m) for img, m in zip(image, self._masks_for(image, mask))]
-        check_image(image)
+        check_range(check_image(image))
         if image.shape[0] == 0 or image.shape[1] == 0:
             return ()
         cands, keep = self._run_detector("detect", image, mask)
@@ -380,7 +394,7 @@ class FeaturenessDetector:
         """(keypoints, descriptors) where F (and ``mask``) keep; descriptors None when empty."""
         if useProvidedKeypoints:
             return self._detector.detectAndCompute(image, mask, descriptors, True)
-        check_image(image)
+        check_range(check_image(image))
         if image.shape[0] == 0 or image.shape[1] == 0:
             return (), None
         cands, keep = self._run_detector("detectAndCompute", image, mask, descriptors)

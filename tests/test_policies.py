@@ -176,6 +176,37 @@ def test_detector_input_error_names_the_detector_not_the_image(camera):
         w.detect(camera.astype(np.float64) / 255.0)
 
 
+@pytest.mark.parametrize("policy", [None, "pixer"])
+@pytest.mark.parametrize("concurrent", [True, False])
+def test_one_input_check_on_every_path(camera, policy, concurrent):
+    """issue #47: a float image in 0–255 gets the range message whatever the path (the default
+    runs no network; PIXER concurrent or not); a uint16 image gets OpenCV's whole message, the
+    cause and the fix."""
+    import cv2 as _cv2
+
+    import pixer_cv
+    from pixer_cv.wrapper import DetectorInputError
+
+    w = pixer_cv.wrap(_cv2.ORB_create(100), policy=policy, concurrent=concurrent)
+    for method in (w.detect, lambda img: w.detectAndCompute(img, None)):
+        with pytest.raises(ValueError, match=r"float image must be in \[0, 1\], got range \[0, 255\] \(divide by 255"):
+            method(camera.astype(np.float32))
+        with pytest.raises(ValueError, match="NaN or inf"):
+            method(np.full((64, 64), np.nan, np.float32))
+    with pytest.raises(DetectorInputError) as exc:
+        w.detect(camera.astype(np.uint16) * 257)
+    msg = str(exc.value)
+    assert "dtype uint16" in msg and "(image // 257).astype(np.uint8)" in msg
+    # OpenCV's whole message, its lines joined (the first names the function, the last the check)
+    try:
+        _cv2.ORB_create(100).detect(camera.astype(np.uint16) * 257)
+    except _cv2.error as raw:
+        lines = [ln.strip() for ln in str(raw).strip().splitlines() if ln.strip()]
+    assert len(lines) > 1 and msg.endswith("OpenCV said: " + " ".join(lines))
+    with pytest.raises(DetectorInputError, match=r"\(image \* 255\)\.round\(\)\.astype\(np\.uint8\)"):
+        w.detect(camera.astype(np.float64) / 255.0)
+
+
 def test_auto_follows_the_models_utility_head():
     """``auto`` = AUTO without a model; with a model the caller chose, ``pixer`` of it: PIXER
     without a utility head; with one, the card's policy (or AUTO_UTILITY). The texts "auto"

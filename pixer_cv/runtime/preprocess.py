@@ -33,12 +33,10 @@ def check_image(image: object, name: str = "image") -> np.ndarray:
     return image
 
 
-def to_grey_float(image: np.ndarray, name: str = "image") -> np.ndarray:
-    """Convert a validated image to float32 grey H×W in [0, 1] (see module docstring)."""
-    image = check_image(image, name)
-    if image.shape[0] == 0 or image.shape[1] == 0:
-        raise ValueError(f"{name} is empty (shape {image.shape})")
-    if image.dtype.kind == "f":
+def check_range(image: np.ndarray, name: str = "image") -> np.ndarray:
+    """A float ``image`` must be finite and in [0, 1] (ValueError naming the fix); other dtypes
+    pass unchanged. The one range check of every path (network or not, concurrent or not)."""
+    if image.dtype.kind == "f" and image.size:
         if not np.isfinite(image).all():
             raise ValueError(f"{name} contains NaN or inf")
         lo, hi = float(image.min()), float(image.max())
@@ -47,7 +45,16 @@ def to_grey_float(image: np.ndarray, name: str = "image") -> np.ndarray:
                 f"float {name} must be in [0, 1], got range [{lo:.4g}, {hi:.4g}] "
                 "(divide by 255 for 8-bit data)"
             )
-        grey = image.astype(np.float32, copy=False)
+    return image
+
+
+def to_grey_float(image: np.ndarray, name: str = "image") -> np.ndarray:
+    """Convert a validated image to float32 grey H×W in [0, 1] (see module docstring)."""
+    image = check_image(image, name)
+    if image.shape[0] == 0 or image.shape[1] == 0:
+        raise ValueError(f"{name} is empty (shape {image.shape})")
+    if image.dtype.kind == "f":
+        grey = check_range(image, name).astype(np.float32, copy=False)
     else:
         grey = image.astype(np.float32) * np.float32(_SCALE[image.dtype])
     if grey.ndim == 3:
