@@ -457,7 +457,7 @@ def resolve_policy(p_t: Optional[float] = None, sigma_t: Optional[float] = None,
     Args:
         p_t, sigma_t: the paper's thresholds; giving them selects :class:`Fixed`. ``sigma_t``
             alone takes the paper's p_t = 0; ``p_t`` alone is refused (the paper's σ_t = 0.10
-            would keep ~0.1 % of keypoints with the shipped U scale: give both).
+            would keep ~0.05 % of keypoints with the shipped U scale: give both).
         policy: a :class:`Policy` or its text (:func:`parse_policy`).
         default: used when neither is given (:class:`Fixed` ``()`` when None).
         model: the :class:`~pixer_cv.Pixer` the caller chose (None: none chosen): the text
@@ -476,11 +476,11 @@ def resolve_policy(p_t: Optional[float] = None, sigma_t: Optional[float] = None,
     if policy is not None and thresholds:
         raise ValueError("give either p_t/sigma_t (the paper's fixed thresholds) or a policy, not both")
     if thresholds:
-        if sigma_t is None:  # the paper's σ_t = 0.10 keeps ~0.1 % of keypoints at the shipped U scale
+        if sigma_t is None:  # the paper's σ_t = 0.10 keeps ~0.05 % of keypoints at the shipped U scale
             check_threshold(p_t, "p_t")
             raise ValueError(f"p_t={p_t} was given without sigma_t: give both (the paper's rule is F = "
                              "(P >= p_t) and (U <= sigma_t); sigma_t=1 keeps by P alone; the paper's "
-                             "sigma_t=0.10 keeps about 0.1 % of keypoints with the shipped weights)")
+                             "sigma_t=0.10 keeps about 0.05 % of keypoints with the shipped weights)")
         return Fixed(0.0 if p_t is None else check_threshold(p_t, "p_t"), check_threshold(sigma_t, "sigma_t"))
     if policy is not None:
         return policy

@@ -548,7 +548,7 @@ def wrap(detector: Feature2DLike, *, mode: ModeName = "filter", p_t: Optional[fl
         p_t: probability threshold in [0, 1] (paper: 0). Giving p_t or sigma_t selects the
             paper's fixed rule F = (P ≥ p_t) ∧ (U ≤ σ_t) (the other defaults to 0 / 0.10).
         sigma_t: uncertainty threshold in [0, 1] (paper, KITTI: 0.10; with the shipped U
-            scale it keeps only ~1 % of keypoints, see docs/policies.md).
+            scale it keeps only ~0.05 % of keypoints, see docs/policies.md).
         model: a :class:`~pixer_cv.Pixer`: turns PIXER on (the default policy becomes
             :func:`pixer_cv.policies.pixer` of it). None: the shipped weights, loaded only when
             the policy reads the maps (``policy="pixer"``, the paper's thresholds, …) or on the

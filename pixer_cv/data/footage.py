@@ -126,7 +126,7 @@ def open_footage(path: PathLike, *, frames: Optional[Tuple[int, int]] = None, st
     """Open a folder of images, a sequence folder or a video (see the module docstring).
 
     Args:
-        path: the source.
+        path: the source (``"sample"``: the bundled sequence, as for every other command).
         frames: (start, stop) source frame indices to use (stop exclusive), or None for all.
         stride: take every ``stride``-th frame of that range.
         K: (3, 3) intrinsics that override any ``calib.txt``.
@@ -136,6 +136,10 @@ def open_footage(path: PathLike, *, frames: Optional[Tuple[int, int]] = None, st
         FileNotFoundError: ``path`` does not exist; ValueError: no frames there, a video that
         cannot be decoded, or a bad cut.
     """
+    if str(path) == "sample" and not Path(path).exists():  # the bundled sequence, as every command takes it
+        from .sequences import sample_path
+
+        path = sample_path()
     path = Path(path)
     if not path.exists():
         raise FileNotFoundError(f"footage not found: {path}")

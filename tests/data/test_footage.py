@@ -72,3 +72,15 @@ def test_bad_footage_gets_a_clear_error(tmp_path):
         open_footage(tmp_path, stride=0)
     with pytest.raises(ValueError, match="focal"):
         intrinsics_matrix(-1.0, shape=(4, 4))
+
+
+def test_the_bundled_sample_opens_by_name(tmp_path, monkeypatch):
+    """issue #47: `pixer-cv calibrate sample` takes the bundled sample every other command takes."""
+    from pixer_cv.data.footage import open_footage
+    from pixer_cv.data.sequences import sample_path
+
+    monkeypatch.chdir(tmp_path)  # no folder called sample here
+    f = open_footage("sample", frames=(0, 3))
+    g = open_footage(str(sample_path()), frames=(0, 3))
+    assert len(f) == len(g) == 3
+    assert (f.image(2) == g.image(2)).all()
