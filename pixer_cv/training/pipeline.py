@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Dict, Optional, Tuple
@@ -169,18 +170,49 @@ def calibrate_variance(bayes, data: ImageFolder, cfg: TrainConfig, batches: int 
     return max(v, 1e-12)
 
 
+def _redone(saved: int, step: int) -> str:
+    """What ``--resume`` redoes after an interruption at ``step`` with a checkpoint at ``saved``."""
+    if step <= saved:
+        return ""
+    return f" and redoes step {step}" if step == saved + 1 else f" and redoes steps {saved + 1}–{step}"
+
+
+def _say(text: str) -> None:
+    print(f"pixer-cv train: {text}", file=sys.stderr, flush=True)
+
+
 def run_stage(cfg: TrainConfig, *, resume: bool = False, force: bool = False,
-              progress: bool = True, data: Optional[ImageFolder] = None) -> dict:
-    """Train one stage; returns a summary dict. Stage 3 also exports the inference weights."""
+              progress: bool = True, data: Optional[ImageFolder] = None,
+              say: Callable[[str], None] = _say) -> dict:
+    """Train one stage; returns a summary dict. Stage 3 also exports the inference weights.
+
+    ``say`` gets one line when a run resumes (from which checkpoint and step) and when it is
+    interrupted (Ctrl-C: where its checkpoint is and what ``--resume`` will redo); the
+    interruption is then raised again."""
     if cfg.stage not in STAGE_REGISTRY:
         raise ValueError(f"stage must be one of {STAGES}, got {cfg.stage!r}")
     _check_out_dir(cfg, resume, force)
     data = data or ImageFolder(cfg.data, "train", min_side=cfg.crop, max_images=cfg.max_images)
     module, net, groups, extra = build_stage(cfg, data)
     trainer = Trainer(cfg, module, net, data, param_groups=groups, state_extra=extra)
+    trainer.saved_step = None
     if resume and trainer.latest.exists():
         trainer.resume()
-    summary = trainer.run(progress=progress)
+        trainer.saved_step = trainer.step
+        say(f"{cfg.stage}: resuming from {trainer.latest} at step {trainer.step} of {cfg.steps}")
+    elif resume:
+        say(f"{cfg.stage}: no checkpoint at {trainer.latest}: starting from step 0")
+    try:
+        summary = trainer.run(progress=progress)
+    except KeyboardInterrupt:
+        if trainer.saved_step is None:
+            say(f"{cfg.stage}: interrupted at step {trainer.step} of {cfg.steps} before its first "
+                f"checkpoint (every {cfg.ckpt_every} steps): nothing saved, a rerun starts from step 0")
+        else:
+            say(f"{cfg.stage}: interrupted at step {trainer.step} of {cfg.steps}; its checkpoint "
+                f"{trainer.latest} holds step {trainer.saved_step}: --resume continues from there"
+                + _redone(trainer.saved_step, trainer.step))
+        raise
     STAGE_REGISTRY.get(cfg.stage).summarize(cfg, net, trainer, summary)
     return summary
 

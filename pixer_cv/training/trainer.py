@@ -119,6 +119,8 @@ class Trainer:
         if self.rank != 0:
             return
         save_checkpoint(self.dir / name, self._state())
+        if name == "latest.pt":
+            self.saved_step = self.step
         write_json(self.dir / "run.json", {"config": asdict(self.cfg), "git_commit": git_commit(),
                                           "data": self.data.summary(), "step": self.step,
                                           "wall_s": round(self.wall_s, 1),

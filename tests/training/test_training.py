@@ -294,3 +294,50 @@ def test_u_median_over_featureful_cells(image_dir, tmp_path):
     with pytest.raises(ValueError, match="u_median_over"):
         calibrate_variance(bayes, data, _cfg("stage3", image_dir, tmp_path, u_at_median=0.1,
                                              u_median_over="sky"))
+
+
+def test_ctrl_c_names_the_checkpoint_and_resume_says_what_it_redoes(image_dir, tmp_path, monkeypatch):
+    """issue #47: Ctrl-C in `train` says where the checkpoint is and what --resume redoes; the
+    resumed run says where it starts."""
+    from pixer_cv.training import trainer as trainer_mod
+
+    real = trainer_mod.Trainer.train_step
+    said = []
+
+    def stop_at_4(self, step):
+        if step == 3:  # the 4th step: steps 1-3 done, the checkpoint (every 2) holds step 2
+            raise KeyboardInterrupt
+        return real(self, step)
+
+    monkeypatch.setattr(trainer_mod.Trainer, "train_step", stop_at_4)
+    cfg = _cfg("stage1", image_dir, tmp_path, steps=6, ckpt_every=2)
+    with pytest.raises(KeyboardInterrupt):
+        run_stage(cfg, progress=False, say=said.append)
+    latest = tmp_path / "stage1" / "latest.pt"
+    assert said == [f"stage1: interrupted at step 3 of 6; its checkpoint {latest} holds step 2: "
+                    "--resume continues from there and redoes step 3"]
+    from pixer_cv.training.pipeline import _redone
+
+    assert (_redone(2, 2), _redone(2, 3), _redone(2, 5)) == ("", " and redoes step 3", " and redoes steps 3–5")
+    monkeypatch.setattr(trainer_mod.Trainer, "train_step", real)
+    said.clear()
+    summary = run_stage(cfg, resume=True, progress=False, say=said.append)
+    assert said == [f"stage1: resuming from {latest} at step 2 of 6"] and summary["steps"] == 6
+
+
+def test_ctrl_c_before_the_first_checkpoint_and_resume_without_one(image_dir, tmp_path, monkeypatch):
+    from pixer_cv.training import trainer as trainer_mod
+
+    said = []
+
+    def stop(self, step):
+        raise KeyboardInterrupt
+
+    cfg = _cfg("stage1", image_dir, tmp_path, steps=4, ckpt_every=2)
+    monkeypatch.setattr(trainer_mod.Trainer, "train_step", stop)
+    with pytest.raises(KeyboardInterrupt):
+        run_stage(cfg, resume=True, progress=False, say=said.append)
+    latest = tmp_path / "stage1" / "latest.pt"
+    assert said == [f"stage1: no checkpoint at {latest}: starting from step 0",
+                    "stage1: interrupted at step 0 of 4 before its first checkpoint (every 2 steps): "
+                    "nothing saved, a rerun starts from step 0"]
