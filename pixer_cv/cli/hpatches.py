@@ -84,7 +84,7 @@ def run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     from ..eval.executor import run_tasks
-    from ..eval.hpatches import check_matchers
+    from ..eval.hpatches import check_matchers, coverage, parse_prefixes
     from ..eval.hpatches_report import markdown, mma_plots
     from ..eval.hpatches_stats import aggregate
     from .selections import policy_text
@@ -97,7 +97,8 @@ def run(args: argparse.Namespace) -> int:
     with tqdm(total=len(tasks), desc="hpatches", unit="task", disable=args.quiet, file=sys.stderr) as bar:
         rows = run_tasks(_task, tasks, args.jobs, args.executor, progress=lambda k: bar.update(1))
     agg = aggregate(rows, matchers)
-    meta = {"root": args.root, "sequences": args.sequences, "n_sequences": len(seqs), "detectors": dets,
+    meta = {"root": args.root, "sequences": args.sequences, "n_sequences": len(seqs),
+            **coverage(parse_prefixes(args.sequences), seqs), "detectors": dets,
             "policy": policy_text(args.policy, args.weights), "weights": args.weights,
             "matchers": list(matchers), "max_pairs": args.max_pairs, "eps": args.eps}
     out = Path(args.out)

@@ -158,12 +158,23 @@ def parse_prefixes(text: str) -> Tuple[str, ...]:
     return items
 
 
+def _families(names: Sequence[str]) -> str:
+    """``"v_ (57), i_ (59)"``: the sequence-name prefixes of ``names`` and how many start with each."""
+    return ", ".join(f"{p} ({sum(n.startswith(p) for n in names)})" for p in KINDS
+                     if any(n.startswith(p) for n in names))
+
+
 def read_root(root: PathLike, prefixes: Sequence[str] = tuple(KINDS)) -> List[HSequence]:
     """Every sequence of ``root`` whose name starts with one of ``prefixes``, by name.
 
+    A prefix that matches no sequence is not an error as long as another one matches (a root
+    holding only ``v_*`` runs under the default ``v_,i_``); :func:`coverage` says which requested
+    kinds and prefixes were absent, and the report prints it.
+
     Raises:
-        FileNotFoundError: ``root`` does not exist. ValueError: no sequence folder at all, a
-        prefix that matches none, or a malformed sequence (:func:`read_sequence`).
+        FileNotFoundError: ``root`` does not exist. ValueError: no sequence folder at all; no
+        sequence matching any of ``prefixes`` (one line, with the prefixes the root does have);
+        a malformed sequence (:func:`read_sequence`).
     """
     base = Path(root)
     if not base.is_dir():
@@ -171,10 +182,22 @@ def read_root(root: PathLike, prefixes: Sequence[str] = tuple(KINDS)) -> List[HS
     names = sorted(p.name for p in base.iterdir() if p.is_dir() and p.name[:2] in KINDS)
     if not names:
         raise ValueError(f"{base}: no HPatches sequence folder (v_* or i_*)")
-    for prefix in prefixes:
-        if not any(n.startswith(prefix) for n in names):
-            raise ValueError(f"{base}: no sequence starts with {prefix!r}")
-    return [read_sequence(base / n) for n in names if any(n.startswith(p) for p in prefixes)]
+    chosen = [n for n in names if any(n.startswith(p) for p in prefixes)]
+    if not chosen:
+        raise ValueError(f"{base}: no sequence starts with {' or '.join(repr(p) for p in prefixes)}; "
+                         f"the root has {_families(names)} (see --sequences)")
+    return [read_sequence(base / n) for n in chosen]
+
+
+def coverage(prefixes: Sequence[str], seqs: Sequence[HSequence]) -> Dict[str, List[str]]:
+    """What a run found of what it asked for: ``{"kinds_found": kinds of ``seqs``,
+    "kinds_absent": requested kinds (those of ``prefixes``) without a sequence, "prefixes_absent":
+    the prefixes that matched no sequence}``, kinds in :data:`KINDS` order, prefixes as given."""
+    found = {s.kind for s in seqs}
+    asked = {KINDS[p[:2]] for p in prefixes}
+    return {"kinds_found": [k for k in KINDS.values() if k in found],
+            "kinds_absent": [k for k in KINDS.values() if k in asked and k not in found],
+            "prefixes_absent": [p for p in prefixes if not any(s.name.startswith(p) for s in seqs)]}
 
 
 # --- geometry and metrics -------------------------------------------------------------------

@@ -13,13 +13,25 @@ def _ci(e: Dict[str, Any], scale: float = 100.0) -> str:
     return f"{scale * e['diff']:+.1f} [{scale * lo:+.1f}, {scale * hi:+.1f}]"
 
 
+def found_text(meta: Dict[str, Any]) -> str:
+    """What a run found of what ``--sequences`` asked for (:func:`~pixer_cv.eval.hpatches.coverage`),
+    e.g. ``"3 found; kinds found: viewpoint; requested but absent: illumination; no sequence
+    starts with 'i_'"``."""
+    parts = [f"{meta['n_sequences']} found", f"kinds found: {', '.join(meta['kinds_found'])}"]
+    if meta["kinds_absent"]:
+        parts.append(f"requested but absent: {', '.join(meta['kinds_absent'])}")
+    if meta["prefixes_absent"]:
+        parts.append(f"no sequence starts with {' or '.join(repr(p) for p in meta['prefixes_absent'])}")
+    return "; ".join(parts)
+
+
 def markdown(agg: Dict[str, Any], meta: Dict[str, Any]) -> str:
     """Pooled per group × detector (and over detectors) × matcher × selection, then MMA@3 per
     sequence. Differences vs ``spread`` are in points (×100) with their 95 % interval."""
     matchers = meta["matchers"]
     lines = [
         f"HPatches: policy `{meta['policy']}`, detectors {', '.join(meta['detectors'])}, sequences "
-        f"{meta['sequences']} ({meta['n_sequences']} found), "
+        f"{meta['sequences']} ({found_text(meta)}), "
         f"{'the first ' + str(meta['max_pairs']) if meta['max_pairs'] else 'all'} pairs 1->k of each. "
         f"Matchers: " + "; ".join(f"`{m}` = {MATCHER_TEXT[m]}" for m in matchers) + ". "
         f"{PIXEL_CONVENTION}. MMA@t: fraction of matches within t px of the true warp (a pair "

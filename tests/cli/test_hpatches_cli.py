@@ -26,11 +26,9 @@ HOMOGRAPHIES = {2: np.array([[1.0, 0, 6], [0, 1, -4], [0, 0, 1]]), 3: _rotation(
                 4: np.array([[0.95, 0.05, 4.0], [-0.03, 1.02, 2.0], [2e-4, -1e-4, 1.0]])}
 
 
-@pytest.fixture
-def hpatches_root(tmp_path, camera):
+def _write_root(root, camera, names):
     img = cv2.resize(camera, (SIZE, SIZE), interpolation=cv2.INTER_AREA)
-    root = tmp_path / "hpatches"
-    for name in ("v_camera", "i_camera"):
+    for name in names:
         seq = root / name
         seq.mkdir(parents=True)
         cv2.imwrite(str(seq / "1.ppm"), cv2.cvtColor(img, cv2.COLOR_GRAY2BGR))
@@ -45,15 +43,30 @@ def hpatches_root(tmp_path, camera):
     return root
 
 
+@pytest.fixture
+def hpatches_root(tmp_path, camera):
+    return _write_root(tmp_path / "hpatches", camera, ("v_camera", "i_camera"))
+
+
+@pytest.fixture
+def viewpoint_root(tmp_path, camera):
+    """A root of one kind: a single viewpoint sequence, no i_* at all."""
+    return _write_root(tmp_path / "hpatches_v", camera, ("v_camera",))
+
+
+POLICY = "spread:150,pool=1.5,rank=score"  # fewer than ORB finds at 160 px: the selections differ
+
+
 def test_hpatches_cli_on_the_fixture(hpatches_root, tmp_path, capsys):
     out = tmp_path / "out"
-    policy = "spread:150,pool=1.5,rank=score"  # fewer than ORB finds at 160 px: the selections differ
+    policy = POLICY
     rc = main(["hpatches", str(hpatches_root), "--detectors", "ORB", "--jobs", "1", "--quiet",
                "--policy", policy, "--out", str(out)])
     assert rc == 0
     data = json.loads((out / "hpatches.json").read_text())
     assert data["meta"]["matchers"] == ["mnn", "ratio"] and data["meta"]["n_sequences"] == 2
     assert data["meta"]["policy"] == policy
+    assert (data["meta"]["kinds_found"], data["meta"]["kinds_absent"]) == (["viewpoint", "illumination"], [])
     rows = data["rows"]
     assert [(r["sequence"], r["kind"], r["targets"]) for r in rows] == [
         ("i_camera", "illumination", [2, 3, 4]), ("v_camera", "viewpoint", [2, 3, 4])]
@@ -79,13 +92,36 @@ def test_hpatches_cli_on_the_fixture(hpatches_root, tmp_path, capsys):
     assert md in capsys.readouterr().out
 
 
+def test_hpatches_cli_on_a_root_of_one_kind(viewpoint_root, tmp_path, capsys):
+    """A root holding only v_* under the default --sequences v_,i_ runs (it used to be refused),
+    and the JSON and the report say which kinds were found and which requested kind was absent."""
+    out = tmp_path / "out_v"
+    rc = main(["hpatches", str(viewpoint_root), "--detectors", "ORB", "--jobs", "1", "--quiet",
+               "--policy", POLICY, "--matcher", "mnn", "--max-pairs", "2", "--out", str(out)])
+    assert rc == 0
+    data = json.loads((out / "hpatches.json").read_text())
+    meta = data["meta"]
+    assert meta["sequences"] == "v_,i_" and meta["n_sequences"] == 1
+    assert (meta["kinds_found"], meta["kinds_absent"], meta["prefixes_absent"]) == (["viewpoint"], ["illumination"], ["i_"])
+    assert [(r["sequence"], r["targets"]) for r in data["rows"]] == [("v_camera", [2, 3])]
+    md = (out / "hpatches.md").read_text()
+    assert ("sequences v_,i_ (1 found; kinds found: viewpoint; requested but absent: illumination; "
+            "no sequence starts with 'i_'), ") in md
+    assert md in capsys.readouterr().out
+    # none of the requested prefixes: a one-line refusal naming the prefixes the root has
+    assert main(["hpatches", str(viewpoint_root), "--out", str(out / "x"), "--sequences", "i_"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.endswith("no sequence starts with 'i_'; the root has v_ (1) (see --sequences)") and "\n" not in err
+    assert not (out / "x").exists()
+
+
 def test_hpatches_cli_refusals(hpatches_root, tmp_path, capsys):
     out = tmp_path / "x"
     base = ["hpatches", str(hpatches_root), "--out", str(out), "--detectors", "ORB", "--quiet"]
     cases = [
         (["hpatches", str(tmp_path / "missing"), "--out", str(out)], "HPatches root not found"),
         (base + ["--sequences", "v_,q_"], "unknown sequence prefix 'q_'"),
-        (base + ["--sequences", "v_zzz"], "no sequence starts with 'v_zzz'"),
+        (base + ["--sequences", "v_zzz"], "no sequence starts with 'v_zzz'; the root has v_ (1), i_ (1)"),
         (base + ["--matcher", "mnn,knn"], "unknown matcher 'knn'"),
         (base + ["--policy", "area-keep:0.7"], "image areas"),
         (base + ["--detectors", "NOPE"], "unknown feature type"),

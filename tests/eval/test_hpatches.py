@@ -12,6 +12,7 @@ import pytest
 from pixer_cv.eval.hpatches import (
     HPatchesConfig,
     check_matchers,
+    coverage,
     corner_error,
     correct_counts,
     estimate_homography,
@@ -163,6 +164,32 @@ def test_read_sequence_and_root(tmp_path):
     assert np.allclose(s.homographies[3], _T(3, 0)) and s.image(4).shape == (16, 16)
     assert [x.name for x in read_root(tmp_path, parse_prefixes("v_"))] == ["v_a"]
     assert [x.name for x in read_root(tmp_path, parse_prefixes(" i_b ,v_a"))] == ["i_b", "v_a"]
+    assert coverage(("v_", "i_"), seqs) == {"kinds_found": ["viewpoint", "illumination"], "kinds_absent": [],
+                                            "prefixes_absent": []}
+
+
+def test_read_root_runs_on_the_kinds_present(tmp_path):
+    """A root of viewpoint sequences only, under the default prefixes v_, i_: it is read (not
+    refused), and coverage() names the kind found, the requested kind absent and the prefix that
+    matched nothing; a prefix matching nothing beside one that matches is reported, not refused."""
+    imgs, hs = _flat(2)
+    for name in ("v_a", "v_b"):
+        write_sequence(tmp_path / name, imgs, hs)
+    seqs = read_root(tmp_path, parse_prefixes("v_,i_"))
+    assert [s.name for s in seqs] == ["v_a", "v_b"]
+    assert coverage(("v_", "i_"), seqs) == {"kinds_found": ["viewpoint"], "kinds_absent": ["illumination"],
+                                            "prefixes_absent": ["i_"]}
+    assert [s.name for s in read_root(tmp_path)] == ["v_a", "v_b"]  # the default prefixes
+    seqs = read_root(tmp_path, parse_prefixes("v_b,v_zzz"))
+    assert [s.name for s in seqs] == ["v_b"]
+    assert coverage(("v_b", "v_zzz"), seqs) == {"kinds_found": ["viewpoint"], "kinds_absent": [],
+                                                "prefixes_absent": ["v_zzz"]}
+    # none of the requested prefixes: one line, with the prefixes the root does have
+    with pytest.raises(ValueError, match=r"no sequence starts with 'i_'; the root has v_ \(2\) \(see --sequences\)$"):
+        read_root(tmp_path, parse_prefixes("i_"))
+    write_sequence(tmp_path / "i_c", imgs, hs)
+    with pytest.raises(ValueError, match=r"no sequence starts with 'v_zzz' or 'i_q'; the root has v_ \(2\), i_ \(1\) "):
+        read_root(tmp_path, parse_prefixes("v_zzz,i_q"))
 
 
 def test_layout_refusals(tmp_path):
@@ -172,8 +199,8 @@ def test_layout_refusals(tmp_path):
         read_root(tmp_path)
     imgs, hs = _flat(3)
     seq = write_sequence(tmp_path / "v_a", imgs, hs)
-    with pytest.raises(ValueError, match="no sequence starts with 'i_'"):
-        read_root(tmp_path)
+    with pytest.raises(ValueError, match="no sequence starts with 'i_'; the root has v_ "):
+        read_root(tmp_path, ("i_",))
     with pytest.raises(ValueError, match="unknown sequence prefix 'x_'"):
         parse_prefixes("v_,x_")
     with pytest.raises(ValueError, match="at least one prefix"):

@@ -88,8 +88,10 @@ def test_markdown_and_plots(tmp_path, monkeypatch):
 
     agg = aggregate(ROWS, ["mnn"], n_boot=50)
     meta = {"policy": "auto", "detectors": ["ORB"], "sequences": "v_,i_", "n_sequences": 3,
+            "kinds_found": ["viewpoint", "illumination"], "kinds_absent": [], "prefixes_absent": [],
             "max_pairs": 0, "matchers": ["mnn"], "eps": 3.0}
     text = markdown(agg, meta)
+    assert "sequences v_,i_ (3 found; kinds found: viewpoint, illumination), " in text
     assert "`mnn` = mutual nearest neighbours" in text and "H_1_k maps image-1 pixel coordinates" in text
     assert "| viewpoint | ORB | mnn | pixer | 3 | 100 | 11 | 0.350 | 0.517 |" in text
     assert "| all | all | mnn | spread | 4 |" in text and "| v_b | ORB | mnn | 0.250 | 0.500 |" in text
