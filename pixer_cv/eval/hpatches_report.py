@@ -69,7 +69,8 @@ def markdown(agg: Dict[str, Any], meta: Dict[str, Any]) -> str:
 
 
 def mma_plots(agg: Dict[str, Any], folder: Union[str, Path]) -> List[Path]:
-    """``mma_<detector>.png`` in ``folder`` for every detector (and ``mma_all.png`` pooled): MMA
+    """``mma_<detector>.png`` in ``folder`` for every detector (and ``mma_all.png`` pooled, with
+    more than one detector): MMA
     vs threshold, one panel per group, a colour per selection, a line style per matcher.
     Returns the paths written; [] when matplotlib is missing."""
     try:
@@ -80,13 +81,13 @@ def mma_plots(agg: Dict[str, Any], folder: Union[str, Path]) -> List[Path]:
     except ImportError:
         return []
     groups = list(agg["summary"])
-    dets = list(agg["summary"][groups[0]])
+    dets = list(dict.fromkeys(d for g in groups for d in agg["summary"][g]))
     styles = ("-", "--", ":", "-.")
     written = []
     for det in dets:
         fig, axes = plt.subplots(1, len(groups), figsize=(4.5 * len(groups), 3.8), squeeze=False)
         for ax, group in zip(axes[0], groups):
-            for j, (m, by_sel) in enumerate(agg["summary"][group][det].items()):
+            for j, (m, by_sel) in enumerate(agg["summary"][group].get(det, {}).items()):
                 for i, (sel, s) in enumerate(by_sel.items()):
                     ax.plot(MMA_PX, [s["mma"][f"{t:g}"] for t in MMA_PX], styles[j % len(styles)],
                             color=f"C{i}", label=f"{sel} ({m})")

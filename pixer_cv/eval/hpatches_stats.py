@@ -7,6 +7,10 @@ image. The paired difference of a selection against :data:`REFERENCE` (``spread`
 over pairs of its per-pair value minus the reference's on the same pair, with a 95 % cluster
 bootstrap interval that resamples **sequences** (a sequence's pairs and detectors stay
 together: they share images). Groups: ``viewpoint`` (``v_*``), ``illumination`` (``i_*``), ``all``.
+
+No "all" repeats its only member: the ``all`` group is there only when both kinds are (with
+one kind, that kind's group is the pooled result), and the pooled-over-detectors ``all`` only
+with more than one detector — in the JSON and so in the report and the plots.
 """
 from __future__ import annotations
 
@@ -95,7 +99,8 @@ def aggregate(rows: Sequence[Dict[str, Any]], matchers: Sequence[str], n_boot: i
 
     ``{"summary": {group: {detector or "all": {matcher: {selection: summarise}}}}, "vs_spread":
     {same keys: {selection: paired}}, "by_sequence": {sequence: {detector: {matcher: {selection:
-    summarise}}}}}``; groups without a sequence are left out.
+    summarise}}}}}``; groups without a sequence are left out, and so is an ``all`` that would
+    equal its single member (the group ``all`` with one kind, the detector ``all`` with one detector).
     """
     if not rows:
         raise ValueError("no HPatches rows to aggregate")
@@ -103,12 +108,11 @@ def aggregate(rows: Sequence[Dict[str, Any]], matchers: Sequence[str], n_boot: i
     dets: List[str] = list(dict.fromkeys(r["detector"] for r in rows))
     summary: Dict[str, Any] = {}
     vs: Dict[str, Any] = {}
-    for group in GROUPS:
+    kinds = [g for g in GROUPS if g != "all" and any(r["kind"] == g for r in rows)]
+    for group in kinds + (["all"] if len(kinds) > 1 else []):
         g_rows = [r for r in rows if _in_group(r, group)]
-        if not g_rows:
-            continue
         summary[group], vs[group] = {}, {}
-        for det in dets + ["all"]:
+        for det in dets + (["all"] if len(dets) > 1 else []):
             d_rows = g_rows if det == "all" else [r for r in g_rows if r["detector"] == det]
             if not d_rows:
                 continue

@@ -83,12 +83,13 @@ def test_hpatches_cli_on_the_fixture(hpatches_root, tmp_path, capsys):
     translation = rows[1]["per_pair"]["bare"][0]["matchers"]["mnn"]
     assert translation["correct"][2] / translation["matches"] > 0.5  # real photo, known shift
     assert set(data["summary"]) == {"viewpoint", "illumination", "all"}
-    assert set(data["summary"]["all"]) == {"ORB", "all"}
+    assert set(data["summary"]["all"]) == {"ORB"}  # one detector: no pooled "all" repeating it
     assert set(data["vs_spread"]["all"]["ORB"]["ratio"]) == {"bare", "default", "pixer", *CONTROLS} - {"spread"}
-    assert data["vs_spread"]["all"]["all"]["mnn"]["default"]["mma"]["clusters"] == 2
+    assert data["vs_spread"]["all"]["ORB"]["mnn"]["default"]["mma"]["clusters"] == 2
     md = (out / "hpatches.md").read_text()
     assert "| viewpoint | ORB | mnn | spread |" in md and "| v_camera | ORB | ratio |" in md
-    assert (out / "mma_ORB.png").stat().st_size > 0 and (out / "mma_all.png").is_file()
+    assert "| all | ORB | mnn | spread |" in md and "| all | all |" not in md
+    assert (out / "mma_ORB.png").stat().st_size > 0 and not (out / "mma_all.png").exists()
     assert md in capsys.readouterr().out
 
 
@@ -107,6 +108,9 @@ def test_hpatches_cli_on_a_root_of_one_kind(viewpoint_root, tmp_path, capsys):
     md = (out / "hpatches.md").read_text()
     assert ("sequences v_,i_ (1 found; kinds found: viewpoint; requested but absent: illumination; "
             "no sequence starts with 'i_'), ") in md
+    # one kind: the "all" group would repeat "viewpoint" row for row — left out, JSON and report
+    assert list(data["summary"]) == ["viewpoint"] == list(data["vs_spread"])
+    assert "| viewpoint | ORB | mnn | default |" in md and "| all |" not in md
     assert md in capsys.readouterr().out
     # none of the requested prefixes: a one-line refusal naming the prefixes the root has
     assert main(["hpatches", str(viewpoint_root), "--out", str(out / "x"), "--sequences", "i_"]) == 2

@@ -77,8 +77,12 @@ def test_aggregate_groups_detectors_and_sequences():
     assert list(vs) == ["pixer"] and vs["pixer"]["mma"]["clusters"] == 3  # sequences, not rows
     assert vs["pixer"]["mma"]["diff"] == pytest.approx(-0.7 / 5, abs=1e-12)
     assert agg["by_sequence"]["v_b"]["SIFT"]["mnn"]["pixer"]["mma"]["3"] == 0.25
+    # one kind: no group "all" (it would equal "viewpoint"); one detector: no detector "all"
     only_v = aggregate(ROWS[:2], ["mnn"], n_boot=50)
-    assert list(only_v["summary"]) == ["viewpoint", "all"]
+    assert list(only_v["summary"]) == ["viewpoint"] == list(only_v["vs_spread"])
+    assert list(only_v["summary"]["viewpoint"]) == ["ORB"] == list(only_v["vs_spread"]["viewpoint"])
+    only_i = aggregate([ROWS[2], row("i_c", "SIFT", [rec(5, 5, 3.0, 0.9)], [rec(5, 0, None, 0.9)])], ["mnn"], n_boot=50)
+    assert list(only_i["summary"]) == ["illumination"] and list(only_i["summary"]["illumination"]) == ["ORB", "SIFT", "all"]
     with pytest.raises(ValueError, match="no HPatches rows"):
         aggregate([], ["mnn"])
 
@@ -94,9 +98,18 @@ def test_markdown_and_plots(tmp_path, monkeypatch):
     assert "sequences v_,i_ (3 found; kinds found: viewpoint, illumination), " in text
     assert "`mnn` = mutual nearest neighbours" in text and "H_1_k maps image-1 pixel coordinates" in text
     assert "| viewpoint | ORB | mnn | pixer | 3 | 100 | 11 | 0.350 | 0.517 |" in text
-    assert "| all | all | mnn | spread | 4 |" in text and "| v_b | ORB | mnn | 0.250 | 0.500 |" in text
+    assert "| all | ORB | mnn | spread | 4 |" in text and "| v_b | ORB | mnn | 0.250 | 0.500 |" in text
+    assert "| all | all |" not in text and "| viewpoint | all |" not in text  # one detector: no pooled copy
     paths = mma_plots(agg, tmp_path)
-    assert sorted(p.name for p in paths) == ["mma_ORB.png", "mma_all.png"] and all(p.stat().st_size for p in paths)
+    assert [p.name for p in paths] == ["mma_ORB.png"] and all(p.stat().st_size for p in paths)
+    two = aggregate(ROWS + [row("v_b", "SIFT", [rec(20, 10, 0.5, 0.7)], [rec(20, 5, 6.0, 0.5)])], ["mnn"], n_boot=50)
+    (tmp_path / "two").mkdir()
+    paths = mma_plots(two, tmp_path / "two")
+    assert sorted(p.name for p in paths) == ["mma_ORB.png", "mma_SIFT.png", "mma_all.png"]
+    # one kind: the "all" group is not printed (it would repeat the viewpoint rows)
+    one = markdown(aggregate(ROWS[:2], ["mnn"], n_boot=50), {**meta, "n_sequences": 2, "kinds_found": ["viewpoint"],
+                                                             "kinds_absent": ["illumination"], "prefixes_absent": ["i_"]})
+    assert "| viewpoint | ORB | mnn | pixer |" in one and "| all |" not in one
     monkeypatch.setitem(sys.modules, "matplotlib", None)
     assert mma_plots(agg, tmp_path / "none") == []
 
