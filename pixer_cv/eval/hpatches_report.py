@@ -5,10 +5,14 @@ from pathlib import Path
 from typing import Any, Dict, List, Union
 
 from .hpatches import MATCHER_TEXT, MMA_PX, PIXEL_CONVENTION, RANSAC_PX
-from .hpatches_stats import PAIRED_PX, REFERENCE
+from .hpatches_stats import MIN_CLUSTERS, PAIRED_PX, REFERENCE
 
 
 def _ci(e: Dict[str, Any], scale: float = 100.0) -> str:
+    """``"+2.1 [-0.4, +4.5]"``; ``"+2.1 [n/a (2 sequences)]"`` where the JSON has no interval."""
+    if e["interval"] is None:
+        k = e["clusters"]
+        return f"{scale * e['diff']:+.1f} [n/a ({k} sequence{'' if k == 1 else 's'})]"
     lo, hi = e["interval"]
     return f"{scale * e['diff']:+.1f} [{scale * lo:+.1f}, {scale * hi:+.1f}]"
 
@@ -38,7 +42,8 @@ def markdown(agg: Dict[str, Any], meta: Dict[str, Any]) -> str:
         f"weighs the same whatever its matches); H@t: fraction of pairs whose mean corner error "
         f"(RANSAC {RANSAC_PX:g} px) is <= t; rep: symmetric repeatability at {meta['eps']:g} px over the "
         f"overlap. Δ vs `{REFERENCE}`: mean per-pair difference, in points, 95 % cluster-bootstrap "
-        f"interval over sequences (MMA and H at {PAIRED_PX} px).",
+        f"interval over sequences (MMA and H at {PAIRED_PX} px), only with >= {MIN_CLUSTERS} sequences "
+        f"(else n/a and the count).",
         "",
     ]
     head = ("| group | detector | matcher | selection | pairs | KP | matches | MMA@1 | MMA@3 | MMA@5 | MMA@10 "

@@ -6,7 +6,9 @@ fraction of pairs whose corner error is ≤ t, repeatability, matches per pair a
 image. The paired difference of a selection against :data:`REFERENCE` (``spread``) is the mean
 over pairs of its per-pair value minus the reference's on the same pair, with a 95 % cluster
 bootstrap interval that resamples **sequences** (a sequence's pairs and detectors stay
-together: they share images). Groups: ``viewpoint`` (``v_*``), ``illumination`` (``i_*``), ``all``.
+together: they share images) — only with at least :data:`MIN_CLUSTERS` sequences: resampling
+one sequence returns it unchanged (a zero-width "interval") and two give at most three
+distinct resamples, so below that the interval is ``None`` beside the sequence count. Groups: ``viewpoint`` (``v_*``), ``illumination`` (``i_*``), ``all``.
 
 No "all" repeats its only member: the ``all`` group is there only when both kinds are (with
 one kind, that kind's group is the pooled result), and the pooled-over-detectors ``all`` only
@@ -28,6 +30,8 @@ PAIRED_PX = 3
 PAIRED = ("mma", "homography", "repeatability")
 """The per-pair quantities paired against :data:`REFERENCE` (MMA and homography at :data:`PAIRED_PX`)."""
 GROUPS = ("viewpoint", "illumination", "all")
+MIN_CLUSTERS = 3
+"""The fewest sequences (bootstrap clusters) a paired difference gets an interval with."""
 
 
 def pair_values(records: Sequence[Dict[str, Any]], matcher: str) -> Dict[str, np.ndarray]:
@@ -69,8 +73,9 @@ def summarise(rows: Sequence[Dict[str, Any]], matcher: str, selection: str) -> D
 
 def paired(rows: Sequence[Dict[str, Any]], matcher: str, selection: str, reference: str = REFERENCE,
            n_boot: int = 2000) -> Dict[str, Dict[str, Any]]:
-    """``{quantity: {"diff", "interval": [lo, hi], "pairs", "clusters"}}`` for :data:`PAIRED`:
-    ``selection`` minus ``reference`` per pair, clusters = sequences."""
+    """``{quantity: {"diff", "interval": [lo, hi] or None, "pairs", "clusters"}}`` for
+    :data:`PAIRED`: ``selection`` minus ``reference`` per pair, clusters = sequences; the
+    interval is None with fewer than :data:`MIN_CLUSTERS` sequences (no bootstrap is drawn)."""
     sums: Dict[str, Dict[str, float]] = {k: {} for k in PAIRED}
     counts: Dict[str, int] = {}
     for r in rows:
@@ -84,9 +89,14 @@ def paired(rows: Sequence[Dict[str, Any]], matcher: str, selection: str, referen
     if not keys:
         raise ValueError(f"no pairs to compare {selection!r} with {reference!r}")
     out: Dict[str, Dict[str, Any]] = {}
+    n = int(sum(counts[s] for s in keys))
     for k in PAIRED:
-        mean, lo, hi = cluster_bootstrap([sums[k][s] for s in keys], [counts[s] for s in keys], n_boot=n_boot)
-        out[k] = {"diff": mean, "interval": [lo, hi], "pairs": int(sum(counts.values())), "clusters": len(keys)}
+        if len(keys) >= MIN_CLUSTERS:
+            mean, lo, hi = cluster_bootstrap([sums[k][s] for s in keys], [counts[s] for s in keys], n_boot=n_boot)
+            interval: Any = [lo, hi]
+        else:
+            mean, interval = float(sum(sums[k][s] for s in keys) / n), None
+        out[k] = {"diff": mean, "interval": interval, "pairs": n, "clusters": len(keys)}
     return out
 
 

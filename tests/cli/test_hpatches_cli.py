@@ -85,7 +85,8 @@ def test_hpatches_cli_on_the_fixture(hpatches_root, tmp_path, capsys):
     assert set(data["summary"]) == {"viewpoint", "illumination", "all"}
     assert set(data["summary"]["all"]) == {"ORB"}  # one detector: no pooled "all" repeating it
     assert set(data["vs_spread"]["all"]["ORB"]["ratio"]) == {"bare", "default", "pixer", *CONTROLS} - {"spread"}
-    assert data["vs_spread"]["all"]["ORB"]["mnn"]["default"]["mma"]["clusters"] == 2
+    vs = data["vs_spread"]["all"]["ORB"]["mnn"]["default"]["mma"]
+    assert vs["clusters"] == 2 and vs["interval"] is None  # 2 sequences: no bootstrap interval
     md = (out / "hpatches.md").read_text()
     assert "| viewpoint | ORB | mnn | spread |" in md and "| v_camera | ORB | ratio |" in md
     assert "| all | ORB | mnn | spread |" in md and "| all | all |" not in md
@@ -111,6 +112,11 @@ def test_hpatches_cli_on_a_root_of_one_kind(viewpoint_root, tmp_path, capsys):
     # one kind: the "all" group would repeat "viewpoint" row for row — left out, JSON and report
     assert list(data["summary"]) == ["viewpoint"] == list(data["vs_spread"])
     assert "| viewpoint | ORB | mnn | default |" in md and "| all |" not in md
+    # one sequence: the differences vs spread have no interval, in the JSON and the report
+    vs = data["vs_spread"]["viewpoint"]["ORB"]["mnn"]["default"]
+    assert all(vs[q]["interval"] is None and vs[q]["clusters"] == 1 for q in ("mma", "homography", "repeatability"))
+    row = next(line for line in md.splitlines() if line.startswith("| viewpoint | ORB | mnn | default |"))
+    assert row.endswith(" [n/a (1 sequence)] |") and row.count("[n/a (1 sequence)]") == 3
     assert md in capsys.readouterr().out
     # none of the requested prefixes: a one-line refusal naming the prefixes the root has
     assert main(["hpatches", str(viewpoint_root), "--out", str(out / "x"), "--sequences", "i_"]) == 2

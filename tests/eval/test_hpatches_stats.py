@@ -3,6 +3,7 @@ records (3 sequences = 3 clusters, a tie at the 3-px homography threshold, a pai
 matches, a pair without an estimate), the Markdown table and the plots."""
 from __future__ import annotations
 
+import re
 import sys
 
 import pytest
@@ -66,6 +67,20 @@ def test_paired_by_hand_three_clusters():
     assert p["mma"]["diff"] == pytest.approx(-0.45 / 4, abs=1e-12)
 
 
+def test_paired_without_an_interval_below_three_sequences():
+    """Two sequences (v_a, v_b) and one (v_b): the per-pair mean difference by hand, the
+    interval None (a bootstrap over 1 or 2 clusters is not an interval) beside the count.
+    MMA@3 pixer − spread: v_a 0.3 + 0.5, v_b −0.25 → 0.55 / 3; H@3 v_a −1 + 1, v_b −1 → −1/3;
+    rep v_a 0.1 + 0.2, v_b −0.2 → 0.1 / 3."""
+    p = paired(ROWS[:2], "mnn", "pixer")
+    for q, diff in (("mma", 0.55 / 3), ("homography", -1 / 3), ("repeatability", 0.1 / 3)):
+        assert p[q]["diff"] == pytest.approx(diff, abs=1e-12)
+        assert p[q]["interval"] is None and p[q]["clusters"] == 2 and p[q]["pairs"] == 3
+    p = paired(ROWS[1:2], "mnn", "pixer")
+    assert p["mma"]["diff"] == pytest.approx(-0.25, abs=1e-12) and p["homography"]["diff"] == -1.0
+    assert all(p[q]["interval"] is None and p[q]["clusters"] == 1 for q in p)
+
+
 def test_aggregate_groups_detectors_and_sequences():
     rows = ROWS + [row("v_b", "SIFT", [rec(20, 10, 0.5, 0.7)], [rec(20, 5, 6.0, 0.5)])]
     agg = aggregate(rows, ["mnn"], n_boot=200)
@@ -100,6 +115,13 @@ def test_markdown_and_plots(tmp_path, monkeypatch):
     assert "| viewpoint | ORB | mnn | pixer | 3 | 100 | 11 | 0.350 | 0.517 |" in text
     assert "| all | ORB | mnn | spread | 4 |" in text and "| v_b | ORB | mnn | 0.250 | 0.500 |" in text
     assert "| all | all |" not in text and "| viewpoint | all |" not in text  # one detector: no pooled copy
+    # intervals only with >= 3 sequences: viewpoint has 2 (Δ MMA@3 = 0.55 / 3), illumination 1
+    # (i_c: MMA@3 0 vs 1, H@3 no estimate vs 3 px, rep 0.9 vs 0.9), all 3
+    assert "only with >= 3 sequences (else n/a and the count)" in text
+    assert "| +18.3 [n/a (2 sequences)] | -33.3 [n/a (2 sequences)] | +3.3 [n/a (2 sequences)] |" in text
+    assert "| -100.0 [n/a (1 sequence)] | -100.0 [n/a (1 sequence)] | +0.0 [n/a (1 sequence)] |" in text
+    pooled = next(line for line in text.splitlines() if line.startswith("| all | ORB | mnn | pixer |"))
+    assert "n/a" not in pooled and re.search(r"\| [+-]\d+\.\d \[[+-]\d+\.\d, [+-]\d+\.\d\] \|$", pooled)
     paths = mma_plots(agg, tmp_path)
     assert [p.name for p in paths] == ["mma_ORB.png"] and all(p.stat().st_size for p in paths)
     two = aggregate(ROWS + [row("v_b", "SIFT", [rec(20, 10, 0.5, 0.7)], [rec(20, 5, 6.0, 0.5)])], ["mnn"], n_boot=50)
