@@ -46,7 +46,7 @@ def markdown(agg: Dict[str, Any], meta: Dict[str, Any]) -> str:
         f"(else n/a and the count).",
         "",
     ]
-    head = ("| group | detector | matcher | selection | pairs | KP | matches | MMA@1 | MMA@3 | MMA@5 | MMA@10 "
+    head = ("| group | detector | matcher | selection | sequences | pairs | KP | matches | MMA@1 | MMA@3 | MMA@5 | MMA@10 "
             "| H@1 | H@3 | H@5 | rep | Δ MMA@3 | Δ H@3 | Δ rep |")
     lines += [head, "|" + "---|" * (head.count("|") - 1)]
     for group, by_det in agg["summary"].items():
@@ -57,7 +57,8 @@ def markdown(agg: Dict[str, Any], meta: Dict[str, Any]) -> str:
                     vs = (f"{_ci(e['mma'])} | {_ci(e['homography'])} | {_ci(e['repeatability'])}"
                           if e else "— | — | —")
                     a, h = s["mma"], s["homography"]
-                    lines.append(f"| {group} | {det} | {m} | {sel} | {s['pairs']} | {s['keypoints']:.0f} | "
+                    lines.append(f"| {group} | {det} | {m} | {sel} | {s['sequences']} | {s['pairs']} | "
+                                 f"{s['keypoints']:.0f} | "
                                  f"{s['matches']:.0f} | {a['1']:.3f} | {a['3']:.3f} | {a['5']:.3f} | "
                                  f"{a['10']:.3f} | {h['1']:.3f} | {h['3']:.3f} | {h['5']:.3f} | "
                                  f"{s['repeatability']:.3f} | {vs} |")

@@ -73,7 +73,7 @@ def summarise(rows: Sequence[Dict[str, Any]], matcher: str, selection: str) -> D
 
 def paired(rows: Sequence[Dict[str, Any]], matcher: str, selection: str, reference: str = REFERENCE,
            n_boot: int = 2000) -> Dict[str, Dict[str, Any]]:
-    """``{quantity: {"diff", "interval": [lo, hi] or None, "pairs", "clusters"}}`` for
+    """``{quantity: {"diff", "interval": [lo, hi] or None, "pairs", "sequences", "clusters"}}`` for
     :data:`PAIRED`: ``selection`` minus ``reference`` per pair, clusters = sequences; the
     interval is None with fewer than :data:`MIN_CLUSTERS` sequences (no bootstrap is drawn)."""
     sums: Dict[str, Dict[str, float]] = {k: {} for k in PAIRED}
@@ -96,7 +96,7 @@ def paired(rows: Sequence[Dict[str, Any]], matcher: str, selection: str, referen
             interval: Any = [lo, hi]
         else:
             mean, interval = float(sum(sums[k][s] for s in keys) / n), None
-        out[k] = {"diff": mean, "interval": interval, "pairs": n, "clusters": len(keys)}
+        out[k] = {"diff": mean, "interval": interval, "pairs": n, "sequences": len(keys), "clusters": len(keys)}
     return out
 
 

@@ -90,6 +90,10 @@ def test_hpatches_cli_on_the_fixture(hpatches_root, tmp_path, capsys):
     md = (out / "hpatches.md").read_text()
     assert "| viewpoint | ORB | mnn | spread |" in md and "| v_camera | ORB | ratio |" in md
     assert "| all | ORB | mnn | spread |" in md and "| all | all |" not in md
+    # the sequence count, then the pair count, in every row; and in the JSON summaries
+    assert "| viewpoint | ORB | mnn | spread | 1 | 3 |" in md and "| all | ORB | ratio | bare | 2 | 6 |" in md
+    assert data["summary"]["all"]["ORB"]["mnn"]["bare"]["sequences"] == 2
+    assert data["vs_spread"]["illumination"]["ORB"]["mnn"]["pixer"]["homography"]["sequences"] == 1
     assert (out / "mma_ORB.png").stat().st_size > 0 and not (out / "mma_all.png").exists()
     assert md in capsys.readouterr().out
 
@@ -117,6 +121,7 @@ def test_hpatches_cli_on_a_root_of_one_kind(viewpoint_root, tmp_path, capsys):
     assert all(vs[q]["interval"] is None and vs[q]["clusters"] == 1 for q in ("mma", "homography", "repeatability"))
     row = next(line for line in md.splitlines() if line.startswith("| viewpoint | ORB | mnn | default |"))
     assert row.endswith(" [n/a (1 sequence)] |") and row.count("[n/a (1 sequence)]") == 3
+    assert row.startswith("| viewpoint | ORB | mnn | default | 1 | 2 |")
     assert md in capsys.readouterr().out
     # none of the requested prefixes: a one-line refusal naming the prefixes the root has
     assert main(["hpatches", str(viewpoint_root), "--out", str(out / "x"), "--sequences", "i_"]) == 2

@@ -63,7 +63,7 @@ def test_paired_by_hand_three_clusters():
         mean, lo, hi = cluster_bootstrap(sums, counts)
         assert p[q]["diff"] == pytest.approx(sum(sums) / 4, abs=1e-12) == pytest.approx(mean, abs=1e-12)
         assert p[q]["interval"] == pytest.approx([lo, hi], abs=1e-12) and lo <= p[q]["diff"] <= hi
-        assert p[q]["clusters"] == len(keys) and p[q]["pairs"] == 4
+        assert p[q]["clusters"] == p[q]["sequences"] == len(keys) and p[q]["pairs"] == 4
     assert p["mma"]["diff"] == pytest.approx(-0.45 / 4, abs=1e-12)
 
 
@@ -75,7 +75,7 @@ def test_paired_without_an_interval_below_three_sequences():
     p = paired(ROWS[:2], "mnn", "pixer")
     for q, diff in (("mma", 0.55 / 3), ("homography", -1 / 3), ("repeatability", 0.1 / 3)):
         assert p[q]["diff"] == pytest.approx(diff, abs=1e-12)
-        assert p[q]["interval"] is None and p[q]["clusters"] == 2 and p[q]["pairs"] == 3
+        assert p[q]["interval"] is None and p[q]["clusters"] == p[q]["sequences"] == 2 and p[q]["pairs"] == 3
     p = paired(ROWS[1:2], "mnn", "pixer")
     assert p["mma"]["diff"] == pytest.approx(-0.25, abs=1e-12) and p["homography"]["diff"] == -1.0
     assert all(p[q]["interval"] is None and p[q]["clusters"] == 1 for q in p)
@@ -112,8 +112,11 @@ def test_markdown_and_plots(tmp_path, monkeypatch):
     text = markdown(agg, meta)
     assert "sequences v_,i_ (3 found; kinds found: viewpoint, illumination), " in text
     assert "`mnn` = mutual nearest neighbours" in text and "H_1_k maps image-1 pixel coordinates" in text
-    assert "| viewpoint | ORB | mnn | pixer | 3 | 100 | 11 | 0.350 | 0.517 |" in text
-    assert "| all | ORB | mnn | spread | 4 |" in text and "| v_b | ORB | mnn | 0.250 | 0.500 |" in text
+    # every row carries its sequence count beside its pair count
+    assert "| group | detector | matcher | selection | sequences | pairs | KP |" in text
+    assert "| viewpoint | ORB | mnn | pixer | 2 | 3 | 100 | 11 | 0.350 | 0.517 |" in text
+    assert "| illumination | ORB | mnn | pixer | 1 | 1 | 100 | 5 |" in text
+    assert "| all | ORB | mnn | spread | 3 | 4 |" in text and "| v_b | ORB | mnn | 0.250 | 0.500 |" in text
     assert "| all | all |" not in text and "| viewpoint | all |" not in text  # one detector: no pooled copy
     # intervals only with >= 3 sequences: viewpoint has 2 (Δ MMA@3 = 0.55 / 3), illumination 1
     # (i_c: MMA@3 0 vs 1, H@3 no estimate vs 3 px, rep 0.9 vs 0.9), all 3
