@@ -3,11 +3,12 @@
 
 For every pair 1 -> k of each sequence (ROOT/<seq>/1.ppm..6.ppm or .png, H_1_2..H_1_6) and each
 detector, every selection from the same over-detected candidates at the same count — the bare
-detector, the policy (`default`: `auto`, wrap()'s default), PIXER's learned choice (`pixer`) and the controls of
-pixer_cv.eval.controls.CONTROLS (`random`, `response`, `spread`, ...) — is scored: MMA at 1..10
-px, homography accuracy at 1/3/5 px (RANSAC, mean corner error), matches, keypoints and
-repeatability; viewpoint (v_*) and illumination (i_*) sequences apart and together, per
-sequence and pooled, with paired differences vs `spread` (cluster bootstrap over sequences).
+detector, the policy (`default`: `auto`, wrap()'s default), PIXER's learned choice (`pixer`) and the
+controls of pixer_cv.eval.controls.CONTROLS (`random`, `response`, `spread`, ...) — is scored: MMA
+at 1..10 px, homography accuracy and corner-error AUC at 1/3/5 px (RANSAC, mean corner error;
+images at full resolution), matches, keypoints and repeatability; viewpoint (v_*) and illumination
+(i_*) sequences apart and together (on the kinds present), per sequence and pooled, with paired
+differences vs `spread` (cluster bootstrap over sequences, with at least 3).
 Writes hpatches.json, hpatches.md and mma_<DETECTOR>.png.
 """
 from __future__ import annotations

@@ -40,14 +40,16 @@ def markdown(agg: Dict[str, Any], meta: Dict[str, Any]) -> str:
         f"Matchers: " + "; ".join(f"`{m}` = {MATCHER_TEXT[m]}" for m in matchers) + ". "
         f"{PIXEL_CONVENTION}. MMA@t: fraction of matches within t px of the true warp (a pair "
         f"weighs the same whatever its matches); H@t: fraction of pairs whose mean corner error "
-        f"(RANSAC {RANSAC_PX:g} px) is <= t; rep: symmetric repeatability at {meta['eps']:g} px over the "
+        f"(RANSAC {RANSAC_PX:g} px) is <= t; AUC@t: area under the pairs' cumulative corner-error curve "
+        f"(no estimate = inf) from 0 to t px, divided by t (LightGlue's homography AUC; images at "
+        f"full resolution); rep: symmetric repeatability at {meta['eps']:g} px over the "
         f"overlap. Δ vs `{REFERENCE}`: mean per-pair difference, in points, 95 % cluster-bootstrap "
         f"interval over sequences (MMA and H at {PAIRED_PX} px), only with >= {MIN_CLUSTERS} sequences "
         f"(else n/a and the count).",
         "",
     ]
     head = ("| group | detector | matcher | selection | sequences | pairs | KP | matches | MMA@1 | MMA@3 | MMA@5 | MMA@10 "
-            "| H@1 | H@3 | H@5 | rep | Δ MMA@3 | Δ H@3 | Δ rep |")
+            "| H@1 | H@3 | H@5 | AUC@1 | AUC@3 | AUC@5 | rep | Δ MMA@3 | Δ H@3 | Δ rep |")
     lines += [head, "|" + "---|" * (head.count("|") - 1)]
     for group, by_det in agg["summary"].items():
         for det, by_m in by_det.items():
@@ -56,11 +58,12 @@ def markdown(agg: Dict[str, Any], meta: Dict[str, Any]) -> str:
                     e = agg["vs_spread"][group][det][m].get(sel)
                     vs = (f"{_ci(e['mma'])} | {_ci(e['homography'])} | {_ci(e['repeatability'])}"
                           if e else "— | — | —")
-                    a, h = s["mma"], s["homography"]
+                    a, h, u = s["mma"], s["homography"], s["homography_auc"]
                     lines.append(f"| {group} | {det} | {m} | {sel} | {s['sequences']} | {s['pairs']} | "
                                  f"{s['keypoints']:.0f} | "
                                  f"{s['matches']:.0f} | {a['1']:.3f} | {a['3']:.3f} | {a['5']:.3f} | "
                                  f"{a['10']:.3f} | {h['1']:.3f} | {h['3']:.3f} | {h['5']:.3f} | "
+                                 f"{u['1']:.3f} | {u['3']:.3f} | {u['5']:.3f} | "
                                  f"{s['repeatability']:.3f} | {vs} |")
     sels = list(next(iter(next(iter(agg["summary"].values())).values()))[matchers[0]])
     lines += ["", "MMA@3 per sequence:", "",

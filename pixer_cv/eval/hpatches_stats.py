@@ -8,7 +8,13 @@ over pairs of its per-pair value minus the reference's on the same pair, with a 
 bootstrap interval that resamples **sequences** (a sequence's pairs and detectors stay
 together: they share images) — only with at least :data:`MIN_CLUSTERS` sequences: resampling
 one sequence returns it unchanged (a zero-width "interval") and two give at most three
-distinct resamples, so below that the interval is ``None`` beside the sequence count. Groups: ``viewpoint`` (``v_*``), ``illumination`` (``i_*``), ``all``.
+distinct resamples, so below that the interval is ``None`` beside the sequence count.
+Groups: ``viewpoint`` (``v_*``), ``illumination`` (``i_*``), ``all``.
+
+A summary also holds the **corner-error AUC** at 1/3/5 px (:func:`corner_auc`): the pooled
+pairs' corner errors (no estimate = ∞), the area under their recall-vs-error curve from 0 to
+t divided by t — the homography AUC LightGlue reports (docs/evaluation.md says how the two
+differ: the last segment, the corners, the resolution).
 
 No "all" repeats its only member: the ``all`` group is there only when both kinds are (with
 one kind, that kind's group is the pooled result), and the pooled-over-detectors ``all`` only
@@ -17,6 +23,8 @@ with more than one detector — in the JSON and so in the report and the plots.
 from __future__ import annotations
 
 from typing import Any, Dict, List, Sequence
+
+import math
 
 import numpy as np
 
@@ -34,11 +42,47 @@ MIN_CLUSTERS = 3
 """The fewest sequences (bootstrap clusters) a paired difference gets an interval with."""
 
 
+def corner_auc(errors: Sequence[float], thresholds: Sequence[float] = HOMOGRAPHY_PX) -> Dict[str, float]:
+    """``{f"{t:g}": AUC@t}``: the area under the cumulative error curve from 0 to t, divided
+    by t (in [0, 1]), for each threshold t (px, > 0, finite).
+
+    The curve: the N errors sorted, e_1 ≤ … ≤ e_N, the points (e_i, i/N) after (0, 0), joined by
+    straight segments (the trapezoid rule); at t it is cut — the segment from the last point
+    with e ≤ t to the next one is interpolated linearly at t (flat when there is no next point,
+    or when the next one is at ∞: a failure). An error exactly at t counts fully; ties are
+    zero-width steps. ``math.inf`` (or ``float('inf')``) is a failure: it raises the recall
+    only at ∞, so all failures give 0; all errors 0 give 1; no errors give 0.
+
+    Raises:
+        ValueError: a NaN or negative error; a threshold that is not a finite number > 0.
+    """
+    e = np.sort(np.asarray(errors, np.float64).reshape(-1))
+    if np.any(np.isnan(e)) or np.any(e < 0):
+        raise ValueError("corner errors must be >= 0 (inf for a failure), not NaN")
+    xs = np.r_[0.0, e]
+    ys = np.r_[0.0, np.arange(1, len(e) + 1, dtype=np.float64) / max(len(e), 1)]
+    out: Dict[str, float] = {}
+    for thr in thresholds:
+        t = float(thr)
+        if not (t > 0 and math.isfinite(t)):
+            raise ValueError(f"AUC thresholds must be finite and > 0, got {thr}")
+        k = int(np.searchsorted(xs, t, side="right"))  # the points with e <= t: xs[:k] (k >= 1)
+        x, y = xs[:k], ys[:k]
+        if x[-1] < t:
+            y_t = y[-1]
+            if k < len(xs) and math.isfinite(xs[k]):  # cut the segment that crosses t
+                y_t = y[-1] + (ys[k] - y[-1]) * (t - x[-1]) / (xs[k] - x[-1])
+            x, y = np.r_[x, t], np.r_[y, y_t]
+        out[f"{t:g}"] = float(np.sum((x[1:] - x[:-1]) * (y[1:] + y[:-1])) / 2.0 / t)
+    return out
+
+
 def pair_values(records: Sequence[Dict[str, Any]], matcher: str) -> Dict[str, np.ndarray]:
     """Per-pair arrays of one selection's ``records`` (:func:`~pixer_cv.eval.hpatches.pair_metrics`
     results) under ``matcher``: ``mma`` (P, 10) float64 (0 without matches), ``homography``
     (P, 3) float64 0/1 (corner error ≤ 1, 3, 5 px; no estimate = 0), ``repeatability`` (P,),
-    ``matches`` (P,), ``keypoints`` (P,) (mean of the two images)."""
+    ``matches`` (P,), ``keypoints`` (P,) (mean of the two images), ``corner_error`` (P,) px
+    (∞ without an estimate)."""
     m = [r["matchers"][matcher] for r in records]
     matches = np.array([x["matches"] for x in m], np.float64)
     correct = np.array([x["correct"] for x in m], np.float64).reshape(len(m), len(MMA_PX))
@@ -47,7 +91,8 @@ def pair_values(records: Sequence[Dict[str, Any]], matcher: str) -> Dict[str, np
             "homography": (err[:, None] <= np.array(HOMOGRAPHY_PX, np.float64)[None]).astype(np.float64),
             "repeatability": np.array([r["repeatability"] for r in records], np.float64),
             "matches": matches,
-            "keypoints": np.array([np.mean(r["keypoints"]) for r in records], np.float64)}
+            "keypoints": np.array([np.mean(r["keypoints"]) for r in records], np.float64),
+            "corner_error": err}
 
 
 def _paired_value(values: Dict[str, np.ndarray], key: str) -> np.ndarray:
@@ -63,11 +108,12 @@ def summarise(rows: Sequence[Dict[str, Any]], matcher: str, selection: str) -> D
     if not vals:
         raise ValueError("no rows to summarise")
     cat = {k: np.concatenate([v[k] for v in vals]) for k in vals[0]}
-    mean = {k: np.mean(v, axis=0) for k, v in cat.items()}
+    mean = {k: np.mean(v, axis=0) for k, v in cat.items() if k != "corner_error"}
     return {"pairs": len(cat["matches"]), "sequences": len({r["sequence"] for r in rows}),
             "keypoints": float(mean["keypoints"]), "matches": float(mean["matches"]),
             "mma": {f"{t:g}": float(v) for t, v in zip(MMA_PX, mean["mma"])},
             "homography": {f"{t:g}": float(v) for t, v in zip(HOMOGRAPHY_PX, mean["homography"])},
+            "homography_auc": corner_auc(cat["corner_error"]),
             "repeatability": float(mean["repeatability"])}
 
 

@@ -93,6 +93,18 @@ def test_hpatches_cli_on_the_fixture(hpatches_root, tmp_path, capsys):
     # the sequence count, then the pair count, in every row; and in the JSON summaries
     assert "| viewpoint | ORB | mnn | spread | 1 | 3 |" in md and "| all | ORB | ratio | bare | 2 | 6 |" in md
     assert data["summary"]["all"]["ORB"]["mnn"]["bare"]["sequences"] == 2
+    # the corner-error AUC at 1/3/5 px per selection, per kind and pooled, from the pairs' corner errors
+    from pixer_cv.eval.hpatches_stats import corner_auc
+
+    for group in ("viewpoint", "illumination", "all"):
+        for m in ("mnn", "ratio"):
+            for sel in rows[0]["selections"]:
+                errs = [p["matchers"][m]["corner_error"] for r in rows if group in ("all", r["kind"])
+                        for p in r["per_pair"][sel]]
+                auc = data["summary"][group]["ORB"][m][sel]["homography_auc"]
+                assert auc == corner_auc([float("inf") if e is None else e for e in errs])
+    assert data["summary"]["illumination"]["ORB"]["mnn"]["bare"]["homography_auc"]["5"] > 0.5  # identity: easy
+    assert "| AUC@1 | AUC@3 | AUC@5 |" in md
     assert data["vs_spread"]["illumination"]["ORB"]["mnn"]["pixer"]["homography"]["sequences"] == 1
     assert (out / "mma_ORB.png").stat().st_size > 0 and not (out / "mma_all.png").exists()
     assert md in capsys.readouterr().out
