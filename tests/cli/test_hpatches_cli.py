@@ -4,6 +4,8 @@ identity) — the whole command in seconds — and its refusals."""
 from __future__ import annotations
 
 import json
+import re
+from pathlib import Path
 
 import cv2
 import numpy as np
@@ -167,3 +169,18 @@ def test_hpatches_cli_refusals(hpatches_root, tmp_path, capsys):
     assert main(["hpatches", str(empty), "--out", str(out)]) == 2
     assert "no HPatches sequence folder" in capsys.readouterr().err
     assert not out.exists()
+
+
+def test_evaluation_doc_lists_the_rows_and_every_control():
+    """docs/evaluation.md's HPatches section names the rows as they are (bare, default, pixer) and
+    every control the command measures (pixer_cv.eval.controls.CONTROLS, ssc and quadtree too)."""
+    doc = (Path(__file__).resolve().parents[2] / "docs" / "evaluation.md").read_text()
+    section = doc[doc.index("## HPatches"):]
+    section = section[: section.index("\n## ", 1)]
+    assert "The rows:" in section and "Images are read as greyscale" in section
+    rows = section[section.index("The rows:"): section.index("Images are read as greyscale")]
+    named = re.findall(r"^- `([a-z-]+)` —", rows, flags=re.M)
+    assert named == ["bare", "default", "pixer"]
+    controls = rows[rows.index("`pixer_cv.eval.controls.CONTROLS`"):]
+    assert re.findall(r"`([a-z-]+)` \(", controls) == list(CONTROLS)
+    assert "`pixer` (`--policy`" not in section  # the old label of the policy row
