@@ -179,7 +179,7 @@ def test_evaluation_doc_lists_the_rows_and_every_control():
     section = section[: section.index("\n## ", 1)]
     assert "The rows:" in section and "Images are read as greyscale" in section
     rows = section[section.index("The rows:"): section.index("Images are read as greyscale")]
-    named = re.findall(r"^- `([a-z-]+)` —", rows, flags=re.M)
+    named = re.findall(r"^- `([a-z-]+)` —", rows, flags=re.MULTILINE)
     assert named == ["bare", "default", "pixer"]
     controls = rows[rows.index("`pixer_cv.eval.controls.CONTROLS`"):]
     assert re.findall(r"`([a-z-]+)` \(", controls) == list(CONTROLS)

@@ -12,9 +12,9 @@ import pytest
 from pixer_cv.eval.hpatches import (
     HPatchesConfig,
     check_matchers,
-    coverage,
     corner_error,
     correct_counts,
+    coverage,
     estimate_homography,
     evaluate_sequence,
     image_corners,
