@@ -22,9 +22,8 @@ with more than one detector — in the JSON and so in the report and the plots.
 """
 from __future__ import annotations
 
-from typing import Any, Dict, List, Sequence
-
 import math
+from typing import Any, Dict, List, Sequence
 
 import numpy as np
 
