@@ -3,11 +3,12 @@
 
 For every pair 1 -> k of each sequence (ROOT/<seq>/1.ppm..6.ppm or .png, H_1_2..H_1_6) and each
 detector, every selection from the same over-detected candidates at the same count — the bare
-detector, the policy (`default`: `auto`, wrap()'s default), PIXER's learned choice (`pixer`) and the controls of
-pixer_cv.eval.controls.CONTROLS (`random`, `response`, `spread`, ...) — is scored: MMA at 1..10
-px, homography accuracy at 1/3/5 px (RANSAC, mean corner error), matches, keypoints and
-repeatability; viewpoint (v_*) and illumination (i_*) sequences apart and together, per
-sequence and pooled, with paired differences vs `spread` (cluster bootstrap over sequences).
+detector, the policy (`default`: `auto`, wrap()'s default), PIXER's learned choice (`pixer`) and the
+controls of pixer_cv.eval.controls.CONTROLS (`random`, `response`, `spread`, ...) — is scored: MMA
+at 1..10 px, homography accuracy and corner-error AUC at 1/3/5 px (RANSAC, mean corner error;
+images at full resolution), matches, keypoints and repeatability; viewpoint (v_*) and illumination
+(i_*) sequences apart and together (on the kinds present), per sequence and pooled, with paired
+differences vs `spread` (cluster bootstrap over sequences, with at least 3).
 Writes hpatches.json, hpatches.md and mma_<DETECTOR>.png.
 """
 from __future__ import annotations
@@ -84,7 +85,7 @@ def run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     from ..eval.executor import run_tasks
-    from ..eval.hpatches import check_matchers
+    from ..eval.hpatches import check_matchers, coverage, parse_prefixes
     from ..eval.hpatches_report import markdown, mma_plots
     from ..eval.hpatches_stats import aggregate
     from .selections import policy_text
@@ -97,7 +98,8 @@ def run(args: argparse.Namespace) -> int:
     with tqdm(total=len(tasks), desc="hpatches", unit="task", disable=args.quiet, file=sys.stderr) as bar:
         rows = run_tasks(_task, tasks, args.jobs, args.executor, progress=lambda k: bar.update(1))
     agg = aggregate(rows, matchers)
-    meta = {"root": args.root, "sequences": args.sequences, "n_sequences": len(seqs), "detectors": dets,
+    meta = {"root": args.root, "sequences": args.sequences, "n_sequences": len(seqs),
+            **coverage(parse_prefixes(args.sequences), seqs), "detectors": dets,
             "policy": policy_text(args.policy, args.weights), "weights": args.weights,
             "matchers": list(matchers), "max_pairs": args.max_pairs, "eps": args.eps}
     out = Path(args.out)

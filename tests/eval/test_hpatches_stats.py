@@ -3,11 +3,14 @@ records (3 sequences = 3 clusters, a tie at the 3-px homography threshold, a pai
 matches, a pair without an estimate), the Markdown table and the plots."""
 from __future__ import annotations
 
+import math
+import random
+import re
 import sys
 
 import pytest
 
-from pixer_cv.eval.hpatches_stats import aggregate, pair_values, paired, summarise
+from pixer_cv.eval.hpatches_stats import aggregate, corner_auc, pair_values, paired, summarise
 from pixer_cv.eval.pose_stats import cluster_bootstrap
 
 
@@ -32,6 +35,50 @@ ROWS = [
 ]
 
 
+def test_corner_auc_by_hand():
+    """The curve through (0, 0) and (e_i, i/N), cut at t by interpolating the segment that
+    crosses it; the area divided by t.
+
+    [0.5, 2, ∞] (N = 3): points (0, 0), (0.5, 1/3), (2, 2/3), (∞, 1).
+      t = 1: 0 → 0.5: 0.5·(0 + 1/3)/2 = 1/12; the segment 0.5 → 2 at 1: 1/3 + (1/3)(0.5/1.5) = 4/9;
+             0.5 → 1: 0.5·(1/3 + 4/9)/2 = 7/36; (1/12 + 7/36)/1 = 10/36 = 5/18.
+      t = 3: 1/12 + 1.5·(1/3 + 2/3)/2 = 10/12; 2 → 3 flat at 2/3 (the next point is at ∞): 2/3;
+             (10/12 + 8/12)/3 = 1/2.
+      t = 5: 10/12 + 3·(2/3) = 34/12; /5 = 17/30.
+    LightGlue's construction (the recall held flat after the last error below t, as
+    pose_stats.pose_auc) gives 1/4 at t = 1 (1/12 + 0.5·1/3) and the same 1/2, 17/30.
+    """
+    auc = corner_auc([0.5, 2.0, math.inf])
+    assert list(auc) == ["1", "3", "5"]
+    assert auc == pytest.approx({"1": 5 / 18, "3": 1 / 2, "5": 17 / 30}, abs=1e-15)
+    assert corner_auc([2.0, math.inf, 0.5]) == auc  # the order of the pairs does not matter
+
+
+def test_corner_auc_boundaries_ties_and_extremes():
+    # an error exactly at t counts fully: [1, 3], points (0, 0), (1, 1/2), (3, 1)
+    #   t = 1: 1·(0 + 1/2)/2 = 1/4;  t = 3: 1/4 + 2·(1/2 + 1)/2 = 7/4, /3 = 7/12;
+    #   t = 5: 7/4 + 2·1 = 15/4, /5 = 3/4
+    assert corner_auc([1.0, 3.0]) == pytest.approx({"1": 1 / 4, "3": 7 / 12, "5": 3 / 4}, abs=1e-15)
+    # ... and continuously: just above t, the cut segment gives nearly the same area
+    assert corner_auc([1.0 + 1e-9, 3.0], (1,))["1"] == pytest.approx(1 / 4, abs=1e-8)
+    # ties are zero-width steps: [2, 2, 4] at t = 3: 0 → 2: 2·(1/3)/2 = 1/3; 2 → 3 on the
+    # segment (2, 2/3) → (4, 1), at 3: 5/6: 1·(2/3 + 5/6)/2 = 3/4; (1/3 + 3/4)/3 = 13/36
+    assert corner_auc([2.0, 4.0, 2.0], (3,)) == pytest.approx({"3": 13 / 36}, abs=1e-15)
+    # every error below t: the curve reaches 1 and stays there: [0.5] at t = 1: 0.25 + 0.5 = 0.75
+    assert corner_auc([0.5], (1,)) == {"1": 0.75}
+    assert corner_auc([math.inf] * 4) == {"1": 0.0, "3": 0.0, "5": 0.0}  # all failures
+    assert corner_auc([0.0] * 3) == {"1": 1.0, "3": 1.0, "5": 1.0}  # all perfect
+    assert corner_auc([]) == {"1": 0.0, "3": 0.0, "5": 0.0}
+    errs = [random.Random(0).uniform(0, 8) for _ in range(50)] + [math.inf] * 5
+    assert all(0.0 <= v <= 1.0 for v in corner_auc(errs, (0.5, 1, 3, 5, 20)).values())
+    for bad in ([1.0, float("nan")], [-0.1]):
+        with pytest.raises(ValueError, match="corner errors must be >= 0"):
+            corner_auc(bad)
+    for t in (0, -1, math.inf):
+        with pytest.raises(ValueError, match="thresholds must be finite and > 0"):
+            corner_auc([1.0], (t,))
+
+
 def test_pair_values_by_hand():
     v = pair_values(ROWS[0]["per_pair"]["spread"], "mnn")
     assert v["mma"][:, 2].tolist() == [0.5, 0.0]  # no matches: 0
@@ -47,6 +94,14 @@ def test_summarise_by_hand():
     assert s["mma"]["3"] == pytest.approx((0.8 + 0.5 + 0.25) / 3, abs=1e-12)
     assert s["mma"]["1"] == pytest.approx((0.8 + 0.0 + 0.25) / 3, abs=1e-12)
     assert s["homography"] == pytest.approx({"1": 1 / 3, "3": 1 / 3, "5": 2 / 3}, abs=1e-12)
+    # corner errors pooled over the 3 pairs: [4, 1] and [6] → points (0, 0), (1, 1/3), (4, 2/3), (6, 1)
+    #   t = 1: 1·(1/3)/2 = 1/6;  t = 3: 1/6 + on 1 → 4 at 3: 5/9: 2·(1/3 + 5/9)/2 = 8/9 → 19/18, /3 = 19/54
+    #   t = 5: 1/6 + 3·(1/3 + 2/3)/2 = 5/3; on 4 → 6 at 5: 5/6: 1·(2/3 + 5/6)/2 = 3/4 → 29/12, /5 = 29/60
+    assert s["homography_auc"] == pytest.approx({"1": 1 / 6, "3": 19 / 54, "5": 29 / 60}, abs=1e-12)
+    # a pair without an estimate is an infinite error: i_c's pixer alone → 0; its spread (3 px) alone
+    assert summarise(ROWS[2:], "mnn", "pixer")["homography_auc"] == {"1": 0.0, "3": 0.0, "5": 0.0}
+    assert summarise(ROWS[2:], "mnn", "spread")["homography_auc"] == pytest.approx(
+        {"1": 1 / 6, "3": 1 / 2, "5": 7 / 10}, abs=1e-12)  # [3]: t·(t/3)/2 / t below 3; (1.5 + 2)/5 at 5
     assert s["repeatability"] == pytest.approx(0.5, abs=1e-12)
 
 
@@ -62,8 +117,22 @@ def test_paired_by_hand_three_clusters():
         mean, lo, hi = cluster_bootstrap(sums, counts)
         assert p[q]["diff"] == pytest.approx(sum(sums) / 4, abs=1e-12) == pytest.approx(mean, abs=1e-12)
         assert p[q]["interval"] == pytest.approx([lo, hi], abs=1e-12) and lo <= p[q]["diff"] <= hi
-        assert p[q]["clusters"] == len(keys) and p[q]["pairs"] == 4
+        assert p[q]["clusters"] == p[q]["sequences"] == len(keys) and p[q]["pairs"] == 4
     assert p["mma"]["diff"] == pytest.approx(-0.45 / 4, abs=1e-12)
+
+
+def test_paired_without_an_interval_below_three_sequences():
+    """Two sequences (v_a, v_b) and one (v_b): the per-pair mean difference by hand, the
+    interval None (a bootstrap over 1 or 2 clusters is not an interval) beside the count.
+    MMA@3 pixer − spread: v_a 0.3 + 0.5, v_b −0.25 → 0.55 / 3; H@3 v_a −1 + 1, v_b −1 → −1/3;
+    rep v_a 0.1 + 0.2, v_b −0.2 → 0.1 / 3."""
+    p = paired(ROWS[:2], "mnn", "pixer")
+    for q, diff in (("mma", 0.55 / 3), ("homography", -1 / 3), ("repeatability", 0.1 / 3)):
+        assert p[q]["diff"] == pytest.approx(diff, abs=1e-12)
+        assert p[q]["interval"] is None and p[q]["clusters"] == p[q]["sequences"] == 2 and p[q]["pairs"] == 3
+    p = paired(ROWS[1:2], "mnn", "pixer")
+    assert p["mma"]["diff"] == pytest.approx(-0.25, abs=1e-12) and p["homography"]["diff"] == -1.0
+    assert all(p[q]["interval"] is None and p[q]["clusters"] == 1 for q in p)
 
 
 def test_aggregate_groups_detectors_and_sequences():
@@ -77,8 +146,12 @@ def test_aggregate_groups_detectors_and_sequences():
     assert list(vs) == ["pixer"] and vs["pixer"]["mma"]["clusters"] == 3  # sequences, not rows
     assert vs["pixer"]["mma"]["diff"] == pytest.approx(-0.7 / 5, abs=1e-12)
     assert agg["by_sequence"]["v_b"]["SIFT"]["mnn"]["pixer"]["mma"]["3"] == 0.25
+    # one kind: no group "all" (it would equal "viewpoint"); one detector: no detector "all"
     only_v = aggregate(ROWS[:2], ["mnn"], n_boot=50)
-    assert list(only_v["summary"]) == ["viewpoint", "all"]
+    assert list(only_v["summary"]) == ["viewpoint"] == list(only_v["vs_spread"])
+    assert list(only_v["summary"]["viewpoint"]) == ["ORB"] == list(only_v["vs_spread"]["viewpoint"])
+    only_i = aggregate([ROWS[2], row("i_c", "SIFT", [rec(5, 5, 3.0, 0.9)], [rec(5, 0, None, 0.9)])], ["mnn"], n_boot=50)
+    assert list(only_i["summary"]) == ["illumination"] and list(only_i["summary"]["illumination"]) == ["ORB", "SIFT", "all"]
     with pytest.raises(ValueError, match="no HPatches rows"):
         aggregate([], ["mnn"])
 
@@ -88,13 +161,37 @@ def test_markdown_and_plots(tmp_path, monkeypatch):
 
     agg = aggregate(ROWS, ["mnn"], n_boot=50)
     meta = {"policy": "auto", "detectors": ["ORB"], "sequences": "v_,i_", "n_sequences": 3,
+            "kinds_found": ["viewpoint", "illumination"], "kinds_absent": [], "prefixes_absent": [],
             "max_pairs": 0, "matchers": ["mnn"], "eps": 3.0}
     text = markdown(agg, meta)
+    assert "sequences v_,i_ (3 found; kinds found: viewpoint, illumination), " in text
     assert "`mnn` = mutual nearest neighbours" in text and "H_1_k maps image-1 pixel coordinates" in text
-    assert "| viewpoint | ORB | mnn | pixer | 3 | 100 | 11 | 0.350 | 0.517 |" in text
-    assert "| all | all | mnn | spread | 4 |" in text and "| v_b | ORB | mnn | 0.250 | 0.500 |" in text
+    # every row carries its sequence count beside its pair count
+    assert "| group | detector | matcher | selection | sequences | pairs | KP |" in text
+    assert "| viewpoint | ORB | mnn | pixer | 2 | 3 | 100 | 11 | 0.350 | 0.517 |" in text
+    # H@1/3/5 then the corner-error AUC@1/3/5 (19/54 = 0.352, 29/60 = 0.483) per row
+    assert "| H@1 | H@3 | H@5 | AUC@1 | AUC@3 | AUC@5 | rep |" in text and "LightGlue's homography AUC" in text
+    assert "| 0.333 | 0.333 | 0.667 | 0.167 | 0.352 | 0.483 | 0.500 |" in text
+    assert "| illumination | ORB | mnn | pixer | 1 | 1 | 100 | 5 |" in text
+    assert "| all | ORB | mnn | spread | 3 | 4 |" in text and "| v_b | ORB | mnn | 0.250 | 0.500 |" in text
+    assert "| all | all |" not in text and "| viewpoint | all |" not in text  # one detector: no pooled copy
+    # intervals only with >= 3 sequences: viewpoint has 2 (Δ MMA@3 = 0.55 / 3), illumination 1
+    # (i_c: MMA@3 0 vs 1, H@3 no estimate vs 3 px, rep 0.9 vs 0.9), all 3
+    assert "only with >= 3 sequences (else n/a and the count)" in text
+    assert "| +18.3 [n/a (2 sequences)] | -33.3 [n/a (2 sequences)] | +3.3 [n/a (2 sequences)] |" in text
+    assert "| -100.0 [n/a (1 sequence)] | -100.0 [n/a (1 sequence)] | +0.0 [n/a (1 sequence)] |" in text
+    pooled = next(line for line in text.splitlines() if line.startswith("| all | ORB | mnn | pixer |"))
+    assert "n/a" not in pooled and re.search(r"\| [+-]\d+\.\d \[[+-]\d+\.\d, [+-]\d+\.\d\] \|$", pooled)
     paths = mma_plots(agg, tmp_path)
-    assert sorted(p.name for p in paths) == ["mma_ORB.png", "mma_all.png"] and all(p.stat().st_size for p in paths)
+    assert [p.name for p in paths] == ["mma_ORB.png"] and all(p.stat().st_size for p in paths)
+    two = aggregate(ROWS + [row("v_b", "SIFT", [rec(20, 10, 0.5, 0.7)], [rec(20, 5, 6.0, 0.5)])], ["mnn"], n_boot=50)
+    (tmp_path / "two").mkdir()
+    paths = mma_plots(two, tmp_path / "two")
+    assert sorted(p.name for p in paths) == ["mma_ORB.png", "mma_SIFT.png", "mma_all.png"]
+    # one kind: the "all" group is not printed (it would repeat the viewpoint rows)
+    one = markdown(aggregate(ROWS[:2], ["mnn"], n_boot=50), {**meta, "n_sequences": 2, "kinds_found": ["viewpoint"],
+                                                             "kinds_absent": ["illumination"], "prefixes_absent": ["i_"]})
+    assert "| viewpoint | ORB | mnn | pixer |" in one and "| all |" not in one
     monkeypatch.setitem(sys.modules, "matplotlib", None)
     assert mma_plots(agg, tmp_path / "none") == []
 
