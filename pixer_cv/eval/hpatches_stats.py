@@ -43,14 +43,14 @@ MIN_CLUSTERS = 3
 
 def corner_auc(errors: Sequence[float], thresholds: Sequence[float] = HOMOGRAPHY_PX) -> Dict[str, float]:
     """``{f"{t:g}": AUC@t}``: the area under the cumulative error curve from 0 to t, divided
-    by t (in [0, 1]), for each threshold t (px, > 0, finite).
+    by t (in [0, 1]), for each threshold t (px, > 0, finite) — LightGlue's construction (as
+    glue-factory reports HPatches homography AUC, and :func:`pixer_cv.eval.pose_stats.pose_auc`).
 
-    The curve: the N errors sorted, e_1 ≤ … ≤ e_N, the points (e_i, i/N) after (0, 0), joined by
-    straight segments (the trapezoid rule); at t it is cut — the segment from the last point
-    with e ≤ t to the next one is interpolated linearly at t (flat when there is no next point,
-    or when the next one is at ∞: a failure). An error exactly at t counts fully; ties are
-    zero-width steps. ``math.inf`` (or ``float('inf')``) is a failure: it raises the recall
-    only at ∞, so all failures give 0; all errors 0 give 1; no errors give 0.
+    The curve: the N errors sorted, through (0, 0) and (e_k, k/N) for the errors strictly
+    below t, joined by straight segments (the trapezoid rule), then held flat at its last
+    value up to t. An error exactly at t (or above) adds nothing below t; ties are zero-width
+    steps. ``math.inf`` is a failure (never below t): all failures give 0, all errors 0 give 1,
+    no errors give 0.
 
     Raises:
         ValueError: a NaN or negative error; a threshold that is not a finite number > 0.
@@ -58,21 +58,19 @@ def corner_auc(errors: Sequence[float], thresholds: Sequence[float] = HOMOGRAPHY
     e = np.sort(np.asarray(errors, np.float64).reshape(-1))
     if np.any(np.isnan(e)) or np.any(e < 0):
         raise ValueError("corner errors must be >= 0 (inf for a failure), not NaN")
-    xs = np.r_[0.0, e]
-    ys = np.r_[0.0, np.arange(1, len(e) + 1, dtype=np.float64) / max(len(e), 1)]
+    n = len(e)
     out: Dict[str, float] = {}
     for thr in thresholds:
         t = float(thr)
         if not (t > 0 and math.isfinite(t)):
             raise ValueError(f"AUC thresholds must be finite and > 0, got {thr}")
-        k = int(np.searchsorted(xs, t, side="right"))  # the points with e <= t: xs[:k] (k >= 1)
-        x, y = xs[:k], ys[:k]
-        if x[-1] < t:
-            y_t = y[-1]
-            if k < len(xs) and math.isfinite(xs[k]):  # cut the segment that crosses t
-                y_t = y[-1] + (ys[k] - y[-1]) * (t - x[-1]) / (xs[k] - x[-1])
-            x, y = np.r_[x, t], np.r_[y, y_t]
-        out[f"{t:g}"] = float(np.sum((x[1:] - x[:-1]) * (y[1:] + y[:-1])) / 2.0 / t)
+        if n == 0:
+            out[f"{t:g}"] = 0.0
+            continue
+        last = int(np.searchsorted(e, t, side="left"))  # the errors strictly below t
+        xs = np.r_[0.0, e[:last], t]
+        ys = np.r_[0.0, np.arange(1, last + 1, dtype=np.float64) / n, last / n]
+        out[f"{t:g}"] = float(np.sum((xs[1:] - xs[:-1]) * (ys[1:] + ys[:-1])) / 2.0 / t)
     return out
 
 

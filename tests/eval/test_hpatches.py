@@ -296,14 +296,14 @@ def test_evaluate_sequence_on_known_keypoints(tmp_path, random_pixer):
             assert p2["matchers"][m]["corner_error"] == pytest.approx(0.0, abs=1e-4)
             assert p3["matchers"][m]["matches"] == 6 and p3["matchers"][m]["correct"] == [0, 0, 0] + [6] * 7
             assert p3["matchers"][m]["corner_error"] == pytest.approx(4.0, abs=1e-4)
-    # the corner-error AUC of the two pairs, errors [0, 4] (points (0, 0), (0, 1/2), (4, 1)):
-    #   t = 1: on 0 → 4 at 1: 1/2 + (1/2)(1/4) = 5/8; 1·(1/2 + 5/8)/2 = 9/16
-    #   t = 3: at 3: 7/8; 3·(1/2 + 7/8)/2 = 33/16, /3 = 11/16;  t = 5: 4·(1/2 + 1)/2 + 1·1 = 4, /5 = 4/5
+    # the corner-error AUC of the two pairs, errors [0, 4] (LightGlue's curve):
+    #   t = 1 and 3: (0, 0), (0, 1/2), (t, 1/2): t·(1/2 + 1/2)/2 / t = 1/2
+    #   t = 5: (0, 0), (0, 1/2), (4, 1), (5, 1): 4·(3/2)/2 + 1·2/2 = 4, /5 = 4/5
     from pixer_cv.eval.hpatches_stats import summarise
 
     for name in res["selections"]:
         auc = summarise([{**res, "detector": "DOT"}], "mnn", name)["homography_auc"]
-        assert auc == pytest.approx({"1": 9 / 16, "3": 11 / 16, "5": 4 / 5}, abs=1e-4)  # corner error 0 to 1e-4
+        assert auc == pytest.approx({"1": 1 / 2, "3": 1 / 2, "5": 4 / 5}, abs=1e-4)  # corner error 0 to 1e-4
     res = evaluate_sequence(read_sequence(seq), DotDetector(), choices, HPatchesConfig(max_pairs=1))
     assert res["targets"] == [2]
     res = evaluate_sequence(read_sequence(seq), DotDetector(), choices, HPatchesConfig(eps=4.0))

@@ -36,34 +36,33 @@ ROWS = [
 
 
 def test_corner_auc_by_hand():
-    """The curve through (0, 0) and (e_i, i/N), cut at t by interpolating the segment that
-    crosses it; the area divided by t.
+    """LightGlue's curve: (0, 0), (e_k, k/N) for the errors below t, then flat to t; the area
+    divided by t.
 
-    [0.5, 2, ∞] (N = 3): points (0, 0), (0.5, 1/3), (2, 2/3), (∞, 1).
-      t = 1: 0 → 0.5: 0.5·(0 + 1/3)/2 = 1/12; the segment 0.5 → 2 at 1: 1/3 + (1/3)(0.5/1.5) = 4/9;
-             0.5 → 1: 0.5·(1/3 + 4/9)/2 = 7/36; (1/12 + 7/36)/1 = 10/36 = 5/18.
-      t = 3: 1/12 + 1.5·(1/3 + 2/3)/2 = 10/12; 2 → 3 flat at 2/3 (the next point is at ∞): 2/3;
-             (10/12 + 8/12)/3 = 1/2.
-      t = 5: 10/12 + 3·(2/3) = 34/12; /5 = 17/30.
-    LightGlue's construction (the recall held flat after the last error below t, as
-    pose_stats.pose_auc) gives 1/4 at t = 1 (1/12 + 0.5·1/3) and the same 1/2, 17/30.
+    [0.5, 2, ∞] (N = 3):
+      t = 1: points (0, 0), (0.5, 1/3), (1, 1/3): 0.5·(1/3)/2 + 0.5·(2/3)/2 = 1/12 + 1/6 = 1/4.
+      t = 3: (0, 0), (0.5, 1/3), (2, 2/3), (3, 2/3): 1/12 + 1.5·(1)/2 + 1·(4/3)/2 = 18/12; /3 = 1/2.
+      t = 5: 1/12 + 3/4 + 3·(4/3)/2 = 34/12; /5 = 17/30.
     """
     auc = corner_auc([0.5, 2.0, math.inf])
     assert list(auc) == ["1", "3", "5"]
-    assert auc == pytest.approx({"1": 5 / 18, "3": 1 / 2, "5": 17 / 30}, abs=1e-15)
+    assert auc == pytest.approx({"1": 1 / 4, "3": 1 / 2, "5": 17 / 30}, abs=1e-15)
     assert corner_auc([2.0, math.inf, 0.5]) == auc  # the order of the pairs does not matter
+    from pixer_cv.eval.pose_stats import pose_auc
+
+    assert list(auc.values()) == list(pose_auc([0.5, 2.0, math.inf], (1, 3, 5)).values())
 
 
 def test_corner_auc_boundaries_ties_and_extremes():
-    # an error exactly at t counts fully: [1, 3], points (0, 0), (1, 1/2), (3, 1)
-    #   t = 1: 1·(0 + 1/2)/2 = 1/4;  t = 3: 1/4 + 2·(1/2 + 1)/2 = 7/4, /3 = 7/12;
-    #   t = 5: 7/4 + 2·1 = 15/4, /5 = 3/4
-    assert corner_auc([1.0, 3.0]) == pytest.approx({"1": 1 / 4, "3": 7 / 12, "5": 3 / 4}, abs=1e-15)
-    # ... and continuously: just above t, the cut segment gives nearly the same area
-    assert corner_auc([1.0 + 1e-9, 3.0], (1,))["1"] == pytest.approx(1 / 4, abs=1e-8)
-    # ties are zero-width steps: [2, 2, 4] at t = 3: 0 → 2: 2·(1/3)/2 = 1/3; 2 → 3 on the
-    # segment (2, 2/3) → (4, 1), at 3: 5/6: 1·(2/3 + 5/6)/2 = 3/4; (1/3 + 3/4)/3 = 13/36
-    assert corner_auc([2.0, 4.0, 2.0], (3,)) == pytest.approx({"3": 13 / 36}, abs=1e-15)
+    # an error exactly at t adds nothing below t: [1, 3] (N = 2)
+    #   t = 1: no error below 1: 0;  t = 3: (0, 0), (1, 1/2), (3, 1/2): 1/4 + 2·(1)/2 = 5/4, /3 = 5/12;
+    #   t = 5: (0, 0), (1, 1/2), (3, 1), (5, 1): 1/4 + 2·(3/2)/2 + 2·2/2 = 15/4, /5 = 3/4
+    assert corner_auc([1.0, 3.0]) == pytest.approx({"1": 0.0, "3": 5 / 12, "5": 3 / 4}, abs=1e-15)
+    # just below t it counts: [1 - 1e-9, 3] at t = 1: (1 - 1e-9)·(1/2)/2 + 1e-9·1/2 ≈ 1/4
+    assert corner_auc([1.0 - 1e-9, 3.0], (1,))["1"] == pytest.approx(1 / 4, abs=1e-8)
+    # ties are zero-width steps: [2, 2, 4] at t = 3: (0, 0), (2, 1/3), (2, 2/3), (3, 2/3):
+    # 2·(1/3)/2 + 0 + 1·(4/3)/2 = 1/3 + 2/3 = 1; /3 = 1/3
+    assert corner_auc([2.0, 4.0, 2.0], (3,)) == pytest.approx({"3": 1 / 3}, abs=1e-15)
     # every error below t: the curve reaches 1 and stays there: [0.5] at t = 1: 0.25 + 0.5 = 0.75
     assert corner_auc([0.5], (1,)) == {"1": 0.75}
     assert corner_auc([math.inf] * 4) == {"1": 0.0, "3": 0.0, "5": 0.0}  # all failures
@@ -94,14 +93,14 @@ def test_summarise_by_hand():
     assert s["mma"]["3"] == pytest.approx((0.8 + 0.5 + 0.25) / 3, abs=1e-12)
     assert s["mma"]["1"] == pytest.approx((0.8 + 0.0 + 0.25) / 3, abs=1e-12)
     assert s["homography"] == pytest.approx({"1": 1 / 3, "3": 1 / 3, "5": 2 / 3}, abs=1e-12)
-    # corner errors pooled over the 3 pairs: [4, 1] and [6] → points (0, 0), (1, 1/3), (4, 2/3), (6, 1)
-    #   t = 1: 1·(1/3)/2 = 1/6;  t = 3: 1/6 + on 1 → 4 at 3: 5/9: 2·(1/3 + 5/9)/2 = 8/9 → 19/18, /3 = 19/54
-    #   t = 5: 1/6 + 3·(1/3 + 2/3)/2 = 5/3; on 4 → 6 at 5: 5/6: 1·(2/3 + 5/6)/2 = 3/4 → 29/12, /5 = 29/60
-    assert s["homography_auc"] == pytest.approx({"1": 1 / 6, "3": 19 / 54, "5": 29 / 60}, abs=1e-12)
+    # corner errors pooled over the 3 pairs: [4, 1] and [6] (N = 3), LightGlue's curve:
+    #   t = 1: no error below 1: 0;  t = 3: (0, 0), (1, 1/3), (3, 1/3): 1/6 + 2/3 = 5/6, /3 = 5/18
+    #   t = 5: (0, 0), (1, 1/3), (4, 2/3), (5, 2/3): 1/6 + 3/2 + 2/3 = 7/3, /5 = 7/15
+    assert s["homography_auc"] == pytest.approx({"1": 0.0, "3": 5 / 18, "5": 7 / 15}, abs=1e-12)
     # a pair without an estimate is an infinite error: i_c's pixer alone → 0; its spread (3 px) alone
     assert summarise(ROWS[2:], "mnn", "pixer")["homography_auc"] == {"1": 0.0, "3": 0.0, "5": 0.0}
     assert summarise(ROWS[2:], "mnn", "spread")["homography_auc"] == pytest.approx(
-        {"1": 1 / 6, "3": 1 / 2, "5": 7 / 10}, abs=1e-12)  # [3]: t·(t/3)/2 / t below 3; (1.5 + 2)/5 at 5
+        {"1": 0.0, "3": 0.0, "5": 7 / 10}, abs=1e-12)  # [3]: nothing below 1 or 3; (1.5 + 2)/5 at 5
     assert s["repeatability"] == pytest.approx(0.5, abs=1e-12)
 
 
@@ -169,9 +168,9 @@ def test_markdown_and_plots(tmp_path, monkeypatch):
     # every row carries its sequence count beside its pair count
     assert "| group | detector | matcher | selection | sequences | pairs | KP |" in text
     assert "| viewpoint | ORB | mnn | pixer | 2 | 3 | 100 | 11 | 0.350 | 0.517 |" in text
-    # H@1/3/5 then the corner-error AUC@1/3/5 (19/54 = 0.352, 29/60 = 0.483) per row
+    # H@1/3/5 then the corner-error AUC@1/3/5 (0, 5/18 = 0.278, 7/15 = 0.467) per row
     assert "| H@1 | H@3 | H@5 | AUC@1 | AUC@3 | AUC@5 | rep |" in text and "LightGlue's homography AUC" in text
-    assert "| 0.333 | 0.333 | 0.667 | 0.167 | 0.352 | 0.483 | 0.500 |" in text
+    assert "| 0.333 | 0.333 | 0.667 | 0.000 | 0.278 | 0.467 | 0.500 |" in text
     assert "| illumination | ORB | mnn | pixer | 1 | 1 | 100 | 5 |" in text
     assert "| all | ORB | mnn | spread | 3 | 4 |" in text and "| v_b | ORB | mnn | 0.250 | 0.500 |" in text
     assert "| all | all |" not in text and "| viewpoint | all |" not in text  # one detector: no pooled copy
