@@ -14,7 +14,7 @@ from .presets import PRESETS, PresetConfig
 _LAZY = {
     "PixerNet": ".network",
     "PixerOutput": ".network",
-    "build_model": ".presets",
+    "build_model": ".network",
     "count_conv_flops": ".flops",
 }
 

@@ -205,3 +205,11 @@ class PixerNet(nn.Module):
         """Parameter count of backbone + keypoint + descriptor heads (the SiLK part)."""
         mods = (self.backbone, self.keypoint_head, self.descriptor_head)
         return sum(p.numel() for m in mods for p in m.parameters())
+
+
+def build_model(preset: str = "lite") -> PixerNet:
+    """Instantiate a randomly initialised :class:`PixerNet` for ``preset``
+    (:data:`pixer_cv.model.presets.PRESETS`)."""
+    from .presets import PRESETS
+
+    return PixerNet(PRESETS.get(preset))

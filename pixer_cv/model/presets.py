@@ -56,10 +56,3 @@ PRESETS.register(
         head_channels=128, uncertainty_channels=64, stride=1, border=9,
     ),
 )
-
-
-def build_model(preset: str = "lite"):
-    """Instantiate a randomly initialised :class:`~pixer_cv.model.PixerNet` for ``preset``."""
-    from .network import PixerNet
-
-    return PixerNet(PRESETS.get(preset))

@@ -10,7 +10,6 @@ prefers the shipped int8 graph (fastest here, see docs/performance.md).
 """
 from __future__ import annotations
 
-import copy
 import importlib.util
 import threading
 from typing import Any, Callable, Dict, Optional, Tuple
@@ -18,6 +17,7 @@ from typing import Any, Callable, Dict, Optional, Tuple
 import numpy as np
 
 from ..registry import Registry
+from ..model.fold import fold_batchnorm
 from .threads import num_threads
 
 BACKENDS: Registry[Callable[..., Any]] = Registry("backend")
@@ -102,25 +102,6 @@ class ModelSource:
                 self._net = net
                 self._onnx = export_onnx(net)
             return self._onnx
-
-
-def fold_batchnorm(model: Any) -> Any:
-    """Copy of ``model`` (eval mode) with every Conv2d→BatchNorm2d pair folded into one conv."""
-    torch = require_torch()
-    from torch import nn
-    from torch.nn.utils.fusion import fuse_conv_bn_eval
-
-    model = copy.deepcopy(model).eval()
-    for module in model.modules():
-        if isinstance(module, nn.Sequential):
-            children = list(module.children())
-            for i in range(len(children) - 1):
-                conv, bn = children[i], children[i + 1]
-                if isinstance(conv, nn.Conv2d) and isinstance(bn, nn.BatchNorm2d):
-                    module[i] = fuse_conv_bn_eval(conv, bn)
-                    module[i + 1] = nn.Identity()
-    del torch
-    return model
 
 
 @BACKENDS.register("torch")

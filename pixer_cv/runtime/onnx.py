@@ -11,7 +11,7 @@ import torch
 from torch import nn
 
 from ..model import PixerNet
-from .backends import fold_batchnorm
+from ..model.fold import fold_batchnorm
 
 
 def _with_metadata(data: bytes, props: dict) -> bytes:

@@ -13,7 +13,7 @@ import torch
 
 from ..data.images import ImageFolder
 from ..model.bayesian import BayesConv2d, to_bayesian
-from ..model.presets import build_model
+from ..model.network import build_model
 from ..registry import Registry
 from ..runtime.weights import save_weights
 from .checkpoint import git_commit, load_checkpoint

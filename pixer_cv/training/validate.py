@@ -143,7 +143,7 @@ def load_bayes(run_dir: str, preset: str = "lite", prior_scale: Optional[float] 
     from pathlib import Path
 
     from ..model.bayesian import to_bayesian
-    from ..model.presets import build_model
+    from ..model.network import build_model
     from .checkpoint import load_checkpoint
     from .trainer import TrainConfig
 
