@@ -30,7 +30,7 @@ def _shape(image_shape: Sequence[int]) -> Tuple[int, int]:
     except TypeError:
         raise TypeError(f"image_shape must be (H, W) or (H, W, C), got {image_shape!r}") from None
     if len(dims) not in (2, 3) or not all(isinstance(d, (int, np.integer)) and not isinstance(d, bool)
-                                          for d in dims) or min(int(d) for d in dims[:2]) <= 0:
+                                          for d in dims) or min(int(d) for d in dims) <= 0:
         raise ValueError(f"image_shape must be (H, W) or (H, W, C) of positive integers, got {image_shape!r}")
     return int(dims[0]), int(dims[1])
 
@@ -84,7 +84,7 @@ def spread_indices(keypoints: Sequence[cv2.KeyPoint], n: int, image_shape: Seque
         raise ValueError("keypoint positions must be finite")
     side = int(cell) if cell is not None else max(DEFAULT_MIN_CELL, auto_cell((h, w), n))
     chosen = LAYOUTS.get(layout)(pts, key, n, side, tie)
-    return np.sort(np.asarray(chosen, np.int64))
+    return np.sort(np.asarray(chosen).astype(np.int64, copy=False))
 
 
 def spread(keypoints: Sequence[cv2.KeyPoint], n: int, image_shape: Sequence[int], *,

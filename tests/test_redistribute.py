@@ -88,15 +88,43 @@ def test_the_callers_list_is_untouched():
     ((kps(), 2, (0, 64)), {}, ValueError, "positive integers"),
     ((kps(), 2, (64,)), {}, ValueError, "positive integers"),
     ((kps(), 2, (64.0, 64)), {}, ValueError, "positive integers"),
+    ((kps(), 2, (64, 64, 0)), {}, ValueError, r"^image_shape must be \(H, W\) or \(H, W, C\) of positive integers, got \(64, 64, 0\)$"),
+    ((kps(), 2, (64, 64)), {"cell": True}, ValueError, "^cell must be a positive integer \\(px\\), got True$"),
     ((kps(), 2, 64), {}, TypeError, "image_shape must be"),
-    ((kps(), 2, (64, 64)), {"layout": "GRID"}, ValueError, "layout must be one of"),
+    ((kps(), 2, (64, 64)), {"layout": "GRID"}, ValueError, "^layout must be one of GRID, QUADTREE, SSC, got 'GRID'$"),
     ((kps(), 2, (64, 64)), {"layout": "anms"}, ValueError, "layout must be one of"),
     ((kps(), 2, (64, 64)), {"layout": "ssc", "cell": 32}, ValueError, "cell is the grid's"),
     ((kps(), 2, (64, 64)), {"cell": 0}, ValueError, "cell must be a positive integer"),
     ((kps(), 2, (64, 64)), {"scores": np.ones(3)}, ValueError, r"shape \(4,\)"),
-    ((kps(), 2, (64, 64)), {"scores": np.array([1, np.nan, 0, 0])}, ValueError, "finite"),
-    (([cv2.KeyPoint(float("nan"), 1, 7)] + kps(), 2, (64, 64)), {}, ValueError, "positions must be finite"),
+    ((kps(), 2, (64, 64)), {"scores": np.array([1, np.nan, 0, 0])}, ValueError, "^scores must be finite$"),
+    (([cv2.KeyPoint(float("nan"), 1, 7)] + kps(), 2, (64, 64)), {}, ValueError, "^keypoint positions must be finite$"),
 ])
 def test_refusals(args, kwargs, err, msg):
     with pytest.raises(err, match=msg):
         spread_indices(*args, **kwargs)
+
+
+def test_shape_edges_and_what_spread_passes_on():
+    # the smallest image and cell are accepted
+    assert spread_indices(kps(), 1, (1, 1)).tolist() == [0]
+    assert spread_indices(kps(), 2, (64, 64), cell=1).tolist() == [0, 1]  # 1-px cells: every point alone, the top two
+    # (H, W) is read in that order: on 64×128 the cell is ⌊√(8192 / 2)⌋ = 64 (on 128×128 it would be 90)
+    pts = [cv2.KeyPoint(10, 10, 7, -1, 0.9), cv2.KeyPoint(70, 10, 7, -1, 0.8), cv2.KeyPoint(12, 12, 7, -1, 0.85)]
+    assert spread_indices(pts, 2, (64, 128)).tolist() == [0, 1]   # 64-px cells: A and B apart
+    assert spread_indices(pts, 2, (128, 128)).tolist() == [0, 2]  # 90-px cells: one cell, the top two
+    # nothing to choose: every keypoint, without reading positions
+    bad = [cv2.KeyPoint(float("nan"), 1, 7)] + kps()
+    assert spread_indices(bad, 5, (64, 64)).tolist() == [0, 1, 2, 3, 4]
+    for n in (0, 2):
+        assert spread_indices(kps(), n, (64, 64)).dtype == np.int64
+    # spread() passes every argument on
+    scores = np.array([0.1, 0.2, 0.9, 0.3])
+    mine = kps()
+    assert spread(mine, 2, (64, 64), scores=scores) == (mine[2], mine[3])
+    assert spread(mine, 2, (64, 64), cell=100) == (mine[0], mine[1])
+    assert spread(mine, 1, (64, 64), layout="quadtree") == (mine[0],)
+    pts2 = [cv2.KeyPoint(float(x), float(y), 7, -1, float(r)) for x, y, r in
+            zip(np.linspace(0, 60, 12), np.linspace(0, 60, 12) % 17, np.linspace(1, 0.1, 12))]
+    for layout in ("ssc", "quadtree"):
+        assert [pts2.index(k) for k in spread(pts2, 5, (64, 64), layout=layout)] == \
+            spread_indices(pts2, 5, (64, 64), layout=layout).tolist()

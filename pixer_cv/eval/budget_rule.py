@@ -194,9 +194,8 @@ BROKEN = 3.0
 
 
 def _median(values: Sequence[float]) -> float:
+    """The median of a non-empty list (count_row_ok refuses empty rows first)."""
     v = sorted(float(x) for x in values)
-    if not v:
-        raise ValueError("a count row needs at least one seed")
     mid = len(v) // 2
     return v[mid] if len(v) % 2 else 0.5 * (v[mid - 1] + v[mid])
 

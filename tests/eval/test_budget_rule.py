@@ -29,8 +29,10 @@ def test_best_control_ties_go_by_the_declared_order():
 def test_best_control_refuses_a_missing_control_and_no_controls():
     with pytest.raises(ValueError, match="'autogrid' has no training statistic"):
         best_control({"ssc": 0.1, "quadtree": 0.0})
-    with pytest.raises(ValueError, match="at least one control"):
+    with pytest.raises(ValueError, match="^best_control needs at least one control$"):
         best_control({}, controls=())
+    # spread's own statistic is read when given (it is 0 by definition in the report)
+    assert best_control({"spread": 0.5, "ssc": 0.1, "quadtree": 0.2, "autogrid": 0.3}) == "ssc"
 
 
 def test_best_control_ignores_what_is_not_a_control():
@@ -64,6 +66,17 @@ def test_choose_dev_harm_is_no_fall_through():
     assert d.reason == "a is worse than spread beyond its interval on desk: spread (no fall-through)"
 
 
+def test_choose_names_every_harmed_dev_row():
+    d = choose("spread", {"a": Evidence(st(-0.06, -0.09, -0.03), {"kitti": st(0.1, 0.01, 0.2),
+                                                                  "desk": st(0.1, 0.001, 0.2)}, True)})
+    assert d.reason == "a is worse than spread beyond its interval on desk, kitti: spread (no fall-through)"
+
+
+def test_choose_a_point_interval_is_an_interval():
+    d = choose("spread", {"a": Evidence(st(-0.05, -0.05, -0.05), {}, True)})
+    assert d.choice == "a"
+
+
 def test_choose_dev_lower_bound_exactly_zero_is_not_harm():
     d = choose("spread", {"a": Evidence(st(-0.06, -0.09, -0.03), {"desk": st(0.1, 0.0, 0.2)}, True)})
     assert d.choice == "a"
@@ -71,10 +84,10 @@ def test_choose_dev_lower_bound_exactly_zero_is_not_harm():
 
 def test_choose_count_rows_unmeasured_or_failing():
     d = choose("spread", {"a": Evidence(st(-0.06, -0.09, -0.03), {}, None)})
-    assert d.choice == "spread"
+    assert (d.choice, d.top) == ("spread", "a")
     assert d.reason == "a's count rows were not run, so it cannot pass the no-harm bar: spread (no fall-through)"
     d = choose("spread", {"a": Evidence(st(-0.06, -0.09, -0.03), {}, False)})
-    assert d.choice == "spread"
+    assert (d.choice, d.top) == ("spread", "a")
     assert d.reason == "a's count rows are outside the no-harm bar: spread (no fall-through)"
 
 
@@ -99,7 +112,7 @@ def test_choose_refuses_a_reversed_interval():
 def test_choose_overlap_the_cheaper_wins():
     ev = {"a": Evidence(st(-0.02, -0.05, 0.01), {}, True)}
     d = choose("spread", ev, {"a": 9.0, "spread": 3.5})
-    assert d.choice == "spread"
+    assert (d.choice, d.top) == ("spread", "a")
     assert d.reason == "a's interval includes 0 ([-0.050, +0.010]): the cheaper, spread (9.0 vs 3.5 ms a frame)"
     assert choose("spread", ev, {"a": 3.0, "spread": 3.5}).choice == "a"
 
@@ -112,7 +125,7 @@ def test_choose_overlap_equal_cost_keeps_the_control():
 def test_choose_overlap_unmeasured_cost_keeps_the_control():
     ev = {"a": Evidence(st(-0.02, -0.05, 0.01), {}, True)}
     d = choose("spread", ev, {"a": 1.0})
-    assert d.choice == "spread"
+    assert (d.choice, d.top) == ("spread", "a")
     assert d.reason == "a's interval includes 0 and the costs are not both measured: spread"
 
 
@@ -162,7 +175,8 @@ def test_one_default_falls_back_to_the_full_ransac_choice():
         "full/ransac choice, spread, which is not the choice at 150/ransac, 300/ransac."))
     assert one_default(choices, missing_cell)[0] == "spread"   # a cell without evidence is not served
     policy, sentence = one_default({"300/ransac": "autogrid", "full/usac": "spread"})
-    assert policy is None and sentence.endswith("the full/ransac cell was not run: no default can be named.")
+    assert policy is None and sentence == ("The choices differ (autogrid, spread), no candidate serves every "
+                                           "cell and the full/ransac cell was not run: no default can be named.")
 
 
 def test_one_default_no_cells():
