@@ -3,9 +3,11 @@
     python examples/draw_keypoints.py [IMAGE] [--out pixer_keypoints.png]
 
 Default image: the first frame of the bundled KITTI 00 sample. Top: P (probability), bottom:
-U (uncertainty), each as a heat map behind the image. The one-line change returns as many
-keypoints as bare ORB, chosen among more candidates: green = bare ORB keypoints it keeps,
-red = bare keypoints it replaced, yellow = the candidates it took instead. Prints the counts.
+U (uncertainty), each as a heat map behind the image (PIXER's maps: ``wrapped.featureness``).
+The one-line change returns as many keypoints as bare ORB, chosen among more candidates and
+spread over the image (the default ranks them by ORB's own response; ``--policy pixer`` by
+PIXER's S): green = bare ORB keypoints it keeps, red = bare keypoints it replaced, yellow = the
+candidates it took instead. Prints the counts.
 """
 from __future__ import annotations
 
@@ -18,11 +20,12 @@ import numpy as np
 from _sample import grey, sequence
 
 
-def panels(image: np.ndarray, detector_factory=lambda: cv2.ORB_create(2000)) -> Dict[str, object]:
+def panels(image: np.ndarray, detector_factory=lambda: cv2.ORB_create(2000),
+           policy: Optional[str] = None) -> Dict[str, object]:
     import pixer_cv
 
     bare = detector_factory().detect(image, None)                # your code, as it was
-    wrapped = pixer_cv.wrap(detector_factory())                  # <-- the one line
+    wrapped = pixer_cv.wrap(detector_factory(), policy=policy)   # <-- the one line
     returned = wrapped.detect(image, None)
     key = lambda kp: (kp.pt, kp.octave)  # noqa: E731 - ORB may return one point at two levels
     keep_pts = {key(kp) for kp in returned}
@@ -49,12 +52,13 @@ def main(argv: Optional[list] = None) -> Dict[str, object]:
     ap = argparse.ArgumentParser(description="kept, replaced and added keypoints over P and U")
     ap.add_argument("image", nargs="?", default=None)
     ap.add_argument("--out", default="pixer_keypoints.png")
+    ap.add_argument("--policy", default=None, help="wrap()'s policy (default: its default; pixer: PIXER's S)")
     args = ap.parse_args(argv)
     image = grey(sequence()[0][0]) if args.image is None else grey(args.image)
-    res = panels(image)
+    res = panels(image, policy=args.policy)
     if not cv2.imwrite(args.out, res["picture"]):
         raise OSError(f"could not write {args.out}")
-    print(f"ORB returned {res['bare']} keypoints; with PIXER {res['returned']}: {res['kept']} kept, "
+    print(f"ORB returned {res['bare']} keypoints; wrapped {res['returned']}: {res['kept']} kept, "
           f"{res['dropped']} replaced by {res['added']} others -> {args.out}")
     return res
 
