@@ -51,8 +51,8 @@ def test_featureness_half_scale(benchmark, frames, pixer, scale):
 @pytest.mark.parametrize("name", DETECTORS)
 def test_detect_and_compute(benchmark, frames, pixer, name, variant):
     """``wrapped`` = ``pixer_cv.wrap(det)``'s defaults (issue #46: the count-preserving
-    no-learning spread over max(32, ⌊√(H·W/n)⌋)-px cells, over-detection included, no network);
-    ``wrapped-spread``: the 32-px ``spread`` control (``rank=response``); ``pixer``: PIXER's
+    no-learning 32-px spread, over-detection included, no network); ``wrapped-spread``: the same
+    policy spelled out (``spread:keep=1,pool=1.5,rank=response``); ``pixer``: PIXER's
     learned choice (``policy="pixer"``: shipped int8 graph on onnxruntime, network concurrent
     with the detector); ``-half``: ``spread:0.5,pool=1`` (no over-detection, half the
     keypoints, S-ranked); ``-fp32``: the float graph on onnxruntime; ``-sequential``:

@@ -394,19 +394,20 @@ PolicyLike = Union[Policy, str, None]
 None for the default (:data:`AUTO`)."""
 
 
-AUTO = "spread:keep=1,pool=1.5,rank=response,cell=auto,min_cell=32"
+AUTO = "spread:keep=1,pool=1.5,rank=response"
 """The ``auto`` policy (the default of :func:`pixer_cv.wrap`, issue #46): **the count the client
 configured, spread over the image, no network**. The detector is asked for about 1.5 × its count
 for the call (:mod:`pixer_cv.overdetect`: a raised cap or a lowered threshold on a private twin),
 and the bare detector's count on that image is taken from those candidates by the detector's own
-response, round-robin over cells of max(32, ⌊√(H·W / n)⌋) px (:class:`Spread`): the 32-px grid
-at a full count, a coarser grid that still covers the image at low budgets. The returned
-keypoints keep the detector's order.
+response, round-robin over 32-px cells (:class:`Spread`); the returned keypoints keep the
+detector's order — the no-learning ``spread`` control of the evaluation.
 
 Chosen by the declared rule of the budget comparison (``results/pose_quality_budgets/``,
-``DECLARED.md``, ``DECLARED_46.md``, ``pixer_cv.eval.budget_rule``): no learned ranking of the
-same spread candidates beat the best no-learning control there, so the cheaper no-learning
-spread is the default. PIXER's learned choice is :data:`PIXER` (``policy="pixer"``)."""
+``DECLARED.md``, ``DECLARED_46.md``, :mod:`pixer_cv.eval.budget_rule`): no learned ranking of the
+same spread candidates beat the best no-learning control in any cell; the cells chose ``spread``
+at the client's count and the count-adaptive grid at some low budgets, no declared candidate
+served every budget within the declared margin, so the default is the full-count ``ransac``
+choice. PIXER's learned choice is :data:`PIXER` (``policy="pixer"``)."""
 
 PIXER = "spread:keep=1,pool=1.5"
 """PIXER's learned choice (``policy="pixer"``; the default before issue #46): the same 1.5 ×

@@ -8,20 +8,21 @@
 What OpenCV 2.4's ``GridAdaptedFeatureDetector`` did and ANMS redistributions do, for keypoints
 from any source: the ``n`` best (by response, or by ``scores`` — PIXER's S among them) spread
 over the image by a layout of :mod:`pixer_cv.spreads`. The default layout is
-:func:`pixer_cv.wrap`'s: round-robin over cells of max(32, ⌊√(H·W / n)⌋) px. The caller's list is
-never changed; the kept keypoints come back in their input order.
+:func:`pixer_cv.wrap`'s: round-robin over 32-px cells (``cell="auto"``: cells of ⌊√(H·W / n)⌋ px,
+which adapt to the count). The caller's list is never changed; the kept keypoints come back in
+their input order.
 """
 from __future__ import annotations
 
-from typing import Optional, Sequence, Tuple
+from typing import Optional, Sequence, Tuple, Union
 
 import cv2
 import numpy as np
 
 from .spreads import LAYOUTS, auto_cell
 
-DEFAULT_MIN_CELL = 32
-"""The smallest grid cell (px) of the default layout: max(32, ⌊√(H·W / n)⌋)."""
+DEFAULT_CELL = 32
+"""The default layout's grid cell (px): wrap()'s default (:data:`pixer_cv.policies.AUTO`)."""
 
 
 def _shape(image_shape: Sequence[int]) -> Tuple[int, int]:
@@ -37,7 +38,7 @@ def _shape(image_shape: Sequence[int]) -> Tuple[int, int]:
 
 def spread_indices(keypoints: Sequence[cv2.KeyPoint], n: int, image_shape: Sequence[int], *,
                    layout: str = "grid", scores: Optional[np.ndarray] = None,
-                   cell: Optional[int] = None) -> np.ndarray:
+                   cell: Union[int, str, None] = None) -> np.ndarray:
     """Indices (sorted ascending, int64) of the ``min(n, N)`` keypoints :func:`spread` keeps.
 
     Args:
@@ -47,7 +48,8 @@ def spread_indices(keypoints: Sequence[cv2.KeyPoint], n: int, image_shape: Seque
         layout: ``"grid"`` (default), ``"ssc"`` or ``"quadtree"`` (:data:`pixer_cv.spreads.LAYOUTS`).
         scores: (N,) finite floats ranking the keypoints, higher first (ties: the higher
             response, then input order); None ranks by ``KeyPoint.response`` (ties: input order).
-        cell: the grid's cell in px (``layout="grid"`` only); None = max(32, ⌊√(H·W / n)⌋).
+        cell: the grid's cell in px (``layout="grid"`` only); None = :data:`DEFAULT_CELL` (32);
+            ``"auto"`` = ⌊√(H·W / n)⌋ (:func:`pixer_cv.spreads.auto_cell`: one cell per keypoint).
     """
     if isinstance(keypoints, np.ndarray) or not isinstance(keypoints, (list, tuple)):
         raise TypeError(f"keypoints must be a list or tuple of cv2.KeyPoint, got {type(keypoints).__name__}")
@@ -59,11 +61,12 @@ def spread_indices(keypoints: Sequence[cv2.KeyPoint], n: int, image_shape: Seque
     h, w = _shape(image_shape)
     if not isinstance(layout, str) or layout not in LAYOUTS or layout != layout.lower():
         raise ValueError(f"layout must be one of {', '.join(LAYOUTS.names())}, got {layout!r}")
+    auto = isinstance(cell, str) and cell == "auto"
     if cell is not None:
         if layout != "grid":
             raise ValueError(f"cell is the grid's: layout {layout!r} takes none")
-        if isinstance(cell, bool) or not isinstance(cell, (int, np.integer)) or int(cell) <= 0:
-            raise ValueError(f"cell must be a positive integer (px), got {cell!r}")
+        if not auto and (isinstance(cell, bool) or not isinstance(cell, (int, np.integer)) or int(cell) <= 0):
+            raise ValueError(f"cell must be a positive integer (px) or 'auto', got {cell!r}")
     m, n = len(keypoints), int(n)
     resp = np.asarray([kp.response for kp in keypoints], np.float64)
     if scores is None:
@@ -82,14 +85,14 @@ def spread_indices(keypoints: Sequence[cv2.KeyPoint], n: int, image_shape: Seque
     pts = np.asarray([kp.pt for kp in keypoints], np.float64).reshape(-1, 2)
     if not np.all(np.isfinite(pts)):
         raise ValueError("keypoint positions must be finite")
-    side = int(cell) if cell is not None else max(DEFAULT_MIN_CELL, auto_cell((h, w), n))
+    side = DEFAULT_CELL if cell is None else auto_cell((h, w), n) if auto else int(cell)
     chosen = LAYOUTS.get(layout)(pts, key, n, side, tie)
     return np.sort(np.asarray(chosen).astype(np.int64, copy=False))
 
 
 def spread(keypoints: Sequence[cv2.KeyPoint], n: int, image_shape: Sequence[int], *,
            layout: str = "grid", scores: Optional[np.ndarray] = None,
-           cell: Optional[int] = None) -> Tuple[cv2.KeyPoint, ...]:
+           cell: Union[int, str, None] = None) -> Tuple[cv2.KeyPoint, ...]:
     """The ``min(n, N)`` best of ``keypoints`` spread over the image, in their input order.
 
     Exactly ``min(n, N)`` keypoints (the same objects; the caller's list is not changed), chosen
@@ -103,4 +106,4 @@ def spread(keypoints: Sequence[cv2.KeyPoint], n: int, image_shape: Sequence[int]
     return tuple(keypoints[int(i)] for i in idx)
 
 
-__all__ = ["spread", "spread_indices", "DEFAULT_MIN_CELL"]
+__all__ = ["spread", "spread_indices", "DEFAULT_CELL"]

@@ -4,7 +4,7 @@ What the default (policy ``auto`` = :data:`pixer_cv.policies.AUTO`) does: the de
 over-detects 1.5 × (its cap raised or its threshold lowered on a private twin,
 :mod:`pixer_cv.overdetect`; the caller's detector is never changed), and the wrapper returns the
 bare detector's count from those candidates, ranked by the detector's own response and taken
-round-robin over cells of max(32, ⌊√(H·W / n)⌋) px — no network is loaded or run. PIXER's
+round-robin over 32-px cells — no network is loaded or run. PIXER's
 learned choice (``policy="pixer"``, or ``weights=``) ranks the same candidates by S = P·(1−U)
 over 32-px cells (:data:`pixer_cv.policies.PIXER`). Other policies (:mod:`pixer_cv.policies`): fewer keypoints (``spread:0.5,pool=1``),
 an area quantile, or the paper's rule, which keeps only keypoints where F = (P ≥ p_t) ∧ (U ≤ σ_t).
@@ -564,7 +564,7 @@ def wrap(detector: Feature2DLike, *, mode: ModeName = "filter", p_t: Optional[fl
             no policy, no model): ``auto`` = :data:`pixer_cv.policies.AUTO`, the
             count-preserving no-learning spread the budget comparison's rule chose: the
             detector over-detects and wrap() returns the bare detector's count, ranked by its
-            response over cells of max(32, ⌊√(H·W / n)⌋) px (docs/policies.md).
+            response over 32-px cells (docs/policies.md).
         concurrent: in "filter" mode, run the network in a worker thread while the detector
             runs (same results; lower latency when a second core is free). False runs them
             one after the other in the calling thread.

@@ -71,7 +71,7 @@ def test_wrap_default_is_the_auto_policy(kitti_frame, random_pixer):
 
     w = pixer_cv.wrap(cv2.ORB_create(2000))
     assert w.policy == auto() == parse_policy("auto") == parse_policy(AUTO)
-    assert AUTO == "spread:keep=1,pool=1.5,rank=response,cell=auto,min_cell=32"
+    assert AUTO == "spread:keep=1,pool=1.5,rank=response"  # the rule's choice (issue #46): the 32-px spread
     assert not w.policy.needs_maps() and w._pixer is None  # the default loads no network
     # a model (or weights=) turns PIXER on: its learned choice
     wm = pixer_cv.wrap(cv2.ORB_create(2000), model=random_pixer)

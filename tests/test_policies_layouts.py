@@ -23,8 +23,8 @@ def test_text_forms_and_refusals():
     for bad in ("spread:layout=octree", "spread:cell=-1", "spread:cell=big", "spread:layout=SSC"):
         with pytest.raises(ValueError):
             parse_policy(bad)
-    auto = parse_policy(AUTO)  # the default (issue #46): the response over max(32, auto) px cells
-    assert (auto.layout, auto.cell, auto.min_cell, auto.rank, auto.pool) == ("grid", 0, 32, "response", 1.5)
+    auto = parse_policy(AUTO)  # the default (issue #46): the response over 32-px cells
+    assert (auto.layout, auto.cell, auto.min_cell, auto.rank, auto.pool) == ("grid", 32, 0, "response", 1.5)
     learned = parse_policy("pixer")  # PIXER's learned choice: S over the 32-px grid
     assert (learned.layout, learned.cell, learned.min_cell, learned.rank, learned.pool) == ("grid", 32, 0, "score", 1.5)
 

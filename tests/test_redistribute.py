@@ -15,7 +15,7 @@ def kps():
 
 
 def test_default_grid_by_hand():
-    # cell = max(32, ⌊√(64·64 / 2)⌋ = 45) = 45; round 0: A (0.9), D (0.5), C (0.1) → A, D
+    # 32-px cells: A, B in (0, 0), D in (1, 0), C in (1, 1); round 0: A (0.9), D (0.5), C (0.1) → A, D
     assert spread_indices(kps(), 2, (64, 64)).tolist() == [0, 3]
     # the bare top-2 by response would be A, B; one 100-px cell gives exactly that
     assert spread_indices(kps(), 2, (64, 64), cell=100).tolist() == [0, 1]
@@ -23,14 +23,18 @@ def test_default_grid_by_hand():
     assert spread_indices(kps(), 3, (64, 64, 3)).tolist() == [0, 2, 3]
 
 
-def test_the_default_cell_is_at_least_32():
-    # 6 points, n = 5 on 64×64: ⌊√(4096 / 5)⌋ = 28 → the cell is max(32, 28) = 32: all six in cell
-    # (0, 0), the top 5 by response. With 28-px cells (30, 1) has a cell of its own and is taken.
+def test_the_default_cell_is_32_and_auto_adapts():
+    # 6 points, n = 5 on 64×64: 32-px cells put all six in cell (0, 0): the top 5 by response.
+    # cell="auto" = ⌊√(4096 / 5)⌋ = 28: (30, 1) has a cell of its own and is taken.
     pts = [cv2.KeyPoint(1, 1, 7, -1, 1.0), cv2.KeyPoint(2, 2, 7, -1, 0.9), cv2.KeyPoint(3, 3, 7, -1, 0.8),
            cv2.KeyPoint(30, 1, 7, -1, 0.1), cv2.KeyPoint(5, 5, 7, -1, 0.7), cv2.KeyPoint(6, 6, 7, -1, 0.6)]
     assert spread_indices(pts, 5, (64, 64)).tolist() == [0, 1, 2, 4, 5]
     assert spread_indices(pts, 5, (64, 64), cell=28).tolist() == [0, 1, 2, 3, 4]
-    # above the floor the cell adapts: n = 2 on 64×64 → 45, as test_default_grid_by_hand
+    assert spread_indices(pts, 5, (64, 64), cell="auto").tolist() == [0, 1, 2, 3, 4]
+    from pixer_cv.redistribute import DEFAULT_CELL
+    from pixer_cv.policies import AUTO, parse_policy
+
+    assert DEFAULT_CELL == 32 == parse_policy(AUTO).cell  # wrap()'s default layout
 
 
 def test_scores_rank_and_ties_go_to_response():
@@ -89,7 +93,8 @@ def test_the_callers_list_is_untouched():
     ((kps(), 2, (64,)), {}, ValueError, "positive integers"),
     ((kps(), 2, (64.0, 64)), {}, ValueError, "positive integers"),
     ((kps(), 2, (64, 64, 0)), {}, ValueError, r"^image_shape must be \(H, W\) or \(H, W, C\) of positive integers, got \(64, 64, 0\)$"),
-    ((kps(), 2, (64, 64)), {"cell": True}, ValueError, "^cell must be a positive integer \\(px\\), got True$"),
+    ((kps(), 2, (64, 64)), {"cell": True}, ValueError, "^cell must be a positive integer \\(px\\) or 'auto', got True$"),
+    ((kps(), 2, (64, 64)), {"cell": "AUTO"}, ValueError, "or 'auto', got 'AUTO'$"),
     ((kps(), 2, 64), {}, TypeError, "image_shape must be"),
     ((kps(), 2, (64, 64)), {"layout": "GRID"}, ValueError, "^layout must be one of GRID, QUADTREE, SSC, got 'GRID'$"),
     ((kps(), 2, (64, 64)), {"layout": "anms"}, ValueError, "layout must be one of"),
@@ -108,10 +113,10 @@ def test_shape_edges_and_what_spread_passes_on():
     # the smallest image and cell are accepted
     assert spread_indices(kps(), 1, (1, 1)).tolist() == [0]
     assert spread_indices(kps(), 2, (64, 64), cell=1).tolist() == [0, 1]  # 1-px cells: every point alone, the top two
-    # (H, W) is read in that order: on 64×128 the cell is ⌊√(8192 / 2)⌋ = 64 (on 128×128 it would be 90)
+    # (H, W) is read in that order: on 64×128 cell="auto" is ⌊√(8192 / 2)⌋ = 64 (on 128×128, 90)
     pts = [cv2.KeyPoint(10, 10, 7, -1, 0.9), cv2.KeyPoint(70, 10, 7, -1, 0.8), cv2.KeyPoint(12, 12, 7, -1, 0.85)]
-    assert spread_indices(pts, 2, (64, 128)).tolist() == [0, 1]   # 64-px cells: A and B apart
-    assert spread_indices(pts, 2, (128, 128)).tolist() == [0, 2]  # 90-px cells: one cell, the top two
+    assert spread_indices(pts, 2, (64, 128), cell="auto").tolist() == [0, 1]   # 64-px cells: A and B apart
+    assert spread_indices(pts, 2, (128, 128), cell="auto").tolist() == [0, 2]  # 90-px cells: one cell, the top two
     # nothing to choose: every keypoint, without reading positions
     bad = [cv2.KeyPoint(float("nan"), 1, 7)] + kps()
     assert spread_indices(bad, 5, (64, 64)).tolist() == [0, 1, 2, 3, 4]
