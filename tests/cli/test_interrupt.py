@@ -1,6 +1,10 @@
 """Ctrl-C and SIGTERM stop a real ``--jobs 2`` sweep within seconds and leave no process
 (issue #41 item 1): the command runs in its own session, and every process of that session is
-looked up in /proc after it exits."""
+looked up in /proc after it exits.
+
+The child restores Python's SIGINT handler before the CLI starts (:data:`CHILD`): a process
+started with SIGINT ignored (a background job of a script, e.g. the suite run as `pytest &`)
+keeps it ignored, so without that the Ctrl-C case depended on how the suite was started."""
 from __future__ import annotations
 
 import os
@@ -15,6 +19,10 @@ import pytest
 pytestmark = pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs Linux /proc")
 
 ROOT = Path(__file__).resolve().parents[2]
+
+CHILD = ("import signal, sys; signal.signal(signal.SIGINT, signal.default_int_handler); "
+         "from pixer_cv.cli import main; sys.argv[0] = 'pixer-cv'; sys.exit(main())")
+"""``python -m pixer_cv`` with SIGINT's default (Python's KeyboardInterrupt) restored first."""
 
 
 def _stat(pid: int):
@@ -50,7 +58,7 @@ def _children(pid: int):
 
 def _start(tmp_path: Path, command: str):
     out = tmp_path / "out"
-    argv = [sys.executable, "-m", "pixer_cv", command, "sample", "--detectors", "ORB,SIFT,BRISK,FAST",
+    argv = [sys.executable, "-c", CHILD, command, "sample", "--detectors", "ORB,SIFT,BRISK,FAST",
             "--seeds", "5", "--jobs", "2", "--out", str(out)]
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     err = open(tmp_path / "stderr.txt", "w")  # a file: orphans holding a pipe would block a read
