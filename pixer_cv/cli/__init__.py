@@ -45,8 +45,10 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     args = parser.parse_args(argv)
     from ..eval.executor import Interrupted, interrupt_on_sigterm
 
+    # SIGTERM takes Ctrl-C's path; a second one waits for the stop. Run as the program (no
+    # argv: the pixer-cv script, python -m pixer_cv), one during the exit after a stop is ignored.
     try:
-        with interrupt_on_sigterm():  # SIGTERM takes Ctrl-C's path
+        with interrupt_on_sigterm(linger=argv is None):
             rc = args.func(args)
     except (ValueError, TypeError, FileNotFoundError, FileExistsError) as exc:
         print(f"pixer-cv {args.command}: error: {exc}", file=sys.stderr)

@@ -161,17 +161,21 @@ def save_labels(frames: Sequence[FrameLabels], path: Union[str, Path], meta: Dic
     k = len(frames[0].partners) if frames else 0
     cat = lambda name, dt, shape: (np.concatenate([getattr(f, name) for f in frames])  # noqa: E731
                                    if frames else np.zeros(shape, dt))
-    Path(path).parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(str(path) + ".tmp.npz")
+    import io
+
+    from ..eval.report import write_bytes_atomic
+
+    buf = io.BytesIO()
     np.savez_compressed(
-        tmp, frame=np.asarray([f.frame for f in frames], np.int64), counts=counts,
+        buf, frame=np.asarray([f.frame for f in frames], np.int64), counts=counts,
         points=cat("points", np.float32, (0, 2)), responses=cat("responses", np.float32, (0,)),
         sizes=cat("sizes", np.float32, (0,)), octaves=cat("octaves", np.int32, (0,)),
         labels=cat("labels", np.int8, (0, k)),
         partners=np.asarray([f.partners for f in frames], np.int32).reshape(-1, k),
         shapes=np.asarray([f.shape for f in frames], np.int64).reshape(-1, 2),
         meta=np.asarray(json.dumps(meta)), **_extra_arrays(frames))
-    tmp.replace(path)  # atomic: a killed run never leaves a half-written cache
+    # atomic, and a second Ctrl-C waits for it: a killed run never leaves a half-written cache
+    write_bytes_atomic(path, buf.getvalue())
 
 
 EXTRA_ARRAYS = ("parallax",)

@@ -109,8 +109,10 @@ def stop_pool(pool: "ProcessPoolExecutor", timeout_s: float = 3.0) -> None:
     pool's reference to it (CPython sets ``pool._processes = None``), so the table itself is
     held from before the shutdown and read again after it: a worker that a submit from another
     thread started between the first read and the shutdown is in it and is ended too; after
-    the shutdown no submit can start one.
+    the shutdown no submit can start one. Then the pool's manager thread is joined (it ends
+    once the workers are gone), so nothing of the pool is left for the interpreter's exit.
     """
+    manager = getattr(pool, "_executor_manager_thread", None)  # shutdown drops it too
     table = getattr(pool, "_processes", None)
     table = {} if table is None else table  # the dict object, not a copy: it outlives shutdown
     seen: Dict[int, Any] = {}
@@ -125,7 +127,7 @@ def stop_pool(pool: "ProcessPoolExecutor", timeout_s: float = 3.0) -> None:
     while True:
         workers += new_workers()
         if not workers:
-            return
+            break
         for p in workers:
             if p.is_alive():
                 p.terminate()
@@ -136,6 +138,8 @@ def stop_pool(pool: "ProcessPoolExecutor", timeout_s: float = 3.0) -> None:
                 p.kill()
                 p.join()  # SIGKILL cannot be ignored: this returns
         workers = []
+    if manager is not None and manager is not threading.current_thread():
+        manager.join(timeout_s)
 
 
 class _LocalPool:
@@ -234,7 +238,8 @@ EXECUTORS.register("ray", lambda jobs, address=None: _RayPool(jobs, address))
 def open_executor(spec: Optional[str], jobs: int) -> Iterator[Any]:
     """An executor (``submit(fn, *args)`` → a future with ``result()``) for ``--executor spec``.
     Leaving the block normally waits for its tasks; leaving it by an exception (Ctrl-C
-    included) cancels what has not started and ends the workers."""
+    included) cancels what has not started and ends the workers; Ctrl-C and SIGTERM wait
+    until they are gone (:func:`~pixer_cv.eval.report.signals_deferred`)."""
     name, address = parse_executor(spec)
     if int(jobs) < 1:
         raise ValueError(f"jobs must be >= 1, got {jobs}")
@@ -242,28 +247,47 @@ def open_executor(spec: Optional[str], jobs: int) -> Iterator[Any]:
     try:
         yield executor
     except BaseException:
-        executor.stop()
+        from .report import signals_deferred
+
+        with signals_deferred():  # a second Ctrl-C waits until the workers are gone
+            executor.stop()
         raise
     executor.close()
 
 
 @contextmanager
-def interrupt_on_sigterm() -> Iterator[None]:
+def interrupt_on_sigterm(linger: bool = False) -> Iterator[None]:
     """Within the block, SIGTERM raises ``KeyboardInterrupt`` in the main thread (the Ctrl-C
-    path: partial output kept, workers ended); the previous handler comes back afterwards.
-    Does nothing outside the main thread (Python only lets it set handlers)."""
+    path: partial output kept, workers ended), and the first SIGINT or SIGTERM starts the stop:
+    later ones are ignored until the block ends, so a second Ctrl-C does not cut short ending
+    the workers or writing what finished (the stop takes seconds; Ctrl-\\ or ``kill -9``
+    still end the process at once). SIGINT is left alone when it is not Python's default
+    handler (ignored, as in a background job of a script, or the caller's own). The previous
+    handlers come back afterwards; with ``linger``, after a stop they stay ignored instead (the
+    program is about to exit: a Ctrl-C during the interpreter's shutdown then changes neither
+    the exit status nor prints a traceback). Does nothing outside the main thread (Python only
+    lets it set handlers)."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
+    stopping = [False]
 
-    def _raise(signum: int, frame: Any) -> None:
+    def _stop(signum: int, frame: Any) -> None:
+        if stopping[0]:
+            return  # already stopping
+        stopping[0] = True
         raise KeyboardInterrupt(f"signal {signum}")
 
-    previous = signal.signal(signal.SIGTERM, _raise)
+    previous = {signal.SIGTERM: signal.signal(signal.SIGTERM, _stop)}
+    if signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+        previous[signal.SIGINT] = signal.signal(signal.SIGINT, _stop)
     try:
         yield
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        for signum, handler in previous.items():
+            if linger and stopping[0]:
+                handler = signal.SIG_IGN
+            signal.signal(signum, signal.SIG_DFL if handler is None else handler)
 
 
 def as_completed(futures: Iterable[Any], poll_s: float = 0.05) -> Iterator[Any]:

@@ -1,10 +1,13 @@
 """Small reporting helpers shared by the tables, sweeps and CLIs: medians over seeds and
-Markdown tables."""
+Markdown tables; atomic file writes that a second Ctrl-C does not cut in two."""
 from __future__ import annotations
 
+import signal
 import statistics
+import threading
+from contextlib import contextmanager
 from pathlib import Path
-from typing import Any, Iterable, List, Mapping, Sequence, Union
+from typing import Any, Callable, Iterable, Iterator, List, Mapping, Optional, Sequence, Union
 
 
 def median(values: Iterable[float]) -> float:
@@ -32,6 +35,40 @@ def md_table(header: Sequence[str], rows: Iterable[Sequence[Any]]) -> List[str]:
     return lines
 
 
+@contextmanager
+def signals_deferred(signums: Sequence[int] = (signal.SIGINT, signal.SIGTERM)) -> Iterator[None]:
+    """Within the block, SIGINT and SIGTERM wait: a Ctrl-C (or ``kill``) that arrives is held,
+    and when the block ends the previous handlers come back and each held signal is raised
+    again (so a Ctrl-C held here raises ``KeyboardInterrupt`` right after the block; one a
+    previous handler ignores stays ignored). For the few statements that must not be cut in
+    two: a rename and its cleanup. Nests; does nothing outside the main thread (Python runs
+    signal handlers there only, so no ``KeyboardInterrupt`` can land in another thread)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    held: List[int] = []
+
+    def hold(signum: int, frame: Any) -> None:
+        if signum not in held:
+            held.append(signum)
+
+    previous = {}
+    try:
+        for s in signums:
+            previous[s] = signal.signal(s, hold)
+        yield
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, signal.SIG_DFL if handler is None else handler)
+        for s in held:
+            signal.raise_signal(s)
+
+
+def write_bytes_atomic(path: Union[str, Path], data: bytes) -> Path:
+    """:func:`write_text_atomic` for bytes (an encoded image, an archive)."""
+    return _write_atomic(path, lambda f: f.write(data), "xb", None)
+
+
 def write_text_atomic(path: Union[str, Path], text: str) -> Path:
     """Write ``text`` (UTF-8) to ``path`` through a temporary file in the same folder and a
     rename (``os.replace``), so a reader never sees it half written and of parallel writers of
@@ -40,21 +77,29 @@ def write_text_atomic(path: Union[str, Path], text: str) -> Path:
     The temporary file is ``.<name>.<pid>.<random hex>.tmp`` beside ``path``, created
     exclusively: the process id keeps two processes apart, the random part two writers of one
     process (threads, or a write started while another is in flight). It is removed when the
-    write fails; ``path`` is then left as it was."""
+    write fails; ``path`` is then left as it was. Ctrl-C and SIGTERM wait for the write, the
+    rename and the cleanup (:func:`signals_deferred`), so a second Ctrl-C while an interrupted
+    run writes what it finished never leaves the temporary file behind (issue #47)."""
+    return _write_atomic(path, lambda f: f.write(text), "x", "utf-8")
+
+
+def _write_atomic(path: Union[str, Path], write: Callable[[Any], Any], mode: str,
+                  encoding: Optional[str]) -> Path:
     import os
     import uuid
 
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.{os.getpid()}.{uuid.uuid4().hex[:16]}.tmp")
-    try:
-        with open(tmp, "x", encoding="utf-8") as f:
-            f.write(text)
-        os.replace(tmp, path)
-    except BaseException:
+    with signals_deferred():
         try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
+            with open(tmp, mode, encoding=encoding) as f:
+                write(f)
+            os.replace(tmp, path)
+        except BaseException:
+            try:
+                os.unlink(tmp)
+            except OSError:
+                pass
+            raise
     return path

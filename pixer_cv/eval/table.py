@@ -42,7 +42,7 @@ from .core import DEFAULT_ESTIMATOR, Control, VOConfig, VOResult
 from .frontends import FRONTENDS, RunOptions
 from .klt import KLTOptions
 from .replay import DetectionMemo, RecordingDetector
-from .report import md_table, median
+from .report import md_table, median, write_text_atomic
 from .vo import MatchCache
 
 if TYPE_CHECKING:  # annotations only
@@ -406,20 +406,24 @@ def write_seeds(rows: Seq[TableRow], path: Union[str, Path]) -> None:
 
     data = [{"sequence": r.sequence, "detector": r.detector, "variant": r.variant,
              "keep_ratio": r.keep_ratio, "seeds": [run.summary() for run in r.seeds]} for r in rows]
-    Path(path).write_text(json.dumps(data, indent=1) + "\n", encoding="utf-8")
+    write_text_atomic(path, json.dumps(data, indent=1) + "\n")
 
 
 def write_csv(rows: Seq[TableRow], path: Union[str, Path]) -> None:
-    """Write rows with the :data:`COLUMNS` keys (plus ``keep_ratio`` and ``seeds``)."""
+    """Write rows with the :data:`COLUMNS` keys (plus ``keep_ratio`` and ``seeds``), atomically
+    (:func:`~pixer_cv.eval.report.write_text_atomic`: a Ctrl-C never leaves half a table)."""
+    import io
+
     keys = [k for k, _ in COLUMNS] + ["keep_ratio", "seeds"]
-    with open(path, "w", newline="", encoding="utf-8") as fh:
-        w = csv.DictWriter(fh, fieldnames=keys)
-        w.writeheader()
-        for r in rows:
-            d = r.as_dict()
-            d["keep_ratio"] = r.keep_ratio
-            d["seeds"] = len(r.seeds)
-            w.writerow(d)
+    fh = io.StringIO(newline="")
+    w = csv.DictWriter(fh, fieldnames=keys)
+    w.writeheader()
+    for r in rows:
+        d = r.as_dict()
+        d["keep_ratio"] = r.keep_ratio
+        d["seeds"] = len(r.seeds)
+        w.writerow(d)
+    write_text_atomic(path, fh.getvalue())
 
 
 def write_markdown(rows: Seq[TableRow], path: Union[str, Path]) -> None:
@@ -434,4 +438,4 @@ def write_markdown(rows: Seq[TableRow], path: Union[str, Path]) -> None:
         "`spread` by response over a 32-px grid, `ssc` / `quadtree` by response spread by square "
         "covering / ORB-SLAM's quadtree."
     )
-    Path(path).write_text("\n".join(lines) + "\n", encoding="utf-8")
+    write_text_atomic(path, "\n".join(lines) + "\n")

@@ -17,14 +17,21 @@ CHECKPOINT_FORMAT = "pixer_cv.checkpoint/1"
 
 def save_checkpoint(path: PathLike, state: Dict[str, Any]) -> Path:
     """Write ``state`` to ``path`` atomically: a kill mid-save never corrupts ``path``."""
+    from ..eval.report import signals_deferred
+
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    with open(tmp, "wb") as f:
-        torch.save({"format": CHECKPOINT_FORMAT, **state}, f)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
+    with signals_deferred():  # a second Ctrl-C waits: no temporary file left behind
+        try:
+            with open(tmp, "wb") as f:
+                torch.save({"format": CHECKPOINT_FORMAT, **state}, f)
+                f.flush()
+                os.fsync(f.fileno())
+            os.replace(tmp, path)
+        except BaseException:
+            tmp.unlink(missing_ok=True)
+            raise
     return path
 
 
@@ -48,7 +55,6 @@ def git_commit() -> str:
 
 
 def write_json(path: PathLike, obj: Any) -> None:
-    path = Path(path)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(obj, indent=2, default=str))
-    os.replace(tmp, path)
+    from ..eval.report import write_text_atomic
+
+    write_text_atomic(path, json.dumps(obj, indent=2, default=str))

@@ -1,13 +1,17 @@
-"""Ctrl-C and SIGTERM stop a real ``--jobs 2`` sweep within seconds and leave no process
-(issue #41 item 1): the command runs in its own session, and every process of that session is
+"""Ctrl-C and SIGTERM stop a real ``--jobs 2`` sweep within seconds, leave no process and keep
+what finished (issues #41 item 1, #47 item 3): the command runs in its own session, the signal
+is sent once its progress bar shows a finished task, and every process of that session is
 looked up in /proc after it exits.
 
 The child restores Python's SIGINT handler before the CLI starts (:data:`CHILD`): a process
-started with SIGINT ignored (a background job of a script, e.g. the suite run as `pytest &`)
-keeps it ignored, so without that the Ctrl-C case depended on how the suite was started."""
+started with SIGINT ignored (a background job of a script, ``nohup``-like runners) keeps it
+ignored, so without that the Ctrl-C case would depend on how the test suite itself was started.
+"""
 from __future__ import annotations
 
+import csv
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -23,6 +27,9 @@ ROOT = Path(__file__).resolve().parents[2]
 CHILD = ("import signal, sys; signal.signal(signal.SIGINT, signal.default_int_handler); "
          "from pixer_cv.cli import main; sys.argv[0] = 'pixer-cv'; sys.exit(main())")
 """``python -m pixer_cv`` with SIGINT's default (Python's KeyboardInterrupt) restored first."""
+
+DETECTORS = "ORB,SIFT,BRISK,FAST,GFTT,AKAZE"
+"""Six sequence x detector blocks on 2 workers: after the first finishes, at least two rounds remain."""
 
 
 def _stat(pid: int):
@@ -56,52 +63,122 @@ def _children(pid: int):
     return _live(0, pid)
 
 
-def _start(tmp_path: Path, command: str):
-    out = tmp_path / "out"
-    argv = [sys.executable, "-c", CHILD, command, "sample", "--detectors", "ORB,SIFT,BRISK,FAST",
-            "--seeds", "5", "--jobs", "2", "--out", str(out)]
+FINISHED = re.compile(r"\| *([1-9]\d*)/(\d+) \[")
+"""tqdm's count in the progress bar: at least one task finished."""
+
+
+def _start(tmp_path: Path, args, ready=None, timeout_s: float = 180.0):
+    """Start ``pixer-cv ARGS`` in its own session; return once ``ready(stderr text)`` (default:
+    the progress bar counts a finished task). Fails when the run ends first."""
+    ready = ready or FINISHED.search
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    err = open(tmp_path / "stderr.txt", "w")  # a file: orphans holding a pipe would block a read
-    proc = subprocess.Popen(argv, cwd=str(ROOT), env=env, start_new_session=True,
-                            stdout=subprocess.DEVNULL, stderr=err)
+    err_path = tmp_path / "stderr.txt"
+    err = open(err_path, "w")  # a file: orphans holding a pipe would block a read
+    proc = subprocess.Popen([sys.executable, "-c", CHILD, *map(str, args)], cwd=str(ROOT), env=env,
+                            start_new_session=True, stdout=subprocess.DEVNULL, stderr=err)
     err.close()
-    deadline = time.monotonic() + 90
-    while time.monotonic() < deadline:  # both workers (and the resource tracker) up and working
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if ready(err_path.read_text(errors="replace")):
+            return proc
         if proc.poll() is not None:
-            pytest.fail(f"the run ended before it was interrupted: {(tmp_path / 'stderr.txt').read_text()}")
-        if len(_children(proc.pid)) >= 3:
-            break
-        time.sleep(0.2)
-    else:
-        proc.kill()
-        pytest.fail("the workers never started")
-    time.sleep(4.0)  # let them get into their tasks
-    return proc, out
+            pytest.fail(f"the run ended before it was interrupted: {err_path.read_text()}")
+        time.sleep(0.1)
+    os.killpg(proc.pid, signal.SIGKILL)
+    pytest.fail(f"no finished task within {timeout_s} s: {err_path.read_text()}")
 
 
-@pytest.mark.parametrize("how", ["ctrl-c", "sigterm"])
-def test_an_interrupted_sweep_exits_within_5_s_and_leaves_no_process(tmp_path, how):
-    proc, out = _start(tmp_path, "table")
-    t0 = time.monotonic()
+def _send(proc, how: str) -> None:
+    """The signal, as each sender sends it."""
     if how == "ctrl-c":
         os.killpg(proc.pid, signal.SIGINT)  # what the terminal sends: the whole group
-    else:
+    elif how == "ctrl-c-repeated":  # an impatient user: Ctrl-C again and again while it stops
+        os.killpg(proc.pid, signal.SIGINT)
+        while proc.poll() is None:
+            time.sleep(0.02)
+            try:
+                os.killpg(proc.pid, signal.SIGINT)
+            except ProcessLookupError:
+                break
+    elif how == "sigterm":
         os.kill(proc.pid, signal.SIGTERM)  # what `kill PID` sends: the parent only
+    elif how == "sigterm-group":
+        # systemd / Slurm: SIGTERM to every process of the group; the worst order, the workers
+        # (and the resource tracker) first, gone before the parent hears of it
+        kids = _children(proc.pid)
+        for pid in kids:
+            try:
+                os.kill(pid, signal.SIGTERM)
+            except ProcessLookupError:
+                pass
+        deadline = time.monotonic() + 10
+        while any(_stat(pid) for pid in kids) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        try:
+            os.killpg(proc.pid, signal.SIGTERM)
+        except ProcessLookupError:  # it had already stopped
+            pass
+    else:
+        raise ValueError(how)
+
+
+def _stop(tmp_path: Path, proc, how: str):
+    """Send ``how``; return (exit status, stderr, seconds to exit) once the run and every
+    process of its session are gone."""
+    t0 = time.monotonic()
+    _send(proc, how)
     try:
         rc = proc.wait(timeout=30)
     except subprocess.TimeoutExpired:
         os.killpg(proc.pid, signal.SIGKILL)
         pytest.fail("still running 30 s after the signal")
     elapsed = time.monotonic() - t0
-    err = (tmp_path / "stderr.txt").read_text()
     deadline = time.monotonic() + 2.0
     while _session(proc.pid) and time.monotonic() < deadline:
         time.sleep(0.1)
     left = _session(proc.pid)
     if left:
         os.killpg(proc.pid, signal.SIGKILL)
-    assert left == []
+    assert left == [], "processes of the run outlived it"
+    return rc, (tmp_path / "stderr.txt").read_text(errors="replace"), elapsed
+
+
+def _one_line(err: str, command: str) -> str:
+    """The one 'interrupted' line (there must be exactly one), without tqdm's carriage returns."""
+    lines = [ln.rsplit("\r", 1)[-1] for ln in err.splitlines() if "interrupted" in ln]
+    assert len(lines) == 1, err
+    assert lines[0].startswith(f"pixer-cv {command}: interrupted: "), err
+    assert "Traceback" not in err, err
+    return lines[0]
+
+
+def _finished(line: str):
+    m = re.search(r"(\d+) of (\d+) tasks finished; partial output in (\S+)$", line)
+    assert m, line
+    return int(m.group(1)), int(m.group(2)), Path(m.group(3))
+
+
+def _no_tmp(folder: Path) -> None:
+    assert [p.name for p in folder.rglob("*.tmp")] == [], "a temporary file was left"
+
+
+@pytest.mark.parametrize("how", ["ctrl-c", "sigterm", "ctrl-c-repeated"])
+def test_an_interrupted_table_exits_within_5_s_keeps_what_finished_and_leaves_no_process(tmp_path, how):
+    """``table --jobs 2``: Ctrl-C (SIGINT to the group), SIGTERM to the parent, SIGTERM to the
+    group with the workers dying first (before: a BrokenProcessPool traceback, exit 1, no
+    partial output) and Ctrl-C pressed again and again during the stop (before: the stop or
+    the partial write was cut short) all exit 130 within 5 s with one line naming the partial
+    table, which holds every block that had finished."""
+    out = tmp_path / "out"
+    proc = _start(tmp_path, ["table", "sample", "--detectors", DETECTORS, "--seeds", "1",
+                             "--max-frames", "6", "--jobs", "2", "--out", out])
+    rc, err, elapsed = _stop(tmp_path, proc, how)
+    assert rc == 130, err
+    done, total, partial = _finished(_one_line(err, "table"))
+    assert 1 <= done < total == 6 and partial == out / "table.partial.csv"
+    with open(partial, newline="", encoding="utf-8") as f:
+        rows = list(csv.DictReader(f))
+    assert len({(r["sequence"], r["detector"]) for r in rows}) == done  # whole blocks only
+    assert not (out / "table.csv").exists()
+    _no_tmp(out)
     assert elapsed < 5.0, elapsed
-    assert rc == 130
-    assert "pixer-cv table: interrupted: " in err and "tasks finished" in err, err
-    assert len([ln for ln in err.splitlines() if "interrupted" in ln]) == 1

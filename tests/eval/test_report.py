@@ -117,3 +117,54 @@ def test_two_processes_writing_one_file_end_with_one_complete_text(tmp_path):
     assert len(set(pids)) == 2 and os.getpid() not in pids
     assert target.read_text(encoding="utf-8") in (TEXTS[0], TEXTS[1])
     assert [p.name for p in target.parent.iterdir()] == ["same.txt"]  # no .tmp left
+
+
+def test_a_second_ctrl_c_in_the_rename_and_its_cleanup_leaves_no_temporary_file(tmp_path, monkeypatch):
+    """An interrupted run writes what it finished; the impatient user presses Ctrl-C again,
+    once during the rename and once more during the cleanup of the temporary file. Before:
+    the first landed in ``os.replace``, the second in the cleanup's ``os.unlink``, and
+    ``.partial.json.<pid>.<hex>.tmp`` stayed. Now both wait for the write: it completes, no
+    temporary file is left, and the Ctrl-C is not lost (``KeyboardInterrupt`` after it)."""
+    import signal
+
+    target = tmp_path / "table.partial.json"
+    write_text_atomic(target, "old\n")
+    real_replace, real_unlink = os.replace, os.unlink
+    pressed = []
+
+    def ctrl_c(real):
+        def press(*args):
+            pressed.append(real.__name__)
+            os.kill(os.getpid(), signal.SIGINT)  # Python runs the handler before the next line
+            return real(*args)
+        return press
+
+    monkeypatch.setattr(os, "replace", ctrl_c(real_replace))
+    monkeypatch.setattr(os, "unlink", ctrl_c(real_unlink))
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)  # even where SIGINT is ignored
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            write_text_atomic(target, "finished rows\n")
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    monkeypatch.undo()
+    assert pressed[0] == "replace"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["table.partial.json"]
+    assert target.read_text(encoding="utf-8") == "finished rows\n"
+
+
+def test_signals_deferred_raises_a_held_signal_after_the_block_and_restores_the_handler():
+    import signal
+
+    from pixer_cv.eval.report import signals_deferred
+
+    seen = []
+    previous = signal.signal(signal.SIGTERM, lambda s, f: seen.append(("handler", s)))
+    try:
+        with signals_deferred():
+            os.kill(os.getpid(), signal.SIGTERM)
+            seen.append("block ends")
+        assert seen == ["block ends", ("handler", signal.SIGTERM)]
+        assert signal.getsignal(signal.SIGTERM) is not None and signal.getsignal(signal.SIGTERM) != signal.SIG_DFL
+    finally:
+        signal.signal(signal.SIGTERM, previous)
