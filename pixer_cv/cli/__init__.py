@@ -43,7 +43,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Optional[Sequence[str]] = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    from ..eval.executor import Interrupted, interrupt_on_sigterm
+    from ..eval.executor import Interrupted, TaskFailed, interrupt_on_sigterm
 
     # SIGTERM takes Ctrl-C's path; a second one waits for the stop. Run as the program (no
     # argv: the pixer-cv script, python -m pixer_cv), one during the exit after a stop is ignored.
@@ -53,6 +53,9 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     except (ValueError, TypeError, FileNotFoundError, FileExistsError) as exc:
         print(f"pixer-cv {args.command}: error: {exc}", file=sys.stderr)
         return 2
+    except TaskFailed as fail:  # the other tasks ran; what finished is in the partial output
+        print(f"pixer-cv {args.command}: error: {fail}", file=sys.stderr)
+        return 1
     except Interrupted as stop:
         print(f"pixer-cv {args.command}: interrupted: {stop}", file=sys.stderr)
         return 130

@@ -113,7 +113,7 @@ def markdown(res: Dict[str, Dict[str, Any]], meta: Dict[str, Any]) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..eval.executor import Interrupted, parse_executor, run_tasks, write_partial
+    from ..eval.executor import Stopped, parse_executor, run_tasks, write_partial
 
     dets = [d for d in args.detectors.split(",") if d]
     _check(args, dets)
@@ -123,8 +123,9 @@ def run(args: argparse.Namespace) -> int:
     task_args = (args.policy, args.weights, args.keep, args.min_baseline, args.stride, args.threshold,
                  args.position_prior)
     try:
-        rows = run_tasks(_task, [(args.seq_dir, d, *task_args) for d in dets], args.jobs, args.executor)
-    except Interrupted as stop:  # keep the detectors that finished
+        rows = run_tasks(_task, [(args.seq_dir, d, *task_args) for d in dets], args.jobs, args.executor,
+                         names=[f"{args.seq_dir} {d}" for d in dets])
+    except Stopped as stop:  # interrupted, or a detector raised: keep the detectors that finished
         stop.partial = write_partial(out / "match_quality.partial.json",
                                      {dets[k]: stop.done[k] for k in sorted(stop.done)})
         raise

@@ -231,7 +231,7 @@ def _config(args: argparse.Namespace) -> Dict[str, Any]:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..eval.executor import Interrupted, write_partial
+    from ..eval.executor import Stopped, write_partial
     from ..eval.pose_quality import paired_vs
     from .selections import policy_text
 
@@ -242,9 +242,10 @@ def run(args: argparse.Namespace) -> int:
     config = _config(args)
     tasks = [(d, frames, s, det, args.policy, args.weights, tuple(args.candidate), config, args.position_prior)
              for d, s in zip(args.seq_dirs, steps) for det in dets]
+    names = [f"{d} {det}" for d, s in zip(args.seq_dirs, steps) for det in dets]
     try:
-        rows = _run_tasks(tasks, args.jobs, args.quiet, args.executor)
-    except Interrupted as stop:  # keep the rows that finished
+        rows = _run_tasks(tasks, args.jobs, args.quiet, args.executor, names)
+    except Stopped as stop:  # interrupted, or a task raised: keep the rows that finished
         stop.partial = write_partial(Path(args.out) / "pose_quality.partial.json",
                                      [stop.done[k] for k in sorted(stop.done)])
         raise
@@ -268,7 +269,8 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _run_tasks(tasks: List[tuple], jobs: int, quiet: bool, executor: Optional[str] = None) -> List[Dict[str, Any]]:
+def _run_tasks(tasks: List[tuple], jobs: int, quiet: bool, executor: Optional[str] = None,
+               names: Optional[List[str]] = None) -> List[Dict[str, Any]]:
     """Tasks on the executor (:mod:`pixer_cv.eval.executor`; in this process when ``jobs`` is 1
     and it is local), a progress bar as they finish; rows in task order."""
     from tqdm import tqdm
@@ -276,4 +278,4 @@ def _run_tasks(tasks: List[tuple], jobs: int, quiet: bool, executor: Optional[st
     from ..eval.executor import run_tasks
 
     with tqdm(total=len(tasks), desc="pose-quality", unit="task", disable=quiet, file=sys.stderr) as bar:
-        return run_tasks(_task, tasks, jobs, executor, progress=lambda k: bar.update(1))
+        return run_tasks(_task, tasks, jobs, executor, progress=lambda k: bar.update(1), names=names)

@@ -18,6 +18,15 @@ workers ignore SIGINT (the parent decides), :func:`interrupt_on_sigterm` turns S
 terminates the workers (no orphan: the pool's processes are ended and joined, a Ray pool is
 terminated and a Ray instance it started is shut down) and raises :class:`Interrupted`, which
 carries the results that finished. Commands write those as partial output and exit 130.
+SIGTERM to the whole process group (systemd, Slurm) may end the workers before the parent
+hears of it: a pool broken by workers that SIGTERM, SIGINT or SIGHUP ended is that same
+interruption, not an error (issue #47).
+
+A task that raises (issue #47) does not stop the others: the rest run, and :func:`run_tasks`
+then raises :class:`TaskFailed` with the finished results and, per failed task, its name and
+error; commands write the partial output and exit 1 with one line naming the task. A worker
+that died otherwise (SIGKILL from the out-of-memory killer, a crash) breaks the pool: the
+unfinished tasks fail with :class:`WorkerDied`.
 """
 from __future__ import annotations
 
@@ -54,24 +63,79 @@ def parse_executor(text: Optional[str]) -> Tuple[str, Optional[str]]:
     return name, (address or None)
 
 
-class Interrupted(Exception):
-    """A run stopped by Ctrl-C or SIGTERM: ``done`` maps task index → result for the tasks that
-    finished, ``total`` is the number of tasks; ``partial`` is where the command wrote them."""
+class Stopped(Exception):
+    """A run that ended before every task finished: ``done`` maps task index → result for the
+    tasks that finished, ``total`` is the number of tasks, ``unit`` names them (tasks, seeds,
+    images); ``partial`` is where the command wrote the finished results."""
 
-    def __init__(self, done: Dict[int, Any], total: int, partial: Optional[str] = None) -> None:
+    def __init__(self, done: Dict[int, Any], total: int, partial: Optional[str] = None,
+                 unit: str = "tasks") -> None:
         super().__init__()
         self.done = done
         self.total = int(total)
         self.partial = partial
+        self.unit = unit
+
+    def kept(self) -> str:
+        """``3 of 10 tasks finished; partial output in PATH`` (or ``no partial output``)."""
+        where = f"; partial output in {self.partial}" if self.partial else "; no partial output"
+        return f"{len(self.done)} of {self.total} {self.unit} finished{where}"
 
     def __str__(self) -> str:
-        where = f"; partial output in {self.partial}" if self.partial else "; no partial output"
-        return f"{len(self.done)} of {self.total} tasks finished{where}"
+        return self.kept()
+
+
+class Interrupted(Stopped):
+    """A run stopped by Ctrl-C or SIGTERM (see :class:`Stopped`)."""
+
+
+class TaskFailed(Stopped):
+    """Tasks that raised: ``failures`` lists (task name, exception) in task order; the other
+    tasks ran (see :class:`Stopped` for ``done``)."""
+
+    def __init__(self, done: Dict[int, Any], total: int, failures: List[Tuple[str, BaseException]],
+                 partial: Optional[str] = None, unit: str = "tasks") -> None:
+        super().__init__(done, total, partial, unit)
+        self.failures = list(failures)
+
+    def __str__(self) -> str:
+        name, exc = self.failures[0]
+        more = ""
+        if len(self.failures) > 1:
+            others = [n for n, _ in self.failures[1:]]
+            more = (f"; {len(others)} more failed: {', '.join(others[:3])}"
+                    f"{', ...' if len(others) > 3 else ''}")
+        return f"{name} failed: {error_line(exc)}{more}; {self.kept()}"
+
+
+class WorkerDied(RuntimeError):
+    """A worker process of the pool ended abruptly (not by a stop signal) while tasks were
+    unfinished."""
+
+
+def error_line(exc: BaseException) -> str:
+    """``Type: first line of the message`` (the type alone when the message is empty)."""
+    lines = str(exc).strip().splitlines()
+    return f"{type(exc).__name__}: {lines[0]}" if lines else type(exc).__name__
+
+
+STOP_SIGNALS = (signal.SIGTERM, signal.SIGINT, signal.SIGHUP)
+"""Signals that ask a process to stop (a worker ended by one was stopped, it did not fail)."""
+
+
+def _exit_text(code: int) -> str:
+    if code < 0:
+        try:
+            name = signal.Signals(-code).name
+        except ValueError:
+            name = f"signal {-code}"
+        return f"killed by {name}" + (", e.g. by the out-of-memory killer" if -code == signal.SIGKILL else "")
+    return f"exit code {code}"
 
 
 def write_partial(path: Union[str, Path], results: Any) -> str:
-    """Write an interrupted run's finished ``results`` (JSON-able) to ``path`` atomically;
-    returns the path as text (for :attr:`Interrupted.partial`)."""
+    """Write a stopped run's finished ``results`` (JSON-able) to ``path`` atomically;
+    returns the path as text (for :attr:`Stopped.partial`)."""
     import json
 
     from .report import write_text_atomic
@@ -145,6 +209,21 @@ def stop_pool(pool: "ProcessPoolExecutor", timeout_s: float = 3.0) -> None:
 class _LocalPool:
     def __init__(self, jobs: int) -> None:
         self.pool = process_pool(jobs)
+        table = getattr(self.pool, "_processes", None)  # pid -> worker; outlives shutdown
+        self._workers = {} if table is None else table
+
+    def broken(self, exc: BaseException) -> Optional[List[int]]:
+        """The exit codes of the pool's workers (after ending the rest) when ``exc`` says the
+        pool broke (a worker ended abruptly), else None."""
+        from concurrent.futures.process import BrokenProcessPool
+
+        if not isinstance(exc, BrokenProcessPool):
+            return None
+        self.stop()
+        codes = [p.exitcode for p in list(self._workers.values())]
+        if exc.__cause__ is not None:  # the pool broke on a result it could not read, not a death
+            codes.append(1)
+        return [int(c) for c in codes if c]
 
     def submit(self, fn: Callable[..., Any], *args: Any) -> Any:
         return self.pool.submit(fn, *args)
@@ -212,6 +291,9 @@ class _RayPool:
         if self._started:
             ray.shutdown()
 
+    def broken(self, exc: BaseException) -> Optional[List[int]]:
+        return None  # a Ray task's error is the task's
+
 
 def _reachable(address: str, timeout_s: float = 3.0) -> bool:
     """Whether something accepts a TCP connection at ``address`` (``HOST:PORT`` or
@@ -255,6 +337,10 @@ def open_executor(spec: Optional[str], jobs: int) -> Iterator[Any]:
     executor.close()
 
 
+_stopping: Optional[List[bool]] = None
+"""The innermost :func:`interrupt_on_sigterm`'s state: True once a stop began."""
+
+
 @contextmanager
 def interrupt_on_sigterm(linger: bool = False) -> Iterator[None]:
     """Within the block, SIGTERM raises ``KeyboardInterrupt`` in the main thread (the Ctrl-C
@@ -267,10 +353,12 @@ def interrupt_on_sigterm(linger: bool = False) -> Iterator[None]:
     program is about to exit: a Ctrl-C during the interpreter's shutdown then changes neither
     the exit status nor prints a traceback). Does nothing outside the main thread (Python only
     lets it set handlers)."""
+    global _stopping
     if threading.current_thread() is not threading.main_thread():
         yield
         return
     stopping = [False]
+    outer, _stopping = _stopping, stopping
 
     def _stop(signum: int, frame: Any) -> None:
         if stopping[0]:
@@ -284,6 +372,7 @@ def interrupt_on_sigterm(linger: bool = False) -> Iterator[None]:
     try:
         yield
     finally:
+        _stopping = outer
         for signum, handler in previous.items():
             if linger and stopping[0]:
                 handler = signal.SIG_IGN
@@ -309,33 +398,66 @@ def as_completed(futures: Iterable[Any], poll_s: float = 0.05) -> Iterator[Any]:
 
 def run_tasks(fn: Callable[..., Any], tasks: List[tuple], jobs: int, spec: Optional[str] = None,
               progress: Optional[Callable[[int], Any]] = None,
-              order: Optional[List[int]] = None) -> List[Any]:
+              order: Optional[List[int]] = None,
+              names: Optional[List[str]] = None) -> List[Any]:
     """``fn(*task)`` for every task: in this process when ``jobs`` is 1 and the executor is local,
     else on the executor, submitted in ``order`` (task indices; default: task order);
-    ``progress(k)`` as task k finishes; results in task order.
+    ``progress(k)`` as task k finishes; results in task order. ``names``: one per task, for
+    the error line of a failed one (e.g. ``"kitti00 ORB"``; default ``"task K"``).
 
     Raises:
-        Interrupted: on Ctrl-C / SIGTERM (see :func:`interrupt_on_sigterm`), after the workers
-            are gone; it holds the finished results.
+        Interrupted: on Ctrl-C / SIGTERM (see :func:`interrupt_on_sigterm`), or when stop
+            signals ended the workers, after the workers are gone; it holds the finished results.
+        TaskFailed: after the other tasks ran, when some raised (or a worker died otherwise:
+            :class:`WorkerDied`); it holds the finished results and the failures.
     """
     name, _ = parse_executor(spec)
     submit_order = list(range(len(tasks))) if order is None else [int(k) for k in order]
     if sorted(submit_order) != list(range(len(tasks))):
         raise ValueError(f"order must be a permutation of the {len(tasks)} task indices")
+    labels = [f"task {k}" for k in range(len(tasks))] if names is None else [str(n) for n in names]
+    if len(labels) != len(tasks):
+        raise ValueError(f"names: {len(labels)} for {len(tasks)} tasks")
     done: Dict[int, Any] = {}
+    failed: Dict[int, BaseException] = {}
     try:
         if name == "local" and int(jobs) == 1:
             for k in submit_order:
-                done[k] = fn(*tasks[k])
+                try:
+                    result = fn(*tasks[k])
+                except Exception as exc:  # the others still run
+                    failed[k] = exc
+                    continue
+                done[k] = result
                 if progress is not None:
                     progress(k)
         else:
             with open_executor(spec, jobs) as executor:
                 futures = {executor.submit(fn, *tasks[k]): k for k in submit_order}
                 for f in as_completed(list(futures)):
-                    done[futures[f]] = f.result()
+                    k = futures[f]
+                    try:
+                        result = f.result()
+                    except Exception as exc:
+                        codes = executor.broken(exc)
+                        if codes is None:  # the task raised; the others still run
+                            failed[k] = exc
+                            continue
+                        if codes and all(-c in STOP_SIGNALS for c in codes):
+                            # SIGTERM to the group reached the workers first: the same stop
+                            if _stopping is not None:
+                                _stopping[0] = True  # the parent's own signal is now ignored
+                            raise KeyboardInterrupt("workers stopped by a signal") from None
+                        died = WorkerDied(f"a worker process died ({', '.join(sorted(set(map(_exit_text, codes)))) or 'abruptly'}) "
+                                          "while this task was unfinished")
+                        failed.update({j: died for j in range(len(tasks)) if j not in done})
+                        break
+                    done[k] = result
                     if progress is not None:
-                        progress(futures[f])
+                        progress(k)
     except KeyboardInterrupt:
         raise Interrupted(done, len(tasks)) from None
+    if failed:
+        first = failed[min(failed)]
+        raise TaskFailed(done, len(tasks), [(labels[k], failed[k]) for k in sorted(failed)]) from first
     return [done[k] for k in range(len(tasks))]

@@ -282,18 +282,15 @@ def run_table(
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     seqs = [(item if hasattr(item, "image") else load_sequence(item)).head(max_frames) for item in sequences]
-    from .executor import Interrupted, parse_executor
+    from .executor import Stopped
 
-    if jobs > 1 or parse_executor(executor)[0] != "local":
-        try:
-            rows = _run_parallel(seqs, detectors, make_detector, seeds, variants, progress, jobs, options, executor)
-        except Interrupted as stop:  # keep the blocks that finished
-            partial = out / "table.partial.csv"
-            write_csv([r for k in sorted(stop.done) for r in stop.done[k]], partial)
-            stop.partial = str(partial)
-            raise
-    else:
-        rows = _run_blocks(seqs, detectors, make_detector, seeds, variants, progress, options)
+    try:
+        rows = _run_parallel(seqs, detectors, make_detector, seeds, variants, progress, jobs, options, executor)
+    except Stopped as stop:  # interrupted, or a block raised: keep the blocks that finished
+        partial = out / "table.partial.csv"
+        write_csv([r for k in sorted(stop.done) for r in stop.done[k]], partial)
+        stop.partial = str(partial)
+        raise
     write_csv(rows, out / "table.csv")
     write_markdown(rows, out / "table.md")
     write_seeds(rows, out / "seeds.json")
@@ -313,16 +310,24 @@ def _check_variants(variants: Seq[str], seeds: int) -> None:
 
 def _run_parallel(seqs, detectors, make_detector, seeds, variants, progress, jobs,
                   options: RunOptions, executor: Optional[str] = None) -> List[TableRow]:
-    """One task per sequence × detector block on the executor (:mod:`pixer_cv.eval.executor`:
-    the local process pool, or Ray), longest first (workers take tasks in submission order:
-    less idle tail); rows in the table's order."""
-    from .executor import run_tasks
+    """One task per sequence × detector block (:func:`~pixer_cv.eval.executor.run_tasks`):
+    with ``jobs`` 1 and the local executor in this process in table order, ``progress`` before
+    every run; else on the executor (the local process pool, or Ray), longest first (workers
+    take tasks in submission order: less idle tail), ``progress`` after each block. Rows in the
+    table's order."""
+    from .executor import parse_executor, run_tasks
 
+    parallel = jobs > 1 or parse_executor(executor)[0] != "local"
     blocks = [(seq, name) for seq in seqs for name in detectors]
-    tasks = [([seq], [name], make_detector, seeds, variants, None, options) for seq, name in blocks]
-    order = sorted(range(len(blocks)), key=lambda i: -block_cost(*blocks[i]))
-    tick = None if progress is None else (lambda i: progress(f"{blocks[i][0].name} {blocks[i][1]} done"))
-    return [row for block in run_tasks(_run_blocks, tasks, jobs, executor, tick, order) for row in block]
+    inner = None if parallel else progress
+    tasks = [([seq], [name], make_detector, seeds, variants, inner, options) for seq, name in blocks]
+    order = sorted(range(len(blocks)), key=lambda i: -block_cost(*blocks[i])) if parallel else None
+    tick = None
+    if parallel and progress is not None:
+        tick = lambda i: progress(f"{blocks[i][0].name} {blocks[i][1]} done")  # noqa: E731
+    names = [f"{seq.name} {name}" for seq, name in blocks]
+    return [row for block in run_tasks(_run_blocks, tasks, jobs, executor, tick, order, names)
+            for row in block]
 
 
 def block_cost(seq: "Sequence", name: str) -> float:

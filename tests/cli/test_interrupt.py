@@ -10,8 +10,10 @@ ignored, so without that the Ctrl-C case would depend on how the test suite itse
 from __future__ import annotations
 
 import csv
+import json
 import os
 import re
+import shutil
 import signal
 import subprocess
 import sys
@@ -162,7 +164,7 @@ def _no_tmp(folder: Path) -> None:
     assert [p.name for p in folder.rglob("*.tmp")] == [], "a temporary file was left"
 
 
-@pytest.mark.parametrize("how", ["ctrl-c", "sigterm", "ctrl-c-repeated"])
+@pytest.mark.parametrize("how", ["ctrl-c", "sigterm", "sigterm-group", "ctrl-c-repeated"])
 def test_an_interrupted_table_exits_within_5_s_keeps_what_finished_and_leaves_no_process(tmp_path, how):
     """``table --jobs 2``: Ctrl-C (SIGINT to the group), SIGTERM to the parent, SIGTERM to the
     group with the workers dying first (before: a BrokenProcessPool traceback, exit 1, no
@@ -182,3 +184,48 @@ def test_an_interrupted_table_exits_within_5_s_keeps_what_finished_and_leaves_no
     assert not (out / "table.csv").exists()
     _no_tmp(out)
     assert elapsed < 5.0, elapsed
+
+
+def _broken_copy(tmp_path: Path) -> Path:
+    """The sample sequence with frame 2 not an image: its task raises in the worker (the parent
+    only lists the frames)."""
+    from pixer_cv.data.sequences import sample_path
+
+    broken = tmp_path / "broken"
+    shutil.copytree(sample_path(), broken)
+    sorted((broken / "images").iterdir())[2].write_bytes(b"not an image")
+    return broken
+
+
+@pytest.mark.parametrize("command", ["table", "pose-quality"])
+def test_a_task_that_raises_keeps_the_finished_results_and_is_named_in_one_line(tmp_path, command):
+    """Issue #47 item 3, a real ``--jobs 2`` run of two sequences, one with a frame that is not
+    an image: the other sequence's task runs to the end, its results are the partial output,
+    and the one error line names the failing task and its error; exit 1. Before: the error
+    alone (exit 2, no task named, no partial output; another exception type: a traceback)."""
+    broken, out = _broken_copy(tmp_path), tmp_path / "out"
+    if command == "table":
+        args = ["table", "sample", broken, "--detectors", "ORB", "--seeds", "1", "--max-frames", "4",
+                "--variants", "baseline,default", "--jobs", "2", "--out", out, "--quiet"]
+        failing, partial = "broken ORB", out / "table.partial.csv"
+    else:
+        args = ["pose-quality", "sample", broken, "--detectors", "ORB", "--seeds", "1", "--frames", "0:4",
+                "--jobs", "2", "--out", out, "--quiet"]
+        failing, partial = f"{broken} ORB", out / "pose_quality.partial.json"
+    run = subprocess.run([sys.executable, "-c", CHILD, *map(str, args)], cwd=str(ROOT),
+                         env={**os.environ, "PYTHONPATH": str(ROOT)}, capture_output=True, text=True,
+                         timeout=600)
+    assert run.returncode == 1, run.stderr
+    assert "Traceback" not in run.stderr, run.stderr
+    (line,) = [ln for ln in run.stderr.splitlines() if "error" in ln]
+    assert line == (f"pixer-cv {command}: error: {failing} failed: ValueError: could not decode image: "
+                    f"{sorted((broken / 'images').iterdir())[2]}; 1 of 2 tasks finished; "
+                    f"partial output in {partial}"), line
+    if command == "table":
+        with open(partial, newline="", encoding="utf-8") as f:
+            kept = {(r["sequence"], r["detector"], r["variant"]) for r in csv.DictReader(f)}
+        assert kept == {("kitti00_sample", "ORB", "baseline"), ("kitti00_sample", "ORB", "default")}
+    else:
+        kept = json.loads(partial.read_text())
+        assert [(r["sequence"], r["detector"]) for r in kept] == [("kitti00_sample", "ORB")]
+    _no_tmp(out)

@@ -249,3 +249,66 @@ def test_stop_pool_ends_a_worker_started_while_the_pool_was_shutting_down(monkey
             if _pid_alive(pid):
                 os.kill(pid, signal.SIGKILL)
         manager.join(120)
+
+
+def _fail_at_2(x):
+    if x == 2:
+        raise ValueError("frame 7 of seq2 could not be decoded\nsecond line")
+    return x * 10
+
+
+@pytest.mark.parametrize("jobs", [1, 2])
+def test_a_task_that_raises_lets_the_others_run_and_is_named_in_one_line(jobs):
+    """Issue #47 item 3: before, the first task to raise stopped the run and its exception came
+    out alone (the finished results were lost, the task unnamed; a non-ValueError was a
+    traceback)."""
+    from pixer_cv.eval.executor import TaskFailed
+
+    names = [f"seq{k} ORB" for k in range(5)]
+    with pytest.raises(TaskFailed) as info:
+        run_tasks(_fail_at_2, [(k,) for k in range(5)], jobs, "local", names=names)
+    assert info.value.done == {0: 0, 1: 10, 3: 30, 4: 40} and info.value.total == 5
+    assert [n for n, _ in info.value.failures] == ["seq2 ORB"]
+    assert isinstance(info.value.__cause__, ValueError)
+    info.value.partial = "out/table.partial.csv"
+    assert str(info.value) == ("seq2 ORB failed: ValueError: frame 7 of seq2 could not be decoded; "
+                               "4 of 5 tasks finished; partial output in out/table.partial.csv")
+
+
+def _kill_own_worker(x, signum):
+    import os
+    import signal
+    import time
+
+    if x == 0:
+        os.kill(os.getpid(), signum)
+        time.sleep(30)  # SIGTERM / SIGKILL end it here
+    elif x > 1:
+        time.sleep(30)  # still running when the pool breaks
+    return x
+
+
+def test_workers_ended_by_sigterm_are_an_interruption_not_a_broken_pool():
+    """SIGTERM to the process group can end the workers before the parent hears of it; before,
+    the pool's BrokenProcessPool came out as a traceback."""
+    import signal
+
+    from pixer_cv.eval.executor import Interrupted
+
+    with pytest.raises(Interrupted) as info:
+        run_tasks(_kill_own_worker, [(k, signal.SIGTERM) for k in range(4)], 2, "local")
+    assert set(info.value.done) <= {1} and info.value.total == 4
+
+
+def test_a_worker_killed_otherwise_fails_the_unfinished_tasks_with_its_cause():
+    import signal
+
+    from pixer_cv.eval.executor import TaskFailed, WorkerDied
+
+    with pytest.raises(TaskFailed) as info:
+        run_tasks(_kill_own_worker, [(k, signal.SIGKILL) for k in range(4)], 2, "local",
+                  names=["a", "b", "c", "d"])
+    failed = [n for n, _ in info.value.failures]
+    assert set(failed) | set("abcd"[k] for k in info.value.done) == set("abcd") and "a" in failed
+    assert all(isinstance(e, WorkerDied) for _, e in info.value.failures)
+    assert "killed by SIGKILL" in str(info.value) and "a worker process died" in str(info.value)
