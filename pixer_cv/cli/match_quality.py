@@ -113,7 +113,8 @@ def markdown(res: Dict[str, Dict[str, Any]], meta: Dict[str, Any]) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..eval.executor import Stopped, parse_executor, run_tasks, write_partial
+    from ..eval.executor import Stopped, drop_partial, parse_executor, run_tasks, write_partial
+    from ..eval.report import write_text_atomic
 
     dets = [d for d in args.detectors.split(",") if d]
     _check(args, dets)
@@ -138,8 +139,9 @@ def run(args: argparse.Namespace) -> int:
 
         word = args.policy.strip().lower()
         meta["policy"] = f"{word} = {resolve_policy(policy=word, model=Pixer.load(args.weights))!r}"
-    (out / "match_quality.json").write_text(json.dumps({"meta": meta, "results": res}, indent=1) + "\n")
+    write_text_atomic(out / "match_quality.json", json.dumps({"meta": meta, "results": res}, indent=1) + "\n")
     text = markdown(res, meta)
-    (out / "match_quality.md").write_text(text)
+    write_text_atomic(out / "match_quality.md", text)
+    drop_partial(out / "match_quality.partial.json")  # an earlier stopped run's
     print(text, end="")
     return 0

@@ -231,7 +231,8 @@ def _config(args: argparse.Namespace) -> Dict[str, Any]:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..eval.executor import Stopped, write_partial
+    from ..eval.executor import Stopped, drop_partial, write_partial
+    from ..eval.report import write_text_atomic
     from ..eval.pose_quality import paired_vs
     from .selections import policy_text
 
@@ -258,13 +259,14 @@ def run(args: argparse.Namespace) -> int:
             "candidates": args.candidate, **config, "position_prior": args.position_prior}
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    (out / "pose_quality.json").write_text(json.dumps({"meta": meta, "rows": rows, "pooled": pooled}) + "\n")
+    write_text_atomic(out / "pose_quality.json", json.dumps({"meta": meta, "rows": rows, "pooled": pooled}) + "\n")
     from ..eval.pose_report import cdf_plot, markdown
 
     text = markdown(rows, pooled, meta)
-    (out / "pose_quality.md").write_text(text)
+    write_text_atomic(out / "pose_quality.md", text)
     if not cdf_plot(rows, out / "pose_cdf.png"):
         print("pixer-cv pose-quality: matplotlib not installed, no pose_cdf.png", file=sys.stderr)
+    drop_partial(out / "pose_quality.partial.json")  # an earlier stopped run's
     print(text, end="")
     return 0
 

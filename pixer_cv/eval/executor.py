@@ -143,6 +143,12 @@ def write_partial(path: Union[str, Path], results: Any) -> str:
     return str(write_text_atomic(Path(path), json.dumps(results) + "\n"))
 
 
+def drop_partial(path: Union[str, Path]) -> None:
+    """Remove an earlier stopped run's partial output (a run that finished replaces it: a stale
+    partial never survives a later success)."""
+    Path(path).unlink(missing_ok=True)
+
+
 def worker_init() -> None:
     """Pool initialiser: one inference thread per worker (no oversubscription), and SIGINT
     ignored — Ctrl-C reaches the whole process group; the parent stops the workers."""

@@ -242,7 +242,8 @@ def run_table(
     trajectories: Optional[Union[str, Path]] = None,
     executor: Optional[str] = None,
 ) -> List[TableRow]:
-    """Run the comparison and write ``table.md`` and ``table.csv`` into ``out_dir``.
+    """Run the comparison and write ``table.md`` and ``table.csv`` into ``out_dir`` (and remove
+    the ``table.partial.csv`` of an earlier stopped run; a stopped run writes one).
 
     Args:
         sequences: paths (anything ``load_sequence`` takes) or loaded Sequences.
@@ -282,7 +283,7 @@ def run_table(
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     seqs = [(item if hasattr(item, "image") else load_sequence(item)).head(max_frames) for item in sequences]
-    from .executor import Stopped
+    from .executor import Stopped, drop_partial
 
     try:
         rows = _run_parallel(seqs, detectors, make_detector, seeds, variants, progress, jobs, options, executor)
@@ -294,6 +295,7 @@ def run_table(
     write_csv(rows, out / "table.csv")
     write_markdown(rows, out / "table.md")
     write_seeds(rows, out / "seeds.json")
+    drop_partial(out / "table.partial.csv")  # an earlier stopped run's
     return rows
 
 

@@ -229,3 +229,28 @@ def test_a_task_that_raises_keeps_the_finished_results_and_is_named_in_one_line(
         kept = json.loads(partial.read_text())
         assert [(r["sequence"], r["detector"]) for r in kept] == [("kitti00_sample", "ORB")]
     _no_tmp(out)
+
+
+SUCCESS = {  # command line (OUT: the output folder), the partial output a stopped run leaves there
+    "table": (["table", "sample", "--detectors", "ORB", "--seeds", "1", "--max-frames", "4",
+               "--variants", "baseline", "--jobs", "1", "--out", "OUT", "--quiet"], "table.partial.csv"),
+    "pose-quality": (["pose-quality", "sample", "--detectors", "ORB", "--seeds", "1", "--frames", "0:3",
+                      "--jobs", "1", "--out", "OUT", "--quiet"], "pose_quality.partial.json"),
+    "match-quality": (["match-quality", "sample", "--min-baseline", "0.5", "--stride", "12", "--detectors",
+                       "ORB", "--jobs", "1", "--out", "OUT"], "match_quality.partial.json"),
+}
+
+
+@pytest.mark.parametrize("command", sorted(SUCCESS))
+def test_a_run_that_finishes_removes_the_partial_output_of_an_earlier_stopped_one(tmp_path, command, capsys):
+    """Issue #47 item 3.2: before, a stale partial output stayed beside the finished run's."""
+    from pixer_cv.cli import main
+
+    argv, name = SUCCESS[command]
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / name).write_text("an earlier interrupted run's\n")
+    assert main([str(out) if a == "OUT" else a for a in argv]) == 0, capsys.readouterr().err
+    assert not (out / name).exists()
+    assert any(p.name.startswith(name.split(".partial")[0]) for p in out.iterdir())  # the finished output
+    _no_tmp(out)
