@@ -113,7 +113,13 @@ def run(args: argparse.Namespace) -> int:
     log = (lambda m: None) if args.quiet else (lambda m: print(m, file=sys.stderr, flush=True))
     try:
         calibrate(footage, args.out, config, base_weights=args.weights, log=log, progress=progress)
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as exc:  # Ctrl-C or SIGTERM: one line of what is kept
+        for b in bars.values():
+            b.close()
+        bars.clear()
+        kept = getattr(exc, "kept", None) or f"what had finished in {args.out}.calib"
+        print(f"pixer-cv calibrate: interrupted: kept {kept}; run the same command again to resume",
+              file=sys.stderr)
         return 130
     finally:
         for b in bars.values():

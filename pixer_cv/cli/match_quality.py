@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 from typing import Any, Dict, List, Optional
 
@@ -37,6 +38,7 @@ def register(sub) -> None:
     p.add_argument("--position-prior", default=None,
                    help="a PositionPrior JSON (experiments/fit_position_prior.py): adds the "
                         "position-prior control")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
 
 
@@ -123,9 +125,13 @@ def run(args: argparse.Namespace) -> int:
     out.mkdir(parents=True, exist_ok=True)
     task_args = (args.policy, args.weights, args.keep, args.min_baseline, args.stride, args.threshold,
                  args.position_prior)
+    from tqdm import tqdm
+
     try:
-        rows = run_tasks(_task, [(args.seq_dir, d, *task_args) for d in dets], args.jobs, args.executor,
-                         names=[f"{args.seq_dir} {d}" for d in dets])
+        with tqdm(total=len(dets), desc="match-quality", unit="detector", disable=args.quiet,
+                  file=sys.stderr) as bar:
+            rows = run_tasks(_task, [(args.seq_dir, d, *task_args) for d in dets], args.jobs, args.executor,
+                             progress=lambda k: bar.update(1), names=[f"{args.seq_dir} {d}" for d in dets])
     except Stopped as stop:  # interrupted, or a detector raised: keep the detectors that finished
         stop.partial = write_partial(out / "match_quality.partial.json",
                                      {dets[k]: stop.done[k] for k in sorted(stop.done)})

@@ -161,18 +161,57 @@ def cmd_vo(args: argparse.Namespace) -> int:
         from ..eval.table import control_detector
 
         make = control_detector(make, args.detector)
+    from ..eval.executor import Interrupted, drop_partial
+    from ..eval.report import write_text_atomic
+
+    partial = None if not args.json_out else _partial_path(args.json_out)
     results = []
-    for seed in range(args.seeds):
-        detector = make(args.detector, not args.bare and control is None)
-        with _progress_bar(len(seq), f"{seq.name} {args.detector} seed {seed}", args.quiet) as bar:
-            results.append(frontend.run(seq, detector, options, seed=seed, control=control,
-                                        shared=None, progress=bar.update))
-        if args.save_trajectories:
-            from ..eval.table import save_result
+    try:
+        for seed in range(args.seeds):
+            detector = make(args.detector, not args.bare and control is None)
+            with _progress_bar(len(seq), f"{seq.name} {args.detector} seed {seed}", args.quiet) as bar:
+                results.append(frontend.run(seq, detector, options, seed=seed, control=control,
+                                            shared=None, progress=bar.update))
+            if args.save_trajectories:
+                from ..eval.table import save_result
 
-            variant = f"control-{args.control}" if args.control else ("baseline" if args.bare else _row_name(args))
-            save_result(args.save_trajectories, seq, results[-1], args.detector, variant)
+                variant = f"control-{args.control}" if args.control else ("baseline" if args.bare else _row_name(args))
+                save_result(args.save_trajectories, seq, results[-1], args.detector, variant)
+    except KeyboardInterrupt:  # keep the seeds that finished (their summary, with --json)
+        stop = Interrupted(dict(enumerate(results)), args.seeds, unit="seeds")
+        if partial is not None and results:
+            summary = {**_summary(args, seq, results, control is None), "seeds_planned": args.seeds, "interrupted": True}
+            stop.partial = str(write_text_atomic(partial, json.dumps(summary, indent=2) + "\n"))
+        elif partial is not None:
+            drop_partial(partial)  # none finished: no partial output, not a stale one
+        raise stop from None
 
+    summary = _summary(args, seq, results, control is None)
+    print(
+        f"{seq.name}: {args.detector} {_variant(args)}"
+        f"{' (KLT)' if args.frontend == 'klt' else ''} | frames {len(seq)} "
+        f"({summary['trajectory_length_m']:.1f} m) | ATE RMSE {summary['rmse_m']:.3f} m | "
+        f"RPE rot {summary['rpe_rot_deg']:.3f} deg, dir {summary['rpe_trans_dir_deg']:.2f} deg | "
+        f"KP {summary['kp_mean']:.0f} | {summary['frame_ms_median']:.1f} ms/frame (median) | "
+        f"median of {args.seeds} seed(s)"
+    )
+    if args.json_out:
+        write_text_atomic(args.json_out, json.dumps(summary, indent=2) + "\n")
+        drop_partial(partial)  # an earlier stopped run's
+    if args.plot:
+        _plot(seq, results, args.plot, f"{seq.name} {args.detector} {_variant(args)}")
+    return 0
+
+
+def _partial_path(json_out: str) -> Path:
+    """Where ``vo --json OUT`` keeps a stopped run's finished seeds: ``OUT`` with ``.partial``
+    before its suffix (``vo.json`` → ``vo.partial.json``)."""
+    out = Path(json_out)
+    return out.with_name(f"{out.stem}.partial{out.suffix}")
+
+
+def _summary(args: argparse.Namespace, seq: Any, results: List[Any], uncontrolled: bool) -> dict:
+    """The JSON summary of ``vo``: medians over the seeds in ``results``."""
     from ..eval.report import median_of
 
     def med(key: str) -> float:
@@ -182,7 +221,7 @@ def cmd_vo(args: argparse.Namespace) -> int:
         "sequence": seq.name,
         "path": args.seq_dir,
         "detector": args.detector,
-        "wrapped": not args.bare and control is None,
+        "wrapped": not args.bare and uncontrolled,
         "variant": _variant(args),
         "p_t": args.p_t,
         "sigma_t": args.sigma_t,
@@ -193,7 +232,7 @@ def cmd_vo(args: argparse.Namespace) -> int:
         "weights": args.weights,
         "frames": len(seq),
         "trajectory_length_m": results[0].trajectory_length_m,
-        "seeds": args.seeds,
+        "seeds": len(results),
         "rmse_m": med("ate_rmse_m"),
         "rpe_rot_deg": med("rpe_rot_deg"),
         "rpe_trans_dir_deg": med("rpe_trans_dir_deg"),
@@ -205,21 +244,7 @@ def cmd_vo(args: argparse.Namespace) -> int:
     }
     if results[0].mask_area_pct is not None:
         summary["mask_area_pct"] = med("mask_area_pct")
-    print(
-        f"{seq.name}: {args.detector} {_variant(args)}"
-        f"{' (KLT)' if args.frontend == 'klt' else ''} | frames {len(seq)} "
-        f"({summary['trajectory_length_m']:.1f} m) | ATE RMSE {summary['rmse_m']:.3f} m | "
-        f"RPE rot {summary['rpe_rot_deg']:.3f} deg, dir {summary['rpe_trans_dir_deg']:.2f} deg | "
-        f"KP {summary['kp_mean']:.0f} | {summary['frame_ms_median']:.1f} ms/frame (median) | "
-        f"median of {args.seeds} seed(s)"
-    )
-    if args.json_out:
-        out = Path(args.json_out)
-        out.parent.mkdir(parents=True, exist_ok=True)
-        out.write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
-    if args.plot:
-        _plot(seq, results, args.plot, f"{seq.name} {args.detector} {_variant(args)}")
-    return 0
+    return summary
 
 
 def _variant(args: argparse.Namespace) -> str:

@@ -69,17 +69,20 @@ class Stopped(Exception):
     images); ``partial`` is where the command wrote the finished results."""
 
     def __init__(self, done: Dict[int, Any], total: int, partial: Optional[str] = None,
-                 unit: str = "tasks") -> None:
+                 unit: str = "tasks", note: Optional[str] = None) -> None:
         super().__init__()
         self.done = done
         self.total = int(total)
         self.partial = partial
         self.unit = unit
+        self.note = note
 
     def kept(self) -> str:
-        """``3 of 10 tasks finished; partial output in PATH`` (or ``no partial output``)."""
+        """``3 of 10 tasks finished; partial output in PATH`` (or ``no partial output``), then
+        the ``note`` (e.g. how to continue)."""
         where = f"; partial output in {self.partial}" if self.partial else "; no partial output"
-        return f"{len(self.done)} of {self.total} {self.unit} finished{where}"
+        note = f"; {self.note}" if self.note else ""
+        return f"{len(self.done)} of {self.total} {self.unit} finished{where}{note}"
 
     def __str__(self) -> str:
         return self.kept()
@@ -347,6 +350,13 @@ _stopping: Optional[List[bool]] = None
 """The innermost :func:`interrupt_on_sigterm`'s state: True once a stop began."""
 
 
+def mark_stopping() -> None:
+    """A stop began without a signal to this process (its workers were stopped): within
+    :func:`interrupt_on_sigterm`, SIGINT and SIGTERM are now ignored, as after the first one."""
+    if _stopping is not None:
+        _stopping[0] = True
+
+
 @contextmanager
 def interrupt_on_sigterm(linger: bool = False) -> Iterator[None]:
     """Within the block, SIGTERM raises ``KeyboardInterrupt`` in the main thread (the Ctrl-C
@@ -451,8 +461,7 @@ def run_tasks(fn: Callable[..., Any], tasks: List[tuple], jobs: int, spec: Optio
                             continue
                         if codes and all(-c in STOP_SIGNALS for c in codes):
                             # SIGTERM to the group reached the workers first: the same stop
-                            if _stopping is not None:
-                                _stopping[0] = True  # the parent's own signal is now ignored
+                            mark_stopping()  # the parent's own signal, when it comes, is ignored
                             raise KeyboardInterrupt("workers stopped by a signal") from None
                         died = WorkerDied(f"a worker process died ({', '.join(sorted(set(map(_exit_text, codes)))) or 'abruptly'}) "
                                           "while this task was unfinished")

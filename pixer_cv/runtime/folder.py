@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import importlib.util
 from pathlib import Path
-from typing import Any, Iterator, List, Tuple, Union
+from typing import Any, Callable, Iterator, List, Optional, Tuple, Union
 
 import cv2
 import numpy as np
@@ -83,7 +83,8 @@ def _batches(dataset: ImageFiles, batch_size: int, num_workers: int) -> Iterator
 
 def iter_featureness(pixer: Any, folder: Union[str, Path], *, batch_size: int = 8, num_workers: int = 0,
                      recursive: bool = False, shard: Tuple[int, int] = (0, 1),
-                     normalize: str = "none") -> Iterator[Tuple[str, Any]]:
+                     normalize: str = "none",
+                     skip: Optional[Callable[[Path], bool]] = None) -> Iterator[Tuple[str, Any]]:
     """Yield ``(path, Featureness)`` for every image of ``folder`` in sorted order.
 
     Args:
@@ -93,12 +94,17 @@ def iter_featureness(pixer: Any, folder: Union[str, Path], *, batch_size: int = 
         num_workers: DataLoader decoding processes (0 = decode in this process).
         normalize: as :meth:`Pixer.featureness_batch` (maps only: apply a policy with
             :func:`pixer_cv.policies.apply_policy`).
+        skip: leave out the files (paths) for which it is true, e.g. those already done.
     """
     if isinstance(batch_size, bool) or int(batch_size) < 1:
         raise ValueError(f"batch_size must be >= 1, got {batch_size}")
     if int(num_workers) < 0:
         raise ValueError(f"num_workers must be >= 0, got {num_workers}")
     dataset = ImageFiles(folder, recursive=recursive, shard=shard)
+    if skip is not None:
+        dataset.files = [f for f in dataset.files if not skip(f)]
+        if not dataset.files:
+            return
     for batch in _batches(dataset, int(batch_size), int(num_workers)):
         paths = [p for p, _ in batch]
         feats = pixer.featureness_batch([img for _, img in batch], normalize=normalize)

@@ -47,18 +47,20 @@ def safe_torch_load(path: PathLike, what: str = "weights") -> Any:
 
 def save_weights(path: PathLike, preset: str, state_dict: Mapping[str, Any],
                  meta: Optional[Dict[str, Any]] = None) -> Path:
-    """Write an inference weight file atomically (temp file + rename)."""
+    """Write an inference weight file atomically (temp file + rename; a Ctrl-C waits for it:
+    :func:`pixer_cv.eval.report.write_bytes_atomic`)."""
+    import io
+
     import torch
 
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
+    from ..eval.report import write_bytes_atomic
+
     payload = {"format": FORMAT, "preset": preset,
                "state_dict": {k: v.detach().cpu().contiguous() for k, v in state_dict.items()},
                "meta": dict(meta or {})}
-    torch.save(payload, tmp)
-    tmp.replace(path)
-    return path
+    buf = io.BytesIO()
+    torch.save(payload, buf)
+    return write_bytes_atomic(path, buf.getvalue())
 
 
 def read_weights(path: PathLike) -> Dict[str, Any]:

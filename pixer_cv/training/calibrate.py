@@ -125,7 +125,12 @@ def build_labels(footage: Any, config: CalibrateConfig, work: Path,
             mine, meta = load_labels(path)
             info = meta["info"]
         else:
-            mine, info = _label_one(footage, name, cfg, config.pool, path, stride, progress)
+            try:
+                mine, info = _label_one(footage, name, cfg, config.pool, path, stride, progress)
+            except KeyboardInterrupt as exc:  # the detectors before this one are complete
+                exc.kept = "; ".join([f"the labels for {d} in {work / i['file']}" for d, i in infos.items()]  # type: ignore[attr-defined]
+                                     + [getattr(exc, "kept", "")]).strip("; ")
+                raise
         infos[name.upper()] = {**info, "labelled_frames": len(mine), **label_stats(mine), "file": path.name}
         frames += mine
     return frames, infos
@@ -169,6 +174,9 @@ def _label_one(footage: Any, name: str, cfg: RansacLabelConfig, pool: float, pat
         finished = getattr(exc, "labelled", None)
         if finished and getattr(exc, "offsets", None) is not None:
             keep(finished, exc.offsets)
+        kept = len(finished or done)
+        exc.kept = (f"the labels of {kept} of {total} frames for {name.upper()} in {partial}" if kept
+                    else f"no labels for {name.upper()} yet")  # type: ignore[attr-defined]
         raise
     save_labels(mine, path, {"info": info, "detector": name.upper()})
     if partial.is_file():
@@ -242,7 +250,8 @@ def calibrate(footage: Any, out: PathLike, config: CalibrateConfig = CalibrateCo
 
     Raises:
         FootageError: too short, too static, or too few labels; KeyboardInterrupt: after
-        saving a checkpoint (start again to resume).
+        saving a checkpoint (start again to resume); its ``kept`` says in words what was kept
+        (labels of how many frames, the training step, where).
     """
     from ..runtime.pixer import Pixer
     from ..runtime.weights import pretrained_path, read_weights, save_weights
@@ -267,8 +276,8 @@ def calibrate(footage: Any, out: PathLike, config: CalibrateConfig = CalibrateCo
         if stats["labelled"] < MIN_LABELLED:
             raise FootageError(f"only {stats['labelled']} keypoints got a verdict (at least {MIN_LABELLED} "
                                "needed): longer or more textured footage, or more detectors")
-    except KeyboardInterrupt:
-        log(f"interrupted: finished labels are kept in {work}; run the same command again to resume")
+    except KeyboardInterrupt as exc:  # ``exc.kept``: what is kept (the CLI prints it in one line)
+        exc.kept = getattr(exc, "kept", None) or f"nothing yet in {work}"  # type: ignore[attr-defined]
         raise
     except (FootageError, ValueError):
         if created and not any(work.iterdir()):
@@ -302,14 +311,21 @@ def calibrate(footage: Any, out: PathLike, config: CalibrateConfig = CalibrateCo
     resume = load_checkpoint(ckpt_path)["state"] if ckpt_path.is_file() else None
     if resume is not None:
         log(f"resuming training at step {resume['step']} ({ckpt_path})")
+    saved: Dict[str, Any] = {}
+
+    def checkpoint(state: Dict[str, Any]) -> None:
+        save_checkpoint(ckpt_path, {"state": state})
+        saved["step"] = state.get("step")
+
     try:
         record = train_head(net, held_in, ucfg,
                             progress=(lambda s, l: progress("train", s + 1, ucfg.steps)) if progress else None,
-                            resume=resume, checkpoint=lambda st: save_checkpoint(ckpt_path, {"state": st}),
+                            resume=resume, checkpoint=checkpoint,
                             max_seconds=60.0 * float(config.minutes), select_on=held_out)
-    except KeyboardInterrupt:
-        log(f"interrupted: labels and the training checkpoint are saved in {work}; run the same "
-            "command again to resume")
+    except KeyboardInterrupt as exc:
+        step = saved.get("step", None if resume is None else resume.get("step"))
+        exc.kept = (f"the labels in {work} and the training checkpoint at step {step} of {ucfg.steps} "  # type: ignore[attr-defined]
+                    f"in {ckpt_path}" if step is not None else f"the labels in {work}")
         raise
     head = net.utility_head
     ev_in, ev_out = evaluate(head, held_in), evaluate(head, held_out)

@@ -154,8 +154,8 @@ def _one_line(err: str, command: str) -> str:
     return lines[0]
 
 
-def _finished(line: str):
-    m = re.search(r"(\d+) of (\d+) tasks finished; partial output in (\S+)$", line)
+def _finished(line: str, unit: str = "tasks"):
+    m = re.search(rf"(\d+) of (\d+) {unit} finished; partial output in (\S+)(; .*)?$", line)
     assert m, line
     return int(m.group(1)), int(m.group(2)), Path(m.group(3))
 
@@ -231,13 +231,130 @@ def test_a_task_that_raises_keeps_the_finished_results_and_is_named_in_one_line(
     _no_tmp(out)
 
 
+def test_an_interrupted_vo_keeps_the_finished_seeds_summary(tmp_path):
+    """``vo --seeds N --json OUT`` (one process): SIGTERM once seed 0 has finished. Before: exit
+    130 and nothing written (the seeds that finished were lost)."""
+    out = tmp_path / "out"
+    proc = _start(tmp_path, ["vo", "sample", "--seeds", "1000", "--max-frames", "4", "--json", out / "vo.json"],
+                  ready=re.compile(r"seed [1-9]").search)  # seed 1's progress bar: seed 0 finished
+    rc, err, _ = _stop(tmp_path, proc, "sigterm")
+    assert rc == 130, err
+    done, total, partial = _finished(_one_line(err, "vo"), "seeds")
+    assert 1 <= done < total == 1000 and partial == out / "vo.partial.json"
+    summary = json.loads(partial.read_text())
+    assert summary["seeds"] == len(summary["per_seed"]) == len(summary["rmse_m_per_seed"]) == done
+    assert summary["seeds_planned"] == 1000 and summary["interrupted"] is True
+    from statistics import median
+
+    assert summary["rmse_m"] == pytest.approx(median(summary["rmse_m_per_seed"]), nan_ok=True)  # of those
+    assert not (out / "vo.json").exists()
+    _no_tmp(out)
+
+
+def test_an_interrupted_match_quality_keeps_the_finished_detectors(tmp_path):
+    """``match-quality --jobs 2``, Ctrl-C once the (new) progress bar counts a finished detector."""
+    out = tmp_path / "out"
+    dets = ["ORB", "SIFT", "BRISK", "FAST", "GFTT"]
+    proc = _start(tmp_path, ["match-quality", "sample", "--min-baseline", "0.5", "--stride", "6",
+                             "--detectors", ",".join(dets), "--jobs", "2", "--out", out])
+    rc, err, elapsed = _stop(tmp_path, proc, "ctrl-c")
+    assert rc == 130, err
+    done, total, partial = _finished(_one_line(err, "match-quality"))
+    assert 1 <= done < total == 5 and partial == out / "match_quality.partial.json"
+    kept = json.loads(partial.read_text())
+    assert len(kept) == done and set(kept) <= set(dets) and all("all" in r for r in kept.values())
+    assert not (out / "match_quality.json").exists()
+    _no_tmp(out)
+    assert elapsed < 5.0, elapsed
+
+
+def test_an_interrupted_pose_quality_keeps_the_finished_rows(tmp_path):
+    """``pose-quality --jobs 2``, SIGTERM to the group with the workers dying first."""
+    out = tmp_path / "out"
+    dets = ["ORB", "SIFT", "BRISK", "FAST", "GFTT"]
+    proc = _start(tmp_path, ["pose-quality", "sample", "--detectors", ",".join(dets), "--seeds", "1",
+                             "--frames", "0:6", "--jobs", "2", "--out", out])
+    rc, err, _ = _stop(tmp_path, proc, "sigterm-group")
+    assert rc == 130, err
+    done, total, partial = _finished(_one_line(err, "pose-quality"))
+    assert 1 <= done < total == 5 and partial == out / "pose_quality.partial.json"
+    rows = json.loads(partial.read_text())
+    assert len(rows) == done and {r["detector"] for r in rows} <= set(dets)
+    assert not (out / "pose_quality.json").exists()
+    _no_tmp(out)
+
+
+def test_an_interrupted_maps_keeps_the_written_maps_and_the_same_command_continues(tmp_path):
+    """``maps --workers 2`` (DataLoader processes), SIGTERM to the group with the decoding
+    workers dying first, once the first F map exists; then the same command again. Before: the
+    maps were written non-atomically and a rerun refused ('output file(s) exist; pass
+    --overwrite')."""
+    import cv2
+
+    from pixer_cv.data.sequences import sample_path
+
+    folder, out = tmp_path / "images", tmp_path / "maps"
+    folder.mkdir()
+    for src in sorted((sample_path() / "images").iterdir())[:12]:
+        shutil.copy(src, folder / src.name)
+    args = ["maps", folder, "--out", out, "--batch-size", "1", "--workers", "2"]
+    proc = _start(tmp_path, args, ready=lambda err: any(out.glob("*_F.png")))
+    rc, err, _ = _stop(tmp_path, proc, "sigterm-group")
+    assert rc == 130, err
+    done, total, partial = _finished(_one_line(err, "maps"), "images")
+    assert 1 <= done < total == 12 and partial == out
+    assert _one_line(err, "maps").endswith("; the same command continues")
+    written = sorted(p.name[:-len("_F.png")] for p in out.glob("*_F.png"))
+    assert len(written) == done
+    before = {}
+    for stem in written:  # each image's three maps, each whole
+        for tag in "PUF":
+            path = out / f"{stem}_{tag}.png"
+            assert cv2.imread(str(path), cv2.IMREAD_UNCHANGED) is not None, path
+            before[path] = path.stat().st_mtime_ns
+    _no_tmp(out)
+    again = subprocess.run([sys.executable, "-c", CHILD, *map(str, args)], cwd=str(ROOT),
+                           env={**os.environ, "PYTHONPATH": str(ROOT)}, capture_output=True, text=True,
+                           timeout=600)
+    assert again.returncode == 0, again.stderr
+    assert f"continuing: {done} of 12 image(s) already have their maps" in again.stderr
+    assert f"wrote P/U/F maps of {12 - done} image(s)" in again.stderr
+    assert len(list(out.glob("*_F.png"))) == 12
+    assert {p: p.stat().st_mtime_ns for p in before} == before  # the kept maps were not redone
+
+
+def test_an_interrupted_calibrate_keeps_its_label_checkpoint_and_says_so_in_one_line(tmp_path):
+    """``calibrate`` (one process): Ctrl-C once the first label checkpoint exists. Before: exit
+    130 with nothing printed under --quiet (a log line otherwise)."""
+    from pixer_cv.data.sequences import sample_path
+    from pixer_cv.data.utility_labels import load_labels
+
+    out = tmp_path / "cal.pt"
+    work = tmp_path / "cal.pt.calib"
+    proc = _start(tmp_path, ["calibrate", sample_path(), "--out", out, "--offsets", "2,6",
+                             "--max-labelled-frames", "30", "--quiet"],
+                  ready=lambda err: any(work.glob("*.partial.npz")))
+    rc, err, _ = _stop(tmp_path, proc, "ctrl-c")
+    assert rc == 130, err
+    line = _one_line(err, "calibrate")
+    m = re.fullmatch(r"pixer-cv calibrate: interrupted: kept the labels of (\d+) of (\d+) frames for ORB "
+                     r"in (\S+\.partial\.npz); run the same command again to resume", line)
+    assert m, line
+    (partial,) = work.glob("*.partial.npz")
+    assert Path(m.group(3)) == partial and len(load_labels(partial)[0]) == int(m.group(1)) >= 5
+    assert not out.exists()
+    _no_tmp(work)
+
+
 SUCCESS = {  # command line (OUT: the output folder), the partial output a stopped run leaves there
     "table": (["table", "sample", "--detectors", "ORB", "--seeds", "1", "--max-frames", "4",
                "--variants", "baseline", "--jobs", "1", "--out", "OUT", "--quiet"], "table.partial.csv"),
     "pose-quality": (["pose-quality", "sample", "--detectors", "ORB", "--seeds", "1", "--frames", "0:3",
                       "--jobs", "1", "--out", "OUT", "--quiet"], "pose_quality.partial.json"),
     "match-quality": (["match-quality", "sample", "--min-baseline", "0.5", "--stride", "12", "--detectors",
-                       "ORB", "--jobs", "1", "--out", "OUT"], "match_quality.partial.json"),
+                       "ORB", "--jobs", "1", "--out", "OUT", "--quiet"], "match_quality.partial.json"),
+    "vo": (["vo", "sample", "--seeds", "1", "--max-frames", "4", "--json", "OUT/vo.json", "--quiet"],
+           "vo.partial.json"),
 }
 
 
@@ -250,7 +367,7 @@ def test_a_run_that_finishes_removes_the_partial_output_of_an_earlier_stopped_on
     out = tmp_path / "out"
     out.mkdir()
     (out / name).write_text("an earlier interrupted run's\n")
-    assert main([str(out) if a == "OUT" else a for a in argv]) == 0, capsys.readouterr().err
+    assert main([a.replace("OUT", str(out)) for a in argv]) == 0, capsys.readouterr().err
     assert not (out / name).exists()
     assert any(p.name.startswith(name.split(".partial")[0]) for p in out.iterdir())  # the finished output
     _no_tmp(out)
