@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 from typing import Any, Dict, List, Optional
 
@@ -37,6 +38,7 @@ def register(sub) -> None:
     p.add_argument("--position-prior", default=None,
                    help="a PositionPrior JSON (experiments/fit_position_prior.py): adds the "
                         "position-prior control")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
 
 
@@ -113,7 +115,8 @@ def markdown(res: Dict[str, Dict[str, Any]], meta: Dict[str, Any]) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..eval.executor import Interrupted, parse_executor, run_tasks, write_partial
+    from ..eval.executor import Stopped, drop_partial, parse_executor, run_tasks, write_partial
+    from ..eval.report import write_text_atomic
 
     dets = [d for d in args.detectors.split(",") if d]
     _check(args, dets)
@@ -122,9 +125,14 @@ def run(args: argparse.Namespace) -> int:
     out.mkdir(parents=True, exist_ok=True)
     task_args = (args.policy, args.weights, args.keep, args.min_baseline, args.stride, args.threshold,
                  args.position_prior)
+    from tqdm import tqdm
+
     try:
-        rows = run_tasks(_task, [(args.seq_dir, d, *task_args) for d in dets], args.jobs, args.executor)
-    except Interrupted as stop:  # keep the detectors that finished
+        with tqdm(total=len(dets), desc="match-quality", unit="detector", disable=args.quiet,
+                  file=sys.stderr) as bar:
+            rows = run_tasks(_task, [(args.seq_dir, d, *task_args) for d in dets], args.jobs, args.executor,
+                             progress=lambda k: bar.update(1), names=[f"{args.seq_dir} {d}" for d in dets])
+    except Stopped as stop:  # interrupted, or a detector raised: keep the detectors that finished
         stop.partial = write_partial(out / "match_quality.partial.json",
                                      {dets[k]: stop.done[k] for k in sorted(stop.done)})
         raise
@@ -137,8 +145,9 @@ def run(args: argparse.Namespace) -> int:
 
         word = args.policy.strip().lower()
         meta["policy"] = f"{word} = {resolve_policy(policy=word, model=Pixer.load(args.weights))!r}"
-    (out / "match_quality.json").write_text(json.dumps({"meta": meta, "results": res}, indent=1) + "\n")
+    write_text_atomic(out / "match_quality.json", json.dumps({"meta": meta, "results": res}, indent=1) + "\n")
     text = markdown(res, meta)
-    (out / "match_quality.md").write_text(text)
+    write_text_atomic(out / "match_quality.md", text)
+    drop_partial(out / "match_quality.partial.json")  # an earlier stopped run's
     print(text, end="")
     return 0

@@ -42,7 +42,7 @@ from .core import DEFAULT_ESTIMATOR, Control, VOConfig, VOResult
 from .frontends import FRONTENDS, RunOptions
 from .klt import KLTOptions
 from .replay import DetectionMemo, RecordingDetector
-from .report import md_table, median
+from .report import md_table, median, write_text_atomic
 from .vo import MatchCache
 
 if TYPE_CHECKING:  # annotations only
@@ -242,7 +242,8 @@ def run_table(
     trajectories: Optional[Union[str, Path]] = None,
     executor: Optional[str] = None,
 ) -> List[TableRow]:
-    """Run the comparison and write ``table.md`` and ``table.csv`` into ``out_dir``.
+    """Run the comparison and write ``table.md`` and ``table.csv`` into ``out_dir`` (and remove
+    the ``table.partial.csv`` of an earlier stopped run; a stopped run writes one).
 
     Args:
         sequences: paths (anything ``load_sequence`` takes) or loaded Sequences.
@@ -282,21 +283,19 @@ def run_table(
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     seqs = [(item if hasattr(item, "image") else load_sequence(item)).head(max_frames) for item in sequences]
-    from .executor import Interrupted, parse_executor
+    from .executor import Stopped, drop_partial
 
-    if jobs > 1 or parse_executor(executor)[0] != "local":
-        try:
-            rows = _run_parallel(seqs, detectors, make_detector, seeds, variants, progress, jobs, options, executor)
-        except Interrupted as stop:  # keep the blocks that finished
-            partial = out / "table.partial.csv"
-            write_csv([r for k in sorted(stop.done) for r in stop.done[k]], partial)
-            stop.partial = str(partial)
-            raise
-    else:
-        rows = _run_blocks(seqs, detectors, make_detector, seeds, variants, progress, options)
+    try:
+        rows = _run_parallel(seqs, detectors, make_detector, seeds, variants, progress, jobs, options, executor)
+    except Stopped as stop:  # interrupted, or a block raised: keep the blocks that finished
+        partial = out / "table.partial.csv"
+        write_csv([r for k in sorted(stop.done) for r in stop.done[k]], partial)
+        stop.partial = str(partial)
+        raise
     write_csv(rows, out / "table.csv")
     write_markdown(rows, out / "table.md")
     write_seeds(rows, out / "seeds.json")
+    drop_partial(out / "table.partial.csv")  # an earlier stopped run's
     return rows
 
 
@@ -313,16 +312,24 @@ def _check_variants(variants: Seq[str], seeds: int) -> None:
 
 def _run_parallel(seqs, detectors, make_detector, seeds, variants, progress, jobs,
                   options: RunOptions, executor: Optional[str] = None) -> List[TableRow]:
-    """One task per sequence × detector block on the executor (:mod:`pixer_cv.eval.executor`:
-    the local process pool, or Ray), longest first (workers take tasks in submission order:
-    less idle tail); rows in the table's order."""
-    from .executor import run_tasks
+    """One task per sequence × detector block (:func:`~pixer_cv.eval.executor.run_tasks`):
+    with ``jobs`` 1 and the local executor in this process in table order, ``progress`` before
+    every run; else on the executor (the local process pool, or Ray), longest first (workers
+    take tasks in submission order: less idle tail), ``progress`` after each block. Rows in the
+    table's order."""
+    from .executor import parse_executor, run_tasks
 
+    parallel = jobs > 1 or parse_executor(executor)[0] != "local"
     blocks = [(seq, name) for seq in seqs for name in detectors]
-    tasks = [([seq], [name], make_detector, seeds, variants, None, options) for seq, name in blocks]
-    order = sorted(range(len(blocks)), key=lambda i: -block_cost(*blocks[i]))
-    tick = None if progress is None else (lambda i: progress(f"{blocks[i][0].name} {blocks[i][1]} done"))
-    return [row for block in run_tasks(_run_blocks, tasks, jobs, executor, tick, order) for row in block]
+    inner = None if parallel else progress
+    tasks = [([seq], [name], make_detector, seeds, variants, inner, options) for seq, name in blocks]
+    order = sorted(range(len(blocks)), key=lambda i: -block_cost(*blocks[i])) if parallel else None
+    tick = None
+    if parallel and progress is not None:
+        tick = lambda i: progress(f"{blocks[i][0].name} {blocks[i][1]} done")  # noqa: E731
+    names = [f"{seq.name} {name}" for seq, name in blocks]
+    return [row for block in run_tasks(_run_blocks, tasks, jobs, executor, tick, order, names)
+            for row in block]
 
 
 def block_cost(seq: "Sequence", name: str) -> float:
@@ -406,20 +413,24 @@ def write_seeds(rows: Seq[TableRow], path: Union[str, Path]) -> None:
 
     data = [{"sequence": r.sequence, "detector": r.detector, "variant": r.variant,
              "keep_ratio": r.keep_ratio, "seeds": [run.summary() for run in r.seeds]} for r in rows]
-    Path(path).write_text(json.dumps(data, indent=1) + "\n", encoding="utf-8")
+    write_text_atomic(path, json.dumps(data, indent=1) + "\n")
 
 
 def write_csv(rows: Seq[TableRow], path: Union[str, Path]) -> None:
-    """Write rows with the :data:`COLUMNS` keys (plus ``keep_ratio`` and ``seeds``)."""
+    """Write rows with the :data:`COLUMNS` keys (plus ``keep_ratio`` and ``seeds``), atomically
+    (:func:`~pixer_cv.eval.report.write_text_atomic`: a Ctrl-C never leaves half a table)."""
+    import io
+
     keys = [k for k, _ in COLUMNS] + ["keep_ratio", "seeds"]
-    with open(path, "w", newline="", encoding="utf-8") as fh:
-        w = csv.DictWriter(fh, fieldnames=keys)
-        w.writeheader()
-        for r in rows:
-            d = r.as_dict()
-            d["keep_ratio"] = r.keep_ratio
-            d["seeds"] = len(r.seeds)
-            w.writerow(d)
+    fh = io.StringIO(newline="")
+    w = csv.DictWriter(fh, fieldnames=keys)
+    w.writeheader()
+    for r in rows:
+        d = r.as_dict()
+        d["keep_ratio"] = r.keep_ratio
+        d["seeds"] = len(r.seeds)
+        w.writerow(d)
+    write_text_atomic(path, fh.getvalue())
 
 
 def write_markdown(rows: Seq[TableRow], path: Union[str, Path]) -> None:
@@ -434,4 +445,4 @@ def write_markdown(rows: Seq[TableRow], path: Union[str, Path]) -> None:
         "`spread` by response over a 32-px grid, `ssc` / `quadtree` by response spread by square "
         "covering / ORB-SLAM's quadtree."
     )
-    Path(path).write_text("\n".join(lines) + "\n", encoding="utf-8")
+    write_text_atomic(path, "\n".join(lines) + "\n")
