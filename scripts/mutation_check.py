@@ -378,7 +378,7 @@ MUTATIONS: list[Mutation] = [
       "attrs = tuple(sorted((k, v) for k, v in vars(detector).items() if isinstance(v, _SIMPLE)))",
       "test_state_that_cannot_be_keyed_gets_no_lever_and_the_warning"),
     M("vo --control reports a wrapped run",
-      code('"wrapped": not args.bare and control is None,'),
+      code('"wrapped": not args.bare and uncontrolled,'),
       '"wrapped": not args.bare,',
       "test_vo_control_names_the_control_not_pixer"),
     # ------------------------------------------------------------------ issue #34: pose statistics

@@ -249,7 +249,7 @@ def test_stage1_init_fine_tunes_the_shipped_weights(image_dir, tmp_path):
 def test_u_targets_are_bounded_and_distinct(camera):
     """The stage-3 targets: variance of P, relative variance (≤ 1 by construction), logit variance."""
     from pixer_cv.model.bayesian import to_bayesian
-    from pixer_cv.model.presets import build_model
+    from pixer_cv.model import build_model
     from pixer_cv.training.stages import U_TARGETS, mc_raw
 
     torch.manual_seed(0)
@@ -267,7 +267,7 @@ def test_u_targets_are_bounded_and_distinct(camera):
 def test_u_at_median_sets_the_scale(image_dir, tmp_path):
     """--u-at-median 0.1: v_ref = median / 0.1 of the same MC quantity the quantile rule uses."""
     from pixer_cv.model.bayesian import to_bayesian
-    from pixer_cv.model.presets import build_model
+    from pixer_cv.model import build_model
     from pixer_cv.training.pipeline import calibrate_variance
 
     torch.manual_seed(0)
@@ -281,7 +281,7 @@ def test_u_at_median_sets_the_scale(image_dir, tmp_path):
 def test_u_median_over_featureful_cells(image_dir, tmp_path):
     """--u-median-over featureful: the median over the cells whose MC mean P is in its top quartile."""
     from pixer_cv.model.bayesian import to_bayesian
-    from pixer_cv.model.presets import build_model
+    from pixer_cv.model import build_model
     from pixer_cv.training.pipeline import calibrate_variance
 
     torch.manual_seed(0)
