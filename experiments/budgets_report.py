@@ -155,7 +155,10 @@ def compare(root: Path, budget: str, est: str, n_boot: int, counts: Dict[str, Op
     per_dev = {s: paired_vs(rows, reference=best, n_boot=n_boot) for s, rows in dev.items()}
     bare = paired_vs(all_rows, reference="spread", n_boot=n_boot)["bare"]
     out: Dict[str, Any] = {"best_control": best, "control_scores_on_training": score,
-                           "bare_vs_spread": bare["log_error_diff"], "candidates": {}}
+                           "bare_vs_spread": bare["log_error_diff"], "candidates": {},
+                           # wrap()'s default (the 32-px spread) against this cell's control
+                           "default_vs_control": ({"mean": 0.0, "interval": [0.0, 0.0]} if best == "spread"
+                                                  else pooled["spread"]["log_error_diff"])}
     present = [c for c in CANDIDATES if all(c in r["per_pair"] for r in all_rows)]
     evidence = {}
     for cand in present:
@@ -250,15 +253,16 @@ def report(results: Dict[str, Dict[str, Any]], sentence: str, notes: List[str], 
 def readme(results: Dict[str, Dict[str, Any]], sentence: str) -> str:
     """The README's table: per budget × estimator, the best no-learning control, wrap()'s
     default (``autogrid32``) and PIXER (``pixer``) against it, the power line, the rule's choice."""
-    lines = ["| keypoints | estimator | best no-learning control | default `wrap()` vs it: Δ log error [95 % CI] | `policy=\"pixer\"` vs it | PIXER fail Δ 10° (points) | resolves | rule's choice |",
-             "|---|---|---|---|---|---|---|---|"]
+    lines = ["| keypoints | estimator | best no-learning control | default `wrap()` (`spread`) vs it: Δ log error [95 % CI] | `autogrid32` vs it | `policy=\"pixer\"` vs it | PIXER fail Δ 10° (points) | resolves | rule's choice |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for key, res in results.items():
         budget, est = key.split("/")
         if "missing" in res:
-            lines.append(f"| {budget} | {est} | not run | | | | | |")
+            lines.append(f"| {budget} | {est} | not run | | | | | | |")
             continue
         new, pix = res["candidates"].get(NEW), res["candidates"]["pixer"]
-        lines.append(f"| {budget} | {est} | {res['best_control']} | {fmt(new['pooled']) if new else 'not measured'} | "
+        dflt = "0 (it is the control)" if res["best_control"] == "spread" else fmt(res["default_vs_control"])
+        lines.append(f"| {budget} | {est} | {res['best_control']} | {dflt} | {fmt(new['pooled']) if new else 'not measured'} | "
                      f"{fmt(pix['pooled'])} | {fail_fmt(pix['fail']['10'])} | {_resolves(pix)} | {res['rule_choice']} |")
     done = sum(1 for r in results.values() if "missing" not in r)
     lines += ["", f"Pooled over 3 training and 2 dev sequences, all detectors, 3 seeds; {done} of "

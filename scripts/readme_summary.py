@@ -61,7 +61,7 @@ def claim(choice: Dict, clients_last_line: str) -> str:
     head = (f"The declared rule chose a no-learning spread in every one of the {len(run)} budget × estimator "
             f"cells run ({', '.join(picks)})" if not learned else
             f"The declared rule chose a learned ranking in {len(learned)} of the {len(run)} cells run")
-    return (f"{head}; {choice.get('one_default_sentence', '')} "
+    return (f"{head}. {choice.get('one_default_sentence', '')} "
             f"Default: `{policy}`. Client code: {clients_last_line.strip('* ')}").strip()
 
 

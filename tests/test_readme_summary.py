@@ -42,9 +42,9 @@ def test_claim_branches():
                         "600/usac": {"missing": ["desk"]}}}
     assert rs.claim(choice, "**8 of 8 rows fine.**") == (
         "The declared rule chose a no-learning spread in every one of the 2 budget × estimator cells run "
-        "(autogrid, spread); S. Default: `autogrid32`. Client code: 8 of 8 rows fine.")
+        "(autogrid, spread). S. Default: `autogrid32`. Client code: 8 of 8 rows fine.")
     choice["cells"]["150/usac"] = _cell("pixer", True)
-    assert rs.claim(choice, "x").startswith("The declared rule chose a learned ranking in 1 of the 3 cells run;")
+    assert rs.claim(choice, "x").startswith("The declared rule chose a learned ranking in 1 of the 3 cells run.")
 
 
 def test_the_shipped_results_parse():
